@@ -1,0 +1,49 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+SHELL := /bin/bash
+PYTHON ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12.*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do "$$p" -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { echo "$$p"; break; }; done)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.occbench-installed
+# Headless rendering: EGL (default) and OSMesa, both Mesa llvmpipe; FFmpeg's
+# shared libraries for torchcodec, which lerobot uses to decode videos.
+DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg
+
+.PHONY: setup system-deps demo test test-slow bench lint clean
+
+setup: $(STAMP)
+
+system-deps:
+	@missing=$$(for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -z "$$missing" ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ]; then \
+	  echo "installing Debian packages: $$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing >/dev/null; \
+	else \
+	  echo "headless rendering needs Debian packages; run once:"; \
+	  echo "  sudo apt-get install --no-install-recommends $$missing"; \
+	fi
+
+$(STAMP): pyproject.toml | system-deps
+	@test -n "$(PYTHON)" || { echo "python3.12 not found: install it (pyenv install 3.12) or pass PYTHON=/path/to/python3.12"; exit 2; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+demo: system-deps setup
+	$(BIN)/occbench demo --out demo_out
+
+test: system-deps setup
+	$(BIN)/python -m pytest -q
+
+test-slow: system-deps setup
+	$(BIN)/python -m pytest -q -m slow
+
+bench: system-deps setup
+	$(BIN)/python bench/env_speed.py
+
+lint: setup
+	$(BIN)/ruff check occbench collectors policies tests bench
+
+clean:
+	rm -rf $(VENV) demo_out

@@ -1,0 +1,1 @@
+"""Input devices for occbench collect (issue 5)."""

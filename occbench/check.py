@@ -1,0 +1,135 @@
+"""``occbench check``: parse a task file, build its scene, step it, summarise it.
+
+Every failure becomes one line ``FILE[:LINE:COL]: message``; nothing raises past
+``check()`` for bad input.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occbench import catalog
+from occbench.bddl import BDDLError, BDDLErrors, Problem, SourceSpan, parse_file
+from occbench.objects.base import ObjectLibraryError
+from occbench.scene.index import SceneError
+from occbench.scene.placement import PlacementError
+
+CHECK_STEPS = 5
+
+
+@dataclass
+class CheckReport:
+    """What ``check`` found for one target: errors (one line each) or a summary."""
+
+    target: str
+    errors: list[str] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing went wrong."""
+        return not self.errors
+
+
+def _where(path: str, span: SourceSpan | None) -> str:
+    return f"{path}:{span.line}:{span.col}" if span else path
+
+
+def _span_of(problem: Problem, instance: str) -> SourceSpan | None:
+    for p in problem.init:
+        if p.args and p.args[0] == instance:
+            return p.span
+    for d in problem.declarations:
+        if d.name == instance:
+            return d.span
+    return None
+
+
+def summarize(problem: Problem) -> dict[str, Any]:
+    """The parsed task in a few lists: objects, regions, goal."""
+    return {
+        "file": problem.path,
+        "sha256": problem.sha256,
+        "language": problem.language,
+        "fixtures": {d.name: d.category for d in problem.fixtures},
+        "objects": {d.name: d.category for d in problem.objects},
+        "regions": [r.key for r in problem.regions],
+        "obj_of_interest": list(problem.obj_of_interest),
+        "goal": [str(p) for p in problem.goal],
+    }
+
+
+def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) -> CheckReport:
+    """Parse ``target`` (a task id or a file) and, unless ``parse_only``, build and step it."""
+    report = CheckReport(target)
+    try:
+        path = catalog.resolve(target)
+        problem = parse_file(path)
+    except catalog.TaskNotFoundError as exc:
+        report.errors.append(str(exc))
+        return report
+    except BDDLErrors as exc:
+        report.errors.extend(str(e) for e in exc.errors)
+        return report
+    except BDDLError as exc:
+        report.errors.append(str(exc))
+        return report
+    report.summary = summarize(problem)
+    if parse_only:
+        return report
+    where = str(path)
+    try:
+        from occbench.env import OccEnv
+
+        t0 = time.perf_counter()
+        env = OccEnv(problem, cameras=("agentview", "wrist"))
+        built = time.perf_counter() - t0
+        try:
+            env.reset(seed=0)
+            action = np.zeros(7)
+            action[6] = -1.0
+            for _ in range(steps):
+                obs, _, _, _, info = env.step(action)
+            report.summary.update(
+                model_hash=env.model_hash,
+                cameras=[s.name for s in env.scene.camera_specs] + ["wrist"],
+                evaluate=info,
+                build_s=round(built, 3),
+                image_shape=list(obs["agentview"].shape),
+            )
+        finally:
+            env.close()
+    except ObjectLibraryError as exc:
+        report.errors.append(f"{where}: {exc}")
+    except PlacementError as exc:
+        report.errors.append(f"{_where(where, _span_of(problem, exc.instance))}: {exc}")
+    except (SceneError, BDDLError) as exc:
+        report.errors.append(f"{where}: {exc}")
+    return report
+
+
+def format_report(report: CheckReport) -> str:
+    """Human-readable summary of a passing check (errors are printed one per line instead)."""
+    s = report.summary
+    lines = [f"{s.get('file') or report.target}: ok"]
+    lines.append(f"  language : {s['language']}")
+    lines.append("  fixtures : " + ", ".join(f"{k} ({v})" for k, v in s["fixtures"].items()))
+    lines.append("  objects  : " + ", ".join(f"{k} ({v})" for k, v in s["objects"].items()))
+    lines.append("  regions  : " + ", ".join(s["regions"]))
+    lines.append("  goal     : " + " ".join(s["goal"]))
+    if "cameras" in s:
+        lines.append("  cameras  : " + ", ".join(s["cameras"]))
+        lines.append(f"  model    : {s['model_hash'][:16]} (built in {s['build_s']} s)")
+        state = ", ".join(f"{k}={v}" for k, v in s["evaluate"].items())
+        lines.append(f"  after {CHECK_STEPS} steps: {state}")
+    return "\n".join(lines)
+
+
+def check_paths(targets: list[str | Path], **kwargs: Any) -> list[CheckReport]:
+    """``check`` for several targets."""
+    return [check(str(t), **kwargs) for t in targets]

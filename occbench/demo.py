@@ -1,0 +1,42 @@
+"""``occbench demo``: build every shipped task, step it, and picture its cameras."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from occbench import catalog
+from occbench.env import OccEnv
+from occbench.viz import contact_sheet
+
+DEMO_STEPS = 20
+
+
+def run_demo(out: str | Path, size: int = 128, steps: int = DEMO_STEPS) -> Path:
+    """Step each shipped task from a seeded reset and write ``cameras.png`` in ``out``."""
+    rows = []
+    for task_id, path in catalog.task_files().items():
+        t0 = time.perf_counter()
+        env = OccEnv(path, image_size=size)
+        try:
+            obs, info = env.reset(seed=0)
+            first = obs["agentview"]
+            lift = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0, -1.0])
+            for _ in range(steps):
+                obs, _, _, _, info = env.step(lift)
+        finally:
+            env.close()
+        subgoals = ", ".join(f"{k}={v}" for k, v in info.items())
+        print(f"{task_id:16s} built+{steps} steps in {time.perf_counter() - t0:5.1f} s  {subgoals}")
+        rows.append(
+            (
+                f"{task_id}: {env.problem.language}",
+                [("agentview t=0", first), (f"agentview t={steps}", obs["agentview"]),
+                 (f"wrist t={steps}", obs["wrist"])],
+            )
+        )
+    sheet = contact_sheet(rows, Path(out) / "cameras.png", scale=2)
+    print(f"wrote {sheet}")
+    return sheet

@@ -1,0 +1,203 @@
+"""The gymnasium environment: a task file in, images and state out, ``evaluate()`` in ``info``.
+
+Action: ``Box(-1, 1, (7,))``, robosuite's OSC_POSE deltas at 20 Hz (at most
+0.05 m and 0.5 rad per step) and the gripper (-1 open, +1 close). Observation:
+the requested cameras (uint8, upright), ``state`` (end-effector position 3,
+axis-angle 3, gripper joint positions 2) and, on request, ``sim_state`` (the
+flattened MuJoCo integration state, which ``set_state`` restores exactly).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from robosuite.utils.transform_utils import quat2axisangle
+
+from occbench import catalog
+from occbench.bddl import Problem
+from occbench.scene.cameras import CameraSpec
+from occbench.scene.render import CameraRenderer
+from occbench.scene.scene import WRIST_CAMERA, TabletopScene
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+CAMERA_ALIASES = {"wrist": WRIST_CAMERA}
+DEFAULT_CAMERAS = ("agentview", "wrist")
+
+
+class OccEnv(gymnasium.Env):
+    """One occbench task as a gymnasium environment.
+
+    Args:
+        task: a task id (``scene2_bowl``), a path to a ``.bddl`` file, or a parsed Problem.
+        image_size: height and width of every camera image.
+        cameras: cameras to render each step, by name (``agentview``, ``wrist``,
+            any extra camera's name); empty: no frame is ever rendered.
+        sim_state: add the flattened MuJoCo state to each observation.
+        extra_cameras: camera specs added to the model (the ring, for example).
+        max_steps: steps after which an episode is truncated (None: never).
+        layout_seed: seed of the fixture layout (part of the model's identity).
+        init_states: flattened states that ``reset(options={"init_state": i})`` picks from.
+        render_mode: ``"rgb_array"`` makes ``render()`` return the agent view.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        task: str | Path | Problem,
+        *,
+        image_size: int = 128,
+        cameras: Sequence[str] = DEFAULT_CAMERAS,
+        sim_state: bool = False,
+        extra_cameras: Sequence[CameraSpec] = (),
+        max_steps: int | None = None,
+        layout_seed: int = 0,
+        init_states: np.ndarray | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.problem = task if isinstance(task, Problem) else catalog.load(task)
+        self.scene = TabletopScene(self.problem, cameras=extra_cameras, layout_seed=layout_seed)
+        self.model: mujoco.MjModel = self.scene.sim.model._model
+        self.data: mujoco.MjData = self.scene.sim.data._data
+        self.image_size = image_size
+        self.cameras = tuple(cameras)
+        known = {s.name for s in self.scene.camera_specs} | set(CAMERA_ALIASES)
+        unknown = [c for c in self.cameras if c not in known]
+        if unknown:
+            raise ValueError(f"unknown cameras {unknown}; this scene has {sorted(known)}")
+        self.with_sim_state = sim_state
+        self.max_steps = max_steps
+        self.init_states = init_states
+        self.render_mode = render_mode
+        self._renderer: CameraRenderer | None = None
+        self._state_size = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        self._steps = 0
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(7,), dtype=np.float32)
+        image = spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8)
+        obs: dict[str, spaces.Space] = {c: image for c in self.cameras}
+        obs["state"] = spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
+        if sim_state:
+            obs["sim_state"] = spaces.Box(-np.inf, np.inf, shape=(self._state_size,))
+        self.observation_space = spaces.Dict(obs)
+
+    # -- state -----------------------------------------------------------------
+
+    def get_state(self) -> np.ndarray:
+        """The flattened MuJoCo integration state (time, qpos, qvel, act, warm start, ...)."""
+        out = np.empty(self._state_size)
+        mujoco.mj_getState(self.model, self.data, out, STATE_SPEC)
+        return out
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from ``get_state`` exactly, then recompute derived quantities."""
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (self._state_size,):
+            raise ValueError(
+                f"state has shape {state.shape}; this model's states have ({self._state_size},)"
+            )
+        mujoco.mj_setState(self.model, self.data, state, STATE_SPEC)
+        mujoco.mj_forward(self.model, self.data)
+        self.scene.refresh_visuals()
+
+    @property
+    def model_hash(self) -> str:
+        """sha256 of the compiled model (install-specific paths removed)."""
+        return self.scene.model_hash
+
+    # -- gymnasium API ---------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """New episode: sample the :init predicates, or restore ``options["init_state"]``.
+
+        ``init_state`` is an index into ``init_states`` or a flattened state.
+        """
+        super().reset(seed=seed)
+        self.scene.placement_rng = self.np_random
+        self.scene.reset()
+        init = (options or {}).get("init_state")
+        if init is not None:
+            self.set_state(self._init_state(init))
+        self.scene.refresh_visuals()
+        self._steps = 0
+        obs = self._observe(self._proprio())
+        return obs, {**self.scene.evaluate(), "model_hash": self.model_hash}
+
+    def _init_state(self, init: int | np.ndarray) -> np.ndarray:
+        if isinstance(init, (int, np.integer)):
+            if self.init_states is None:
+                raise ValueError("init_state given as an index but this env has no init_states")
+            return self.init_states[int(init) % len(self.init_states)]
+        return np.asarray(init, dtype=np.float64)
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """One 20 Hz control step; ``terminated`` when the goal holds."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (7,):
+            raise ValueError(f"action must have shape (7,), got {a.shape}")
+        raw, _, _, _ = self.scene.step(a)
+        self._steps += 1
+        info = self.scene.evaluate()
+        success = info["success"]
+        truncated = self.max_steps is not None and self._steps >= self.max_steps
+        return self._observe(raw), float(success), success, truncated, info
+
+    def _proprio(self) -> dict[str, np.ndarray]:
+        return self.scene._get_observations(force_update=True)
+
+    def _observe(self, raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        state = np.concatenate(
+            [raw["robot0_eef_pos"], quat2axisangle(raw["robot0_eef_quat"]), raw["robot0_gripper_qpos"]]
+        )
+        obs = self.render_cameras(self.cameras) if self.cameras else {}
+        obs["state"] = state
+        if self.with_sim_state:
+            obs["sim_state"] = self.get_state()
+        return obs
+
+    def render_cameras(self, cameras: Sequence[str], size: int | None = None) -> dict[str, np.ndarray]:
+        """Images of the named cameras at the current state."""
+        if self._renderer is None:
+            self._renderer = CameraRenderer(self.model)
+        names = [CAMERA_ALIASES.get(c, c) for c in cameras]
+        images = self._renderer.render(self.data, names, size or self.image_size)
+        return {c: images[n] for c, n in zip(cameras, names, strict=True)}
+
+    def render(self) -> np.ndarray | None:
+        """The agent view, when ``render_mode="rgb_array"``."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.render_cameras(("agentview",))["agentview"]
+
+    def evaluate(self) -> dict[str, bool]:
+        """Success and each sub-goal at the current state."""
+        return self.scene.evaluate()
+
+    def close(self) -> None:
+        """Free the GL contexts and the simulation."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.scene.close()
+
+
+def make(task: str | Path | Problem, **options: Any) -> OccEnv:
+    """An ``OccEnv`` for a task id, a ``.bddl`` path or a Problem (options: see OccEnv)."""
+    return OccEnv(task, **options)
+
+
+def register_envs() -> None:
+    """Register ``occbench/<task_id>-v0`` for every shipped task with gymnasium."""
+    for task_id in catalog.task_files():
+        env_id = f"occbench/{task_id}-v0"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point="occbench.env:OccEnv", kwargs={"task": task_id})

@@ -1,0 +1,244 @@
+"""Wooden furniture fixtures: the three-drawer cabinet and the wine rack.
+
+Fronts face local +x. A drawer's slide joint has axis -x, so a negative joint
+value moves the drawer out through the front; its ``ref`` is 0.0025, inside
+LIBERO's closed range, so a freshly reset cabinet reads closed.
+"""
+
+from __future__ import annotations
+
+from occbench.objects.base import Articulation, ObjectInfo
+from occbench.objects.builtin.mjcf import Category, Mjcf, fmt
+
+WOOD = (0.50, 0.31, 0.15, 1)
+WOOD_FRONT = (0.66, 0.44, 0.23, 1)
+WOOD_LIGHT = (0.74, 0.55, 0.32, 1)
+HANDLE_METAL = (0.12, 0.12, 0.13, 1)
+
+CAB_DEPTH = 0.22
+CAB_WIDTH = 0.30
+CAB_HEIGHT = 0.34
+CAB_SIDE = 0.012
+CAB_BACK = 0.01
+CAB_PLINTH = 0.02
+CAB_TOP = 0.015
+CAB_DIVIDER = 0.01
+DRAWERS = ("bottom", "middle", "top")
+COMPARTMENT = (CAB_HEIGHT - CAB_PLINTH - CAB_TOP - 2 * CAB_DIVIDER) / 3
+GAP = 0.003
+HANDLE_X = CAB_DEPTH / 2 + 0.035
+"""x of the handle bar's axis: 35 mm proud of the drawer fronts."""
+DRAWER_TRAVEL = (-0.18, 0.01)
+DRAWER_REF = 0.0025
+
+
+def _drawer(m: Mjcf, level: str, z0: float) -> None:
+    """One drawer body: front panel, hollow tray, handle bar and its region site."""
+    hx, hy = CAB_DEPTH / 2, CAB_WIDTH / 2 - CAB_SIDE - GAP
+    back = -hx + CAB_BACK + 0.012
+    body = m.body(m.obj, f"{level}_drawer", (0, 0, z0))
+    m.joint(
+        body,
+        f"{level}_drawer_joint",
+        "slide",
+        (-1, 0, 0),
+        range=fmt(DRAWER_TRAVEL),
+        ref=f"{DRAWER_REF}",
+        damping="8",
+        frictionloss="0.3",
+        armature="0.02",
+    )
+    front = hx - 0.012
+    m.box(
+        body,
+        f"{level}_drawer_front",
+        (front, -hy, GAP),
+        (hx, hy, COMPARTMENT - GAP),
+        WOOD_FRONT,
+        0.12,
+    )
+    m.box(body, f"{level}_drawer_floor", (back, -hy, 0.004), (front, hy, 0.010), WOOD, 0.08)
+    wall, top = 0.006, 0.065
+    for side, sign in (("left", -1), ("right", 1)):
+        y_in, y_out = sign * (hy - wall), sign * hy
+        m.box(
+            body,
+            f"{level}_drawer_{side}",
+            (back, min(y_in, y_out), 0.010),
+            (front, max(y_in, y_out), top),
+            WOOD,
+            0.04,
+        )
+    m.box(
+        body,
+        f"{level}_drawer_back",
+        (back, -hy + wall, 0.010),
+        (back + wall, hy - wall, top),
+        WOOD,
+        0.03,
+    )
+    zh = COMPARTMENT / 2
+    for side, sign in (("left", -1), ("right", 1)):
+        m.box(
+            body,
+            f"{level}_drawer_post_{side}",
+            (hx, sign * 0.05 - 0.005, zh - 0.006),
+            (HANDLE_X, sign * 0.05 + 0.005, zh + 0.006),
+            HANDLE_METAL,
+            0.01,
+        )
+    m.geom(
+        body,
+        f"{level}_drawer_handle",
+        "capsule",
+        (0.007,),
+        HANDLE_METAL,
+        0.02,
+        fromto=fmt((HANDLE_X, -0.058, zh, HANDLE_X, 0.058, zh)),
+    )
+    m.region(
+        body, f"{level}_region", (back + wall, -hy + wall, 0.005), (front, hy - wall, top + 0.02)
+    )
+
+
+def wooden_cabinet() -> str:
+    """The brown cabinet: plinth, sides, back, top, two dividers and three drawers."""
+    m = Mjcf("wooden_cabinet")
+    hx, hy, h = CAB_DEPTH / 2, CAB_WIDTH / 2, CAB_HEIGHT
+    y_in = hy - CAB_SIDE
+    m.box(m.obj, "plinth", (-hx, -hy, 0), (hx, hy, CAB_PLINTH), WOOD, 1.0)
+    m.box(m.obj, "top", (-hx, -hy, h - CAB_TOP), (hx, hy, h), WOOD, 0.8)
+    m.box(m.obj, "side_left", (-hx, -hy, CAB_PLINTH), (hx, -y_in, h - CAB_TOP), WOOD, 0.7)
+    m.box(m.obj, "side_right", (-hx, y_in, CAB_PLINTH), (hx, hy, h - CAB_TOP), WOOD, 0.7)
+    m.box(m.obj, "back", (-hx, -y_in, CAB_PLINTH), (-hx + CAB_BACK, y_in, h - CAB_TOP), WOOD, 0.6)
+    z = CAB_PLINTH
+    for i, level in enumerate(DRAWERS):
+        _drawer(m, level, z)
+        z += COMPARTMENT
+        if i < len(DRAWERS) - 1:
+            m.box(
+                m.obj,
+                f"divider_{i}",
+                (-hx + CAB_BACK, -y_in, z),
+                (hx, y_in, z + CAB_DIVIDER),
+                WOOD,
+                0.3,
+            )
+            z += CAB_DIVIDER
+    m.region(
+        m.obj, "top_side", (-hx + 0.01, -hy + 0.01, h - 0.02), (hx - 0.01, hy - 0.01, h)
+    )
+    return m.xml(CAB_HEIGHT, 0.215)
+
+
+def _drawer_articulation(level: str) -> Articulation:
+    return Articulation(
+        joint=f"{level}_drawer_joint",
+        kind="open",
+        on_range=(-0.16, -0.14),
+        off_range=(0.0, 0.005),
+        on_below=True,
+        on_threshold=-0.14,
+        off_threshold=0.0,
+        sites=(f"{level}_region",),
+    )
+
+
+RACK_DEPTH = 0.25
+RACK_WIDTH = 0.25
+RACK_RAIL_TOP = 0.15
+RACK_HEIGHT = 0.165
+
+
+def wine_rack() -> str:
+    """The wine rack: a wooden frame with X-braced sides, two bottle slots per level.
+
+    A bottle lies on top across the front and back top rails, between the corner
+    posts and the centre pegs; ``top_region`` is the volume above the top rails.
+    """
+    m = Mjcf("wine_rack")
+    px, py = RACK_DEPTH / 2 - 0.01, RACK_WIDTH / 2 - 0.01
+    for ix, sx in (("front", 1), ("back", -1)):
+        for iy, sy in (("left", -1), ("right", 1)):
+            x, y = sx * px, sy * py
+            m.box(
+                m.obj,
+                f"post_{ix}_{iy}",
+                (x - 0.01, y - 0.01, 0),
+                (x + 0.01, y + 0.01, RACK_HEIGHT),
+                WOOD_LIGHT,
+                0.15,
+            )
+        x = sx * px
+        for level, zc in (("base", 0.01), ("low", 0.045), ("top", RACK_RAIL_TOP - 0.01)):
+            m.box(
+                m.obj,
+                f"rail_{ix}_{level}",
+                (x - 0.01, -py + 0.01, zc - 0.01),
+                (x + 0.01, py - 0.01, zc + 0.01),
+                WOOD,
+                0.1,
+            )
+            if level != "base":
+                m.box(
+                    m.obj,
+                    f"peg_{ix}_{level}",
+                    (x - 0.01, -0.005, zc + 0.01),
+                    (x + 0.01, 0.005, zc + 0.024),
+                    WOOD_LIGHT,
+                    0.01,
+                )
+    for iy, sy in (("left", -1), ("right", 1)):
+        y = sy * py
+        for level, zc in (("base", 0.01), ("top", RACK_RAIL_TOP - 0.01)):
+            m.box(
+                m.obj,
+                f"side_{iy}_{level}",
+                (-px + 0.01, y - 0.01, zc - 0.01),
+                (px - 0.01, y + 0.01, zc + 0.01),
+                WOOD,
+                0.1,
+            )
+        for i, (z_a, z_b) in enumerate(((0.02, 0.13), (0.13, 0.02))):
+            m.geom(
+                m.obj,
+                f"brace_{iy}_{i}",
+                "box",
+                (0.006, 0.005),
+                WOOD_LIGHT,
+                0.04,
+                fromto=fmt((-px + 0.01, y, z_a, px - 0.01, y, z_b)),
+            )
+    m.region(
+        m.obj, "top_region", (-0.20, -py, RACK_RAIL_TOP - 0.02), (0.20, py, RACK_RAIL_TOP)
+    )
+    return m.xml(RACK_HEIGHT, 0.18)
+
+
+CATEGORIES: dict[str, Category] = {
+    "wooden_cabinet": Category(
+        ObjectInfo(
+            "wooden_cabinet",
+            sites=("top_side", "top_region", "middle_region", "bottom_region"),
+            articulations=tuple(
+                _drawer_articulation(level) for level in ("top", "middle", "bottom")
+            ),
+            parts={
+                f"{level}_drawer": (f"{level}_drawer",) for level in ("top", "middle", "bottom")
+            },
+            footprint=(HANDLE_X + 0.007, CAB_WIDTH / 2),
+            height=CAB_HEIGHT,
+        ),
+        wooden_cabinet,
+    ),
+    "wine_rack": Category(
+        ObjectInfo(
+            "wine_rack",
+            sites=("top_region",),
+            footprint=(RACK_DEPTH / 2, RACK_WIDTH / 2),
+            height=RACK_HEIGHT,
+        ),
+        wine_rack,
+    ),
+}
+"""The categories this module builds."""

@@ -1,0 +1,130 @@
+"""Names of a compiled scene resolved to MuJoCo ids, once, so predicates are array lookups.
+
+The index is plain data about the model; it holds no simulator state. Predicates
+take it together with ``MjModel``/``MjData``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from occbench.bddl import Region
+from occbench.objects.base import Articulation, ObjectInfo
+
+TABLE_TOP_Z = 0.90
+
+
+class SceneError(ValueError):
+    """A scene that cannot be built from its problem."""
+
+
+@dataclass(frozen=True)
+class InstanceIndex:
+    """One object instance (or the workspace table) in the compiled model.
+
+    Attributes:
+        name: the BDDL instance name.
+        category: its BDDL category.
+        fixture: True for fixtures (no free joint).
+        ordinal: the number that ``SceneIndex.geom_owner`` uses for it.
+        root_body: id of its root body; its origin is the object's position.
+        bodies: ids of every body in its subtree.
+        free_qpos: qpos address of its free joint, or -1.
+        free_qvel: dof address of its free joint, or -1.
+        info: the library's facts about the category (None for the table).
+    """
+
+    name: str
+    category: str
+    fixture: bool
+    ordinal: int
+    root_body: int
+    bodies: tuple[int, ...]
+    free_qpos: int = -1
+    free_qvel: int = -1
+    info: ObjectInfo | None = None
+
+
+@dataclass(frozen=True)
+class SiteIndex:
+    """A region that is a site inside an object: ``<instance>_<site>``."""
+
+    key: str
+    site_id: int
+    owner: str
+    site: str
+
+
+@dataclass(frozen=True)
+class JointIndex:
+    """An articulated joint with its predicate thresholds."""
+
+    owner: str
+    articulation: Articulation
+    qpos: int
+
+
+@dataclass(frozen=True)
+class SceneIndex:
+    """Everything predicates and placement need to find by name."""
+
+    instances: Mapping[str, InstanceIndex]
+    geom_owner: np.ndarray
+    sites: Mapping[str, SiteIndex]
+    joints: tuple[JointIndex, ...]
+    table_regions: Mapping[str, Region]
+    workspace: str
+    aliases: Mapping[str, str] = field(default_factory=dict)
+
+    def instance(self, name: str) -> InstanceIndex:
+        """The instance called ``name`` (workspace aliases such as ``main_table`` included)."""
+        name = self.aliases.get(name, name)
+        try:
+            return self.instances[name]
+        except KeyError:
+            raise SceneError(f"no object instance named {name!r} in the scene") from None
+
+    def joints_of(self, name: str, kind: str) -> tuple[JointIndex, ...]:
+        """Joints of ``kind`` an articulation predicate on ``name`` reads.
+
+        ``name`` is an instance (all its joints of that kind) or a site key such as
+        ``wooden_cabinet_1_bottom_region`` (only the joint holding that site).
+        """
+        if name in self.sites:
+            site = self.sites[name]
+            found = tuple(
+                j
+                for j in self.joints
+                if j.owner == site.owner
+                and j.articulation.kind == kind
+                and site.site in j.articulation.sites
+            )
+        else:
+            owner = self.instance(name).name
+            found = tuple(
+                j for j in self.joints if j.owner == owner and j.articulation.kind == kind
+            )
+        if not found:
+            raise SceneError(f"{name!r} has no {kind!r} articulation")
+        return found
+
+
+def subtree_bodies(model: mujoco.MjModel, root: int) -> tuple[int, ...]:
+    """Ids of ``root`` and every body below it."""
+    bodies = [root]
+    for b in range(root + 1, model.nbody):
+        if model.body_parentid[b] in bodies:
+            bodies.append(b)
+    return tuple(bodies)
+
+
+def name2id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    """A MuJoCo id by name, with a SceneError that names what is missing."""
+    i = mujoco.mj_name2id(model, kind, name)
+    if i < 0:
+        raise SceneError(f"the compiled model has no {kind.name[6:].lower()} named {name!r}")
+    return int(i)

@@ -1,0 +1,97 @@
+"""Collision-free sampling of object poses inside BDDL regions.
+
+Footprints are axis-aligned boxes in the table plane (a rotated footprint is
+replaced by its bounding box); a pose is kept when its box overlaps no box placed
+before it. Sampling draws only from the generator it is given, so a seed fixes
+the layout.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from occbench.bddl import Region
+
+MAX_TRIES = 1000
+CLEARANCE = 0.01  # metres kept free between footprints
+
+
+class PlacementError(RuntimeError):
+    """An object that cannot be placed in its region without collision."""
+
+    def __init__(self, instance: str, region: str, tries: int) -> None:
+        super().__init__(
+            f"cannot place {instance!r} in region {region!r} without collision after "
+            f"{tries} tries: widen the region's :ranges or move what overlaps it"
+        )
+        self.instance = instance
+        self.region = region
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """An axis-aligned box in the table plane: centre and half-extents, metres."""
+
+    x: float
+    y: float
+    hx: float
+    hy: float
+
+    def overlaps(self, other: Footprint, clearance: float = CLEARANCE) -> bool:
+        """True when the two boxes, each grown by half the clearance, intersect."""
+        return (
+            abs(self.x - other.x) < self.hx + other.hx + clearance
+            and abs(self.y - other.y) < self.hy + other.hy + clearance
+        )
+
+
+def rotated_half_extents(hx: float, hy: float, yaw: float) -> tuple[float, float]:
+    """Half-extents of the axis-aligned box around a footprint turned by ``yaw``."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    return hx * c + hy * s, hx * s + hy * c
+
+
+def sample_in_region(
+    region: Region,
+    rng: np.random.Generator,
+    origin: Sequence[float] = (0.0, 0.0),
+) -> tuple[float, float, float]:
+    """One (x, y, yaw) drawn uniformly from a region's ranges (area-weighted) and yaw ranges."""
+    ranges = np.asarray(region.ranges, dtype=float).reshape(-1, 4)
+    areas = np.maximum((ranges[:, 2] - ranges[:, 0]) * (ranges[:, 3] - ranges[:, 1]), 1e-12)
+    xmin, ymin, xmax, ymax = ranges[rng.choice(len(ranges), p=areas / areas.sum())]
+    x = origin[0] + rng.uniform(xmin, xmax)
+    y = origin[1] + rng.uniform(ymin, ymax)
+    yaw = 0.0
+    if region.yaw_rotation:
+        lo, hi = region.yaw_rotation[rng.integers(len(region.yaw_rotation))]
+        yaw = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+    return float(x), float(y), yaw
+
+
+def place(
+    instance: str,
+    region: Region,
+    half_extents: tuple[float, float],
+    occupied: list[Footprint],
+    rng: np.random.Generator,
+    *,
+    origin: Sequence[float] = (0.0, 0.0),
+    use_yaw: bool = True,
+    tries: int = MAX_TRIES,
+) -> tuple[float, float, float]:
+    """Sample a collision-free (x, y, yaw) for ``instance``; record its footprint in ``occupied``."""
+    for _ in range(tries):
+        x, y, yaw = sample_in_region(region, rng, origin)
+        if not use_yaw:
+            yaw = 0.0
+        hx, hy = rotated_half_extents(*half_extents, yaw)
+        box = Footprint(x, y, hx, hy)
+        if not any(box.overlaps(o) for o in occupied):
+            occupied.append(box)
+            return x, y, yaw
+    raise PlacementError(instance, region.key, tries)

@@ -1,0 +1,341 @@
+"""Problem -> a robosuite 1.5 scene: LIBERO's kitchen table, a mounted Panda, objects, cameras.
+
+Fixtures are placed once, when the model is built, from a layout seed (so the
+compiled model and its hash are fixed for a task); movable objects and
+articulations are drawn at every reset from the scene's placement generator.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from collections.abc import Sequence
+from importlib import resources
+from typing import Any
+
+import mujoco
+import numpy as np
+from robosuite.controllers import load_composite_controller_config
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import Arena
+from robosuite.models.objects import MujocoObject
+from robosuite.models.tasks import ManipulationTask
+
+from occbench.bddl import Predicate, Problem
+from occbench.objects import registry
+from occbench.objects.base import ObjectProvider
+from occbench.scene import placement
+from occbench.scene.cameras import AGENTVIEW, CameraSpec
+from occbench.scene.index import (
+    TABLE_TOP_Z,
+    InstanceIndex,
+    JointIndex,
+    SceneError,
+    SceneIndex,
+    SiteIndex,
+    name2id,
+    subtree_bodies,
+)
+
+TABLE_FULL_SIZE = (1.0, 1.2, 0.05)
+WORKSPACE_NAMES = frozenset(
+    {"kitchen_table", "main_table", "living_room_table", "study_table", "coffee_table", "table"}
+)
+WRIST_CAMERA = "robot0_eye_in_hand"
+ARTICULATION_PREDICATES = {
+    "Open": ("open", True),
+    "Close": ("open", False),
+    "TurnOn": ("turn", True),
+    "TurnOff": ("turn", False),
+}
+DROP_HEIGHT = 0.002  # movables start this far above their support and settle
+
+
+class KitchenTableArena(Arena):
+    """occbench's kitchen tabletop arena (assets/kitchen_table.xml)."""
+
+    def __init__(self) -> None:
+        path = resources.files("occbench.scene") / "assets" / "kitchen_table.xml"
+        super().__init__(str(path))
+
+
+def is_workspace(name: str, category: str) -> bool:
+    """True for the table the task happens on: it is the arena, not an object."""
+    return name in WORKSPACE_NAMES or category in WORKSPACE_NAMES
+
+
+def model_hash(xml: str) -> str:
+    """sha256 of a model's XML with install-specific file paths reduced to file names."""
+    normal = re.sub(r'(file|meshdir|texturedir|assetdir)="[^"]*?([^/"]*)"', r'\1="\2"', xml)
+    return hashlib.sha256(normal.encode()).hexdigest()
+
+
+class TabletopScene(ManipulationEnv):
+    """A BDDL problem realised as a robosuite manipulation environment.
+
+    Args:
+        problem: the parsed task file.
+        cameras: extra fixed cameras added to the model (the ring, for example).
+        layout_seed: seed of the fixture layout; part of the model's identity.
+        provider: force one object provider by name (default: the first that
+            knows each category).
+        **kwargs: passed to robosuite's ``ManipulationEnv``.
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        *,
+        cameras: Sequence[CameraSpec] = (),
+        layout_seed: int = 0,
+        provider: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        self.problem = problem
+        self.camera_specs = (AGENTVIEW, *cameras)
+        self.layout_seed = layout_seed
+        self.placement_rng = np.random.default_rng(0)
+        self._provider_name = provider
+        self._objects: dict[str, tuple[MujocoObject, ObjectProvider, str, bool]] = {}
+        self._fixture_footprints: list[placement.Footprint] = []
+        self.index: SceneIndex | None = None
+        options: dict[str, Any] = dict(
+            robots="Panda",
+            controller_configs=load_composite_controller_config(robot="Panda"),
+            use_camera_obs=False,
+            has_renderer=False,
+            has_offscreen_renderer=False,
+            render_camera=None,
+            hard_reset=False,
+            ignore_done=True,
+            control_freq=20,
+            horizon=10**9,
+        )
+        options.update(kwargs)
+        super().__init__(**options)
+
+    # -- model -----------------------------------------------------------------
+
+    def _load_model(self) -> None:
+        super()._load_model()
+        robot = self.robots[0].robot_model
+        robot.set_base_xpos(robot.base_xpos_offset["table"](TABLE_FULL_SIZE[0]))
+        arena = KitchenTableArena()
+        arena.set_origin([0, 0, 0])
+        rng = np.random.default_rng(self.layout_seed)
+        self._objects.clear()
+        self._fixture_footprints = []
+        for decl in self.problem.declarations:
+            if is_workspace(decl.name, decl.category):
+                continue
+            provider = registry.find(decl.category, self._provider_name)
+            obj = provider.build(decl.category, decl.name, fixture=decl.fixture)
+            self._objects[decl.name] = (obj, provider, decl.category, decl.fixture)
+            if decl.fixture:
+                self._place_fixture(decl.name, obj, provider, decl.category, rng)
+        task = ManipulationTask(
+            mujoco_arena=arena,
+            mujoco_robots=[r.robot_model for r in self.robots],
+            mujoco_objects=[o for o, *_ in self._objects.values()],
+        )
+        for spec in self.camera_specs:
+            task.worldbody.append(spec.mjcf())
+        visual = task.root.find("visual")
+        quality = visual.find("quality")
+        if quality is None:
+            quality = visual.makeelement("quality", {})
+            visual.append(quality)
+        quality.set("offsamples", "0")  # llvmpipe: multisampling costs more than it shows
+        quality.set("shadowsize", "0")
+        self.model = task
+
+    def _init_predicate(self, name: str, kinds: Sequence[str]) -> Predicate | None:
+        for p in self.problem.init:
+            if p.name in kinds and p.args and p.args[0] == name:
+                return p
+        return None
+
+    def _place_fixture(
+        self,
+        name: str,
+        obj: MujocoObject,
+        provider: ObjectProvider,
+        category: str,
+        rng: np.random.Generator,
+    ) -> None:
+        pred = self._init_predicate(name, ("On",))
+        if pred is None:
+            raise SceneError(f"fixture {name!r} has no (On {name} <table region>) in :init")
+        region = self._table_region(pred.args[1], name)
+        info = provider.info(category)
+        x, y, yaw = placement.place(name, region, info.footprint, self._fixture_footprints, rng)
+        obj.set_pos([x, y, TABLE_TOP_Z - float(obj.bottom_offset[2])])
+        obj.set_euler([0.0, 0.0, yaw])
+
+    def _table_region(self, key: str, instance: str):
+        try:
+            region = self.problem.region(key)
+        except Exception:
+            raise SceneError(f"{instance!r} is placed on {key!r}, which is not a declared region") from None
+        if region.is_site or not is_workspace(region.target, region.target):
+            raise SceneError(f"{instance!r}: region {key!r} is not a table region")
+        return region
+
+    def _initialize_sim(self, xml_string: str | None = None) -> None:
+        xml = xml_string or self.model.get_xml()
+        for processor in self._xml_processors:
+            xml = processor(xml)
+        self.model_xml = xml
+        self.model_hash = model_hash(xml)
+        super()._initialize_sim(xml)
+
+    # -- references ------------------------------------------------------------
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        self.index = self._build_index(self.sim.model._model)
+
+    def _build_index(self, m: mujoco.MjModel) -> SceneIndex:
+        owner = np.full(m.ngeom, -1, dtype=np.int64)
+        instances: dict[str, InstanceIndex] = {}
+        workspace = next(
+            (d.name for d in self.problem.fixtures if is_workspace(d.name, d.category)),
+            "kitchen_table",
+        )
+        table = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "kitchen_table")
+        instances[workspace] = InstanceIndex(
+            workspace, "table", True, 0, table, subtree_bodies(m, table)
+        )
+        sites: dict[str, SiteIndex] = {}
+        joints: list[JointIndex] = []
+        for ordinal, (name, (obj, provider, category, fixture)) in enumerate(
+            self._objects.items(), start=1
+        ):
+            root = name2id(m, mujoco.mjtObj.mjOBJ_BODY, obj.root_body)
+            free_q = free_v = -1
+            if not fixture:
+                j = name2id(m, mujoco.mjtObj.mjOBJ_JOINT, obj.joints[0])
+                free_q, free_v = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+            info = provider.info(category)
+            instances[name] = InstanceIndex(
+                name, category, fixture, ordinal, root, subtree_bodies(m, root), free_q, free_v, info
+            )
+            for site in info.sites:
+                key = f"{name}_{site}"
+                sites[key] = SiteIndex(key, name2id(m, mujoco.mjtObj.mjOBJ_SITE, key), name, site)
+            for art in info.articulations:
+                j = name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{name}_{art.joint}")
+                joints.append(JointIndex(name, art, int(m.jnt_qposadr[j])))
+        body_owner = np.full(m.nbody, -1, dtype=np.int64)
+        for inst in instances.values():
+            body_owner[list(inst.bodies)] = inst.ordinal
+        owner[:] = body_owner[m.geom_bodyid]
+        table_regions = {
+            r.key: r
+            for r in self.problem.regions
+            if not r.is_site and is_workspace(r.target, r.target)
+        }
+        aliases = {n: workspace for n in WORKSPACE_NAMES | {"kitchen_table"} if n != workspace}
+        return SceneIndex(instances, owner, sites, tuple(joints), table_regions, workspace, aliases)
+
+    # -- reset -----------------------------------------------------------------
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        self._sample_init_state(self.placement_rng)
+
+    def _sample_init_state(self, rng: np.random.Generator) -> None:
+        """Realise the :init predicates: articulations first, then object poses."""
+        assert self.index is not None
+        m, d = self.sim.model._model, self.sim.data._data
+        for p in self.problem.init:
+            if p.name in ARTICULATION_PREDICATES:
+                kind, want_on = ARTICULATION_PREDICATES[p.name]
+                for j in self.index.joints_of(p.args[0], kind):
+                    lo, hi = j.articulation.on_range if want_on else j.articulation.off_range
+                    d.qpos[j.qpos] = rng.uniform(lo, hi)
+        mujoco.mj_forward(m, d)
+        occupied = list(self._fixture_footprints)
+        placed: set[str] = set()
+        pending = [
+            p
+            for p in self.problem.init
+            if p.name in ("On", "In") and not self.index.instance(p.args[0]).fixture
+        ]
+        while pending:
+            ready = [p for p in pending if self._support_ready(p.args[1], placed)]
+            if not ready:
+                raise SceneError(
+                    "circular placement in :init: " + ", ".join(str(p) for p in pending)
+                )
+            for p in ready:
+                self._place_movable(p, occupied, rng, m, d)
+                placed.add(p.args[0])
+                pending.remove(p)
+                mujoco.mj_forward(m, d)
+
+    def _support_ready(self, support: str, placed: set[str]) -> bool:
+        assert self.index is not None
+        if support in self.index.table_regions:
+            return True
+        owner = self.index.sites[support].owner if support in self.index.sites else support
+        inst = self.index.instance(owner)
+        return inst.fixture or inst.name in placed
+
+    def _place_movable(
+        self,
+        p: Predicate,
+        occupied: list[placement.Footprint],
+        rng: np.random.Generator,
+        m: mujoco.MjModel,
+        d: mujoco.MjData,
+    ) -> None:
+        assert self.index is not None
+        name, support = p.args
+        inst = self.index.instance(name)
+        assert inst.info is not None
+        yaw = 0.0
+        if support in self.index.table_regions:
+            region = self.index.table_regions[support]
+            x, y, yaw = placement.place(name, region, inst.info.footprint, occupied, rng)
+            z = TABLE_TOP_Z
+        elif support in self.index.sites:
+            site = self.index.sites[support]
+            x, y, zc = d.site_xpos[site.site_id]
+            half_z = m.site_size[site.site_id][2]
+            z = zc - half_z if p.name == "In" else zc + half_z
+        else:
+            base = self.index.instance(support)
+            x, y, zb = d.xpos[base.root_body]
+            z = zb + (base.info.height if base.info else 0.0)
+        quat = np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
+        d.qpos[inst.free_qpos : inst.free_qpos + 7] = [x, y, z + DROP_HEIGHT, *quat]
+        d.qvel[inst.free_qvel : inst.free_qvel + 6] = 0.0
+
+    # -- robosuite hooks -------------------------------------------------------
+
+    def reward(self, action: np.ndarray | None = None) -> float:
+        """1.0 when the goal holds, else 0.0 (occbench scores success, not reward)."""
+        return float(self._check_success())
+
+    def _check_success(self) -> bool:
+        return bool(self.evaluate()["success"])
+
+    def _post_action(self, action: np.ndarray) -> tuple[float, bool, dict]:
+        self.refresh_visuals()
+        return super()._post_action(action)
+
+    # -- occbench API ----------------------------------------------------------
+
+    def evaluate(self) -> dict[str, bool]:
+        """The goal's sub-goals and success (see occbench.predicates)."""
+        from occbench.predicates import evaluate
+
+        assert self.index is not None
+        return evaluate(self.index, self.sim.model._model, self.sim.data._data, self.problem.goal)
+
+    def refresh_visuals(self) -> None:
+        """Bring visual-only state (the stove's burner) in line with the physics."""
+        m, d = self.sim.model._model, self.sim.data._data
+        for name, (_, provider, category, _) in self._objects.items():
+            provider.refresh_visuals(category, name, m, d)

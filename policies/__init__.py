@@ -1,0 +1,1 @@
+"""Plug-in policies for occbench score (issue 4)."""

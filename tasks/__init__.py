@@ -1,0 +1,1 @@
+"""occbench's shipped task suites: one folder per suite, one .bddl file per task."""
