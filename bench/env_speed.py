@@ -1,4 +1,4 @@
-"""Env speed against its raw baselines, measured in the same run (report ratios: machines are noisy).
+"""Env speed against its raw baselines, measured in the same run (machines are noisy: ratios).
 
     .venv/bin/python bench/env_speed.py [--task scene2_bowl] [--steps 200] [--frames 200]
 
@@ -59,7 +59,9 @@ def bench_steps(task: str, steps: int) -> dict[str, float]:
             env.step(a)
         out[f"occbench_step_2cams_{size}_per_s"] = steps / (time.perf_counter() - t0)
         env.close()
-    out["step_overhead_ratio"] = out["robosuite_step_per_s"] / out["occbench_step_cameras_off_per_s"]
+    out["step_overhead_ratio"] = (
+        out["robosuite_step_per_s"] / out["occbench_step_cameras_off_per_s"]
+    )
     return out
 
 
@@ -92,8 +94,11 @@ def bench_frames(task: str, frames: int, size: int) -> dict[str, float]:
     base = (time.perf_counter() - t0) / (2 * (frames // 2)) * 1e3
     raw.close()
     env.close()
-    return {f"occbench_ms_per_frame_{size}": ours, f"raw_ms_per_frame_{size}": base,
-            f"render_cost_ratio_{size}": ours / base}
+    return {
+        f"occbench_ms_per_frame_{size}": ours,
+        f"raw_ms_per_frame_{size}": base,
+        f"render_cost_ratio_{size}": ours / base,
+    }
 
 
 def frame_ms_child(which: str, frames: int) -> float:
@@ -103,8 +108,13 @@ def frame_ms_child(which: str, frames: int) -> float:
     if which == "lift":
         import robosuite
 
-        env = robosuite.make("Lift", robots="Panda", has_renderer=False,
-                             has_offscreen_renderer=False, use_camera_obs=False)
+        env = robosuite.make(
+            "Lift",
+            robots="Panda",
+            has_renderer=False,
+            has_offscreen_renderer=False,
+            use_camera_obs=False,
+        )
         env.reset()
         model, data = env.sim.model._model, env.sim.data._data
         opt = mujoco.MjvOption()
@@ -135,7 +145,10 @@ def _subprocess_ms(which: str, frames: int, backend: str, threads: str | None) -
     cmd = [sys.executable, __file__, "--child", which, "--frames", str(frames)]
     res = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if res.returncode != 0:
-        print(f"  ({backend}, {which}) failed: {res.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+        print(
+            f"  ({backend}, {which}) failed: {res.stderr.strip().splitlines()[-1:]}",
+            file=sys.stderr,
+        )
         return None
     return float(res.stdout.strip().splitlines()[-1])
 

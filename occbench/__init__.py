@@ -1,7 +1,30 @@
 """occbench: occlusion-focused manipulation benchmark on LIBERO's BDDL dialect and robosuite 1.5."""
 
-from occbench import _gl
+from occbench import _gl, _logging
 
 _gl.configure()
+_logging.quiet_robosuite()
 
 __version__ = "0.1.0"
+
+
+def _register() -> None:
+    """``gymnasium.make("occbench/<task_id>-v0")`` for every shipped task (no env is built)."""
+    import gymnasium
+
+    from occbench import catalog
+
+    for task_id in catalog.task_files():
+        env_id = f"occbench/{task_id}-v0"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point="occbench.env:OccEnv", kwargs={"task": task_id})
+
+
+_register()
+
+
+def make(task, **options):  # type: ignore[no-untyped-def]
+    """An occbench env for a task id or ``.bddl`` path; see ``occbench.env.OccEnv``."""
+    from occbench.env import make as _make
+
+    return _make(task, **options)

@@ -133,3 +133,46 @@ def format_report(report: CheckReport) -> str:
 def check_paths(targets: list[str | Path], **kwargs: Any) -> list[CheckReport]:
     """``check`` for several targets."""
     return [check(str(t), **kwargs) for t in targets]
+
+
+def check_task(task: str | Path, steps: int = 10) -> None:
+    """Assert that a task builds into a well-formed env (the public checker tests run per task).
+
+    Checks: observations match the declared spaces, images are not blank, the goal
+    does not hold at reset, the model hash is stable across builds, state get/set
+    round-trips exactly, and stepping from a restored state repeats itself bit for bit.
+    """
+    from occbench.env import OccEnv
+
+    env = OccEnv(task, cameras=("agentview", "wrist"), sim_state=True)
+    try:
+        obs, info = env.reset(seed=0)
+        assert env.observation_space.contains(obs), "reset observation outside observation_space"
+        assert info["success"] is False, f"{task}: goal already holds at reset: {info}"
+        for cam in ("agentview", "wrist"):
+            assert obs[cam].std() > 5.0, f"{task}: {cam} image is blank"
+        hold = np.zeros(7)
+        hold[6] = -1.0
+        for _ in range(steps):
+            obs, reward, terminated, truncated, info = env.step(hold)
+        assert env.observation_space.contains(obs), "step observation outside observation_space"
+        assert not terminated and reward == 0.0, f"{task}: goal holds after {steps} idle steps"
+        state = env.get_state()
+        env.set_state(state)
+        assert np.array_equal(env.get_state(), state), "get_state/set_state does not round-trip"
+        rng = np.random.default_rng(0)
+        actions = rng.uniform(-1, 1, size=(5, 7))
+        first = [env.step(a)[0]["sim_state"] for a in actions]
+        env.set_state(state)
+        again = [env.step(a)[0]["sim_state"] for a in actions]
+        assert all(np.array_equal(a, b) for a, b in zip(first, again, strict=True)), (
+            f"{task}: stepping from a restored state is not deterministic"
+        )
+        model_hash = env.model_hash
+    finally:
+        env.close()
+    other = OccEnv(task, cameras=())
+    try:
+        assert other.model_hash == model_hash, f"{task}: model hash differs between builds"
+    finally:
+        other.close()

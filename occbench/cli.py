@@ -18,8 +18,16 @@ def _check(args: argparse.Namespace) -> int:
 
     reports = check_paths(args.targets, parse_only=args.parse_only)
     if args.json:
-        print(json.dumps([{"target": r.target, "ok": r.ok, "errors": r.errors, **r.summary}
-                          for r in reports], indent=2, default=str))
+        print(
+            json.dumps(
+                [
+                    {"target": r.target, "ok": r.ok, "errors": r.errors, **r.summary}
+                    for r in reports
+                ],
+                indent=2,
+                default=str,
+            )
+        )
     for r in reports:
         for line in r.errors:
             print(line, file=sys.stderr)
@@ -39,8 +47,15 @@ def _tasks(args: argparse.Namespace) -> int:
     rows = []
     for task_id, path in files.items():
         p = catalog.load(path)
-        rows.append({"id": task_id, "instruction": p.language, "bddl": str(path),
-                     "sha256": p.sha256, "sheet": p.sheet})
+        rows.append(
+            {
+                "id": task_id,
+                "instruction": p.language,
+                "bddl": str(path),
+                "sha256": p.sha256,
+                "sheet": p.sheet,
+            }
+        )
     if args.json:
         print(json.dumps(rows, indent=2))
     else:

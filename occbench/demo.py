@@ -33,8 +33,11 @@ def run_demo(out: str | Path, size: int = 128, steps: int = DEMO_STEPS) -> Path:
         rows.append(
             (
                 f"{task_id}: {env.problem.language}",
-                [("agentview t=0", first), (f"agentview t={steps}", obs["agentview"]),
-                 (f"wrist t={steps}", obs["wrist"])],
+                [
+                    ("agentview t=0", first),
+                    (f"agentview t={steps}", obs["agentview"]),
+                    (f"wrist t={steps}", obs["wrist"]),
+                ],
             )
         )
     sheet = contact_sheet(rows, Path(out) / "cameras.png", scale=2)

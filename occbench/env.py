@@ -83,7 +83,9 @@ class OccEnv(gymnasium.Env):
         obs: dict[str, spaces.Space] = {c: image for c in self.cameras}
         obs["state"] = spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
         if sim_state:
-            obs["sim_state"] = spaces.Box(-np.inf, np.inf, shape=(self._state_size,))
+            obs["sim_state"] = spaces.Box(
+                -np.inf, np.inf, shape=(self._state_size,), dtype=np.float64
+            )
         self.observation_space = spaces.Dict(obs)
 
     # -- state -----------------------------------------------------------------
@@ -103,6 +105,7 @@ class OccEnv(gymnasium.Env):
             )
         mujoco.mj_setState(self.model, self.data, state, STATE_SPEC)
         mujoco.mj_forward(self.model, self.data)
+        self.scene.restore_controller_state()
         self.scene.refresh_visuals()
 
     @property
@@ -156,7 +159,11 @@ class OccEnv(gymnasium.Env):
 
     def _observe(self, raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         state = np.concatenate(
-            [raw["robot0_eef_pos"], quat2axisangle(raw["robot0_eef_quat"]), raw["robot0_gripper_qpos"]]
+            [
+                raw["robot0_eef_pos"],
+                quat2axisangle(raw["robot0_eef_quat"]),
+                raw["robot0_gripper_qpos"],
+            ]
         )
         obs = self.render_cameras(self.cameras) if self.cameras else {}
         obs["state"] = state
@@ -164,7 +171,9 @@ class OccEnv(gymnasium.Env):
             obs["sim_state"] = self.get_state()
         return obs
 
-    def render_cameras(self, cameras: Sequence[str], size: int | None = None) -> dict[str, np.ndarray]:
+    def render_cameras(
+        self, cameras: Sequence[str], size: int | None = None
+    ) -> dict[str, np.ndarray]:
         """Images of the named cameras at the current state."""
         if self._renderer is None:
             self._renderer = CameraRenderer(self.model)
@@ -193,11 +202,3 @@ class OccEnv(gymnasium.Env):
 def make(task: str | Path | Problem, **options: Any) -> OccEnv:
     """An ``OccEnv`` for a task id, a ``.bddl`` path or a Problem (options: see OccEnv)."""
     return OccEnv(task, **options)
-
-
-def register_envs() -> None:
-    """Register ``occbench/<task_id>-v0`` for every shipped task with gymnasium."""
-    for task_id in catalog.task_files():
-        env_id = f"occbench/{task_id}-v0"
-        if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point="occbench.env:OccEnv", kwargs={"task": task_id})

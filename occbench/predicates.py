@@ -91,11 +91,16 @@ def on(ph: Physics, a: str, b: str) -> bool:
     if b in index.table_regions:
         ranges = np.asarray(index.table_regions[b].ranges, dtype=float).reshape(-1, 4)
         inside = (
-            (ranges[:, 0] < p[0]) & (p[0] < ranges[:, 2]) & (ranges[:, 1] < p[1]) & (p[1] < ranges[:, 3])
+            (ranges[:, 0] < p[0])
+            & (p[0] < ranges[:, 2])
+            & (ranges[:, 1] < p[1])
+            & (p[1] < ranges[:, 3])
         )
         dz = p[2] - TABLE_TOP_Z
-        return bool(inside.any()) and -ON_SITE_BELOW < dz < ON_SITE_ABOVE and ph.touching(
-            a, index.workspace
+        return (
+            bool(inside.any())
+            and -ON_SITE_BELOW < dz < ON_SITE_ABOVE
+            and ph.touching(a, index.workspace)
         )
     if b in index.sites:
         site = index.sites[b]

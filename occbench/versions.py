@@ -13,7 +13,15 @@ from pathlib import Path
 
 from occbench import _gl
 
-TRACKED = ("robosuite", "mujoco", "numpy", "torch", "lerobot", "gymnasium", "opencv-python-headless")
+TRACKED = (
+    "robosuite",
+    "mujoco",
+    "numpy",
+    "torch",
+    "lerobot",
+    "gymnasium",
+    "opencv-python-headless",
+)
 
 
 def pinned() -> dict[str, str]:

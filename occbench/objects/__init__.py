@@ -1,0 +1,1 @@
+"""Object libraries: the provider protocol, the registry of providers, the built-in library."""

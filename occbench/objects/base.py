@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
-
 from robosuite.models.objects import MujocoObject
 
 
@@ -108,9 +107,7 @@ class ObjectProvider(Protocol):
         """
         ...
 
-    def refresh_visuals(
-        self, category: str, instance: str, model: object, data: object
-    ) -> None:
+    def refresh_visuals(self, category: str, instance: str, model: object, data: object) -> None:
         """Update visual-only state from the physics (the stove's burner glow).
 
         ``model``/``data`` are ``mujoco.MjModel``/``mujoco.MjData``. Called after

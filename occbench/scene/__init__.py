@@ -1,0 +1,1 @@
+"""The scene: cameras, arena, placement, the robosuite environment, rendering."""

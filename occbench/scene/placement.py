@@ -84,7 +84,7 @@ def place(
     use_yaw: bool = True,
     tries: int = MAX_TRIES,
 ) -> tuple[float, float, float]:
-    """Sample a collision-free (x, y, yaw) for ``instance``; record its footprint in ``occupied``."""
+    """A collision-free (x, y, yaw) for ``instance``; its footprint is added to ``occupied``."""
     for _ in range(tries):
         x, y, yaw = sample_in_region(region, rng, origin)
         if not use_yaw:

@@ -49,6 +49,7 @@ ARTICULATION_PREDICATES = {
     "TurnOff": ("turn", False),
 }
 DROP_HEIGHT = 0.002  # movables start this far above their support and settle
+GRIPPER_STATE_SIZE = 2  # robosuite's PandaGripper.current_action
 
 
 class KitchenTableArena(Arena):
@@ -147,6 +148,10 @@ class TabletopScene(ManipulationEnv):
             visual.append(quality)
         quality.set("offsamples", "0")  # llvmpipe: multisampling costs more than it shows
         quality.set("shadowsize", "0")
+        # mjData.userdata carries the gripper's command ramp (robosuite keeps it in Python),
+        # so the flattened MuJoCo state is the whole state of the env.
+        size = task.root.find("size")
+        size.set("nuserdata", str(GRIPPER_STATE_SIZE))
         self.model = task
 
     def _init_predicate(self, name: str, kinds: Sequence[str]) -> Predicate | None:
@@ -176,7 +181,9 @@ class TabletopScene(ManipulationEnv):
         try:
             region = self.problem.region(key)
         except Exception:
-            raise SceneError(f"{instance!r} is placed on {key!r}, which is not a declared region") from None
+            raise SceneError(
+                f"{instance!r} is placed on {key!r}, which is not a declared region"
+            ) from None
         if region.is_site or not is_workspace(region.target, region.target):
             raise SceneError(f"{instance!r}: region {key!r} is not a table region")
         return region
@@ -218,7 +225,15 @@ class TabletopScene(ManipulationEnv):
                 free_q, free_v = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
             info = provider.info(category)
             instances[name] = InstanceIndex(
-                name, category, fixture, ordinal, root, subtree_bodies(m, root), free_q, free_v, info
+                name,
+                category,
+                fixture,
+                ordinal,
+                root,
+                subtree_bodies(m, root),
+                free_q,
+                free_v,
+                info,
             )
             for site in info.sites:
                 key = f"{name}_{site}"
@@ -243,6 +258,21 @@ class TabletopScene(ManipulationEnv):
     def _reset_internal(self) -> None:
         super()._reset_internal()
         self._sample_init_state(self.placement_rng)
+        self._save_controller_state()
+
+    def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        super()._pre_action(action, policy_step)
+        if policy_step:
+            self._save_controller_state()
+
+    def _save_controller_state(self) -> None:
+        gripper = self.robots[0].gripper["right"]
+        self.sim.data._data.userdata[:GRIPPER_STATE_SIZE] = gripper.current_action
+
+    def restore_controller_state(self) -> None:
+        """After a MuJoCo state is restored: put the gripper's command ramp back from userdata."""
+        gripper = self.robots[0].gripper["right"]
+        gripper.current_action = self.sim.data._data.userdata[:GRIPPER_STATE_SIZE].copy()
 
     def _sample_init_state(self, rng: np.random.Generator) -> None:
         """Realise the :init predicates: articulations first, then object poses."""

@@ -125,9 +125,7 @@ def wooden_cabinet() -> str:
                 0.3,
             )
             z += CAB_DIVIDER
-    m.region(
-        m.obj, "top_side", (-hx + 0.01, -hy + 0.01, h - 0.02), (hx - 0.01, hy - 0.01, h)
-    )
+    m.region(m.obj, "top_side", (-hx + 0.01, -hy + 0.01, h - 0.02), (hx - 0.01, hy - 0.01, h))
     return m.xml(CAB_HEIGHT, 0.215)
 
 
@@ -209,9 +207,7 @@ def wine_rack() -> str:
                 0.04,
                 fromto=fmt((-px + 0.01, y, z_a, px - 0.01, y, z_b)),
             )
-    m.region(
-        m.obj, "top_region", (-0.20, -py, RACK_RAIL_TOP - 0.02), (0.20, py, RACK_RAIL_TOP)
-    )
+    m.region(m.obj, "top_region", (-0.20, -py, RACK_RAIL_TOP - 0.02), (0.20, py, RACK_RAIL_TOP))
     return m.xml(RACK_HEIGHT, 0.18)
 
 

@@ -1,0 +1,22 @@
+"""Keep robosuite's import-time chatter (private-macro and optional-robot notices) off the console.
+
+A filter on robosuite's logger, installed before robosuite is imported, lets its
+warnings about real problems (level ERROR and above) through.
+"""
+
+from __future__ import annotations
+
+import logging
+
+ROBOSUITE_LOGGER = "robosuite_logs"
+
+
+def _errors_only(record: logging.LogRecord) -> bool:
+    return record.levelno >= logging.ERROR
+
+
+def quiet_robosuite() -> None:
+    """Drop robosuite's INFO and WARNING records (idempotent)."""
+    logger = logging.getLogger(ROBOSUITE_LOGGER)
+    if _errors_only not in logger.filters:
+        logger.addFilter(_errors_only)

@@ -1,0 +1,130 @@
+"""The env on every shipped task, determinism, state round trips, cameras, gymnasium."""
+
+import gymnasium
+import mujoco
+import numpy as np
+import pytest
+
+import occbench
+from occbench import catalog
+from occbench.check import check_task
+from occbench.env import OccEnv
+
+TASKS = sorted(catalog.task_files())
+HOLD = np.array([0, 0, 0, 0, 0, 0, -1.0])
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_check_task(task):
+    check_task(task)
+
+
+def test_same_seed_same_50_steps():
+    actions = np.random.default_rng(7).uniform(-1, 1, size=(50, 7))
+    states = []
+    for _ in range(2):
+        env = OccEnv(TASKS[0], cameras=())
+        env.reset(seed=123)
+        for a in actions:
+            env.step(a)
+        states.append(env.get_state())
+        env.close()
+    assert np.array_equal(states[0], states[1])
+
+
+def test_seed_changes_the_layout_of_movables_only():
+    env = OccEnv(TASKS[0], cameras=())
+    env.reset(seed=1)
+    a = env.data.qpos.copy()
+    hash_a = env.model_hash
+    env.reset(seed=2)
+    b = env.data.qpos.copy()
+    env.reset(seed=1)
+    c = env.data.qpos.copy()
+    env.close()
+    assert not np.array_equal(a, b)
+    assert np.array_equal(a, c)
+    assert env.model_hash == hash_a
+
+
+def test_init_state_option_restores_exactly():
+    env = OccEnv(TASKS[0], cameras=(), sim_state=True)
+    env.reset(seed=5)
+    for _ in range(3):
+        env.step(HOLD)
+    saved = env.get_state()
+    env.reset(seed=9)
+    assert not np.array_equal(env.get_state(), saved)
+    obs, _ = env.reset(seed=0, options={"init_state": saved})
+    assert np.array_equal(obs["sim_state"], saved)
+    env.init_states = np.stack([saved, saved * 0 + saved])
+    obs, _ = env.reset(options={"init_state": 3})  # wraps around
+    assert np.array_equal(obs["sim_state"], saved)
+    with pytest.raises(ValueError, match="shape"):
+        env.set_state(saved[:-1])
+    env.close()
+
+
+def test_cameras_off_renders_nothing():
+    env = OccEnv(TASKS[0], cameras=())
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(HOLD)
+    assert set(obs) == {"state"}
+    assert env._renderer is None
+    env.close()
+
+
+def test_observation_layout():
+    env = OccEnv(TASKS[0], image_size=64)
+    obs, _ = env.reset(seed=0)
+    assert obs["agentview"].shape == (64, 64, 3) and obs["agentview"].dtype == np.uint8
+    assert obs["wrist"].shape == (64, 64, 3)
+    assert obs["state"].shape == (8,)
+    site = env.scene.robots[0].eef_site_id["right"]
+    np.testing.assert_allclose(obs["state"][:3], env.data.site_xpos[site], atol=1e-9)
+    # the Panda's fingers start open: two joint positions of opposite sign
+    assert obs["state"][6] > 0.01 and obs["state"][7] < -0.01
+    with pytest.raises(ValueError, match=r"shape \(7,\)"):
+        env.step(np.zeros(6))
+    env.close()
+
+
+def test_images_are_upright_and_cameras_where_the_spec_says():
+    """An object's projected centre (from the CameraSpec) is that object in the segmentation."""
+    env = OccEnv(TASKS[0], image_size=128)
+    env.reset(seed=0)
+    seg = env._renderer.segment(env.data, "agentview", 128)
+    spec = env.scene.camera_specs[0]
+    index = env.scene.index
+    hits = 0
+    for inst in index.instances.values():
+        if inst.fixture:
+            continue
+        top = env.data.xpos[inst.root_body] + np.array([0, 0, 0.01])
+        u, v, _ = spec.project(tuple(top), 128, 128)
+        if not (0 <= u < 128 and 0 <= v < 128):
+            continue
+        geom = seg[int(v), int(u)]
+        if geom >= 0 and index.geom_owner[geom] == inst.ordinal:
+            hits += 1
+    assert hits >= 2
+    env.close()
+
+
+def test_gymnasium_make_and_occbench_make():
+    env = gymnasium.make(f"occbench/{TASKS[0]}-v0", cameras=())
+    obs, info = env.reset(seed=0)
+    assert "success" in info and obs["state"].shape == (8,)
+    env.close()
+    e2 = occbench.make(TASKS[0], cameras=())
+    assert e2.action_space.shape == (7,) and float(e2.action_space.low[0]) == -1.0
+    e2.close()
+
+
+def test_state_vector_is_mujoco_integration_state():
+    env = OccEnv(TASKS[0], cameras=())
+    env.reset(seed=0)
+    state = env.get_state()
+    assert state.shape == (mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_INTEGRATION),)
+    assert state[0] == env.data.time
+    env.close()
