@@ -44,6 +44,8 @@ class OccEnv(gymnasium.Env):
         layout_seed: seed of the fixture layout (part of the model's identity).
         init_states: flattened states that ``reset(options={"init_state": i})`` picks from.
         render_mode: ``"rgb_array"`` makes ``render()`` return the agent view.
+        robot_look: ``"simple"`` (the robot's collision meshes: fast on a CPU) or
+            ``"mesh"`` (its detailed visual meshes).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -60,6 +62,7 @@ class OccEnv(gymnasium.Env):
         layout_seed: int = 0,
         init_states: np.ndarray | None = None,
         render_mode: str | None = None,
+        robot_look: str = "simple",
     ) -> None:
         self.problem = task if isinstance(task, Problem) else catalog.load(task)
         self.scene = TabletopScene(self.problem, cameras=extra_cameras, layout_seed=layout_seed)
@@ -75,6 +78,7 @@ class OccEnv(gymnasium.Env):
         self.max_steps = max_steps
         self.init_states = init_states
         self.render_mode = render_mode
+        self.robot_look = robot_look
         self._renderer: CameraRenderer | None = None
         self._state_size = mujoco.mj_stateSize(self.model, STATE_SPEC)
         self._steps = 0
@@ -176,7 +180,7 @@ class OccEnv(gymnasium.Env):
     ) -> dict[str, np.ndarray]:
         """Images of the named cameras at the current state."""
         if self._renderer is None:
-            self._renderer = CameraRenderer(self.model)
+            self._renderer = CameraRenderer(self.model, self.robot_look)
         names = [CAMERA_ALIASES.get(c, c) for c in cameras]
         images = self._renderer.render(self.data, names, size or self.image_size)
         return {c: images[n] for c, n in zip(cameras, names, strict=True)}

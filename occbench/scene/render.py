@@ -2,8 +2,10 @@
 
 One renderer per image size, shared by every camera of that size; images come
 back upright (MuJoCo's Python renderer flips OpenGL's rows). The scene option
-hides what no camera should show: the robot's collision meshes (geom group 0),
-robosuite's mocap targets (group 2) and all sites.
+shows the scene's visual geoms (group 1) and the robot, either as its collision
+meshes (group 0, the default: about five times cheaper on a CPU) or as its detailed
+visual meshes (group 3, ``robot_look="mesh"``); it hides robosuite's mocap targets
+(group 2) and all sites.
 """
 
 from __future__ import annotations
@@ -14,21 +16,51 @@ import mujoco
 import numpy as np
 
 
-def scene_option() -> mujoco.MjvOption:
-    """Visual groups shown in every occbench image: visual geoms (group 1) only, no sites."""
+class RenderError(RuntimeError):
+    """Offscreen rendering is not set up the way occbench needs."""
+
+
+ROBOT_LOOKS = {"simple": 0, "mesh": 3}
+
+
+def scene_option(robot_look: str = "simple") -> mujoco.MjvOption:
+    """Visual groups shown in occbench images: the scene, the robot in the chosen look, no sites."""
+    if robot_look not in ROBOT_LOOKS:
+        raise RenderError(f"robot_look must be one of {sorted(ROBOT_LOOKS)}, got {robot_look!r}")
     opt = mujoco.MjvOption()
     opt.geomgroup[:] = 0
     opt.geomgroup[1] = 1
+    opt.geomgroup[ROBOT_LOOKS[robot_look]] = 1
     opt.sitegroup[:] = 0
     return opt
+
+
+def check_gl_backend() -> None:
+    """Fail with what to do when mujoco picked another GL backend than occbench's.
+
+    MuJoCo fixes its backend when it is first imported; a script that imports
+    mujoco before occbench, with ``MUJOCO_GL`` unset, gets GLFW, which needs a display.
+    """
+    from mujoco.rendering.classic import gl_context
+
+    from occbench import _gl
+
+    chosen = getattr(gl_context, "_MUJOCO_GL", _gl.backend()) or "glfw"
+    if chosen != _gl.backend() and chosen in ("glfw", "enable", "on", "true", "1"):
+        raise RenderError(
+            f"mujoco was imported with the {chosen!r} GL backend before occbench set "
+            f"MUJOCO_GL={_gl.backend()}: import occbench before mujoco, or export "
+            f"MUJOCO_GL={_gl.backend()}"
+        )
 
 
 class CameraRenderer:
     """Renders cameras of one model at fixed sizes; close it before the model goes."""
 
-    def __init__(self, model: mujoco.MjModel) -> None:
+    def __init__(self, model: mujoco.MjModel, robot_look: str = "simple") -> None:
+        check_gl_backend()
         self.model = model
-        self.option = scene_option()
+        self.option = scene_option(robot_look)
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
         self._seg: dict[tuple[int, int], mujoco.Renderer] = {}
 

@@ -52,6 +52,32 @@ DROP_HEIGHT = 0.002  # movables start this far above their support and settle
 GRIPPER_STATE_SIZE = 2  # robosuite's PandaGripper.current_action
 
 
+ROBOT_PREFIXES = ("robot0_", "gripper0_", "fixed_mount0_")
+ROBOT_MESH_GROUP = 3  # the robot's detailed visual meshes: shown only with robot_look="mesh"
+ROBOT_COLOURS = {"robot0_": "0.92 0.92 0.92 1", "gripper0_": "0.25 0.25 0.25 1"}
+MOUNT_COLOUR = "0.30 0.30 0.30 1"
+
+
+def restyle_robot(task: ManipulationTask) -> None:
+    """Move the robot's detailed visual meshes to their own geom group; colour its collision meshes.
+
+    On llvmpipe the Panda's visual meshes (about 170k triangles) cost four fifths of a
+    frame; its collision meshes (15k) draw the same silhouette. occbench renders the
+    collision meshes by default and the visual meshes on request (see scene.render).
+    """
+    for body in task.worldbody.iter("body"):
+        name = body.get("name", "")
+        if not name.startswith(ROBOT_PREFIXES):
+            continue
+        colour = next((c for p, c in ROBOT_COLOURS.items() if name.startswith(p)), MOUNT_COLOUR)
+        for geom in body.findall("geom"):
+            if geom.get("group") == "1":
+                geom.set("group", str(ROBOT_MESH_GROUP))
+            elif geom.get("group", "0") == "0":
+                geom.set("rgba", colour)
+                geom.attrib.pop("material", None)
+
+
 class KitchenTableArena(Arena):
     """occbench's kitchen tabletop arena (assets/kitchen_table.xml)."""
 
@@ -141,6 +167,7 @@ class TabletopScene(ManipulationEnv):
         )
         for spec in self.camera_specs:
             task.worldbody.append(spec.mjcf())
+        restyle_robot(task)
         visual = task.root.find("visual")
         quality = visual.find("quality")
         if quality is None:
