@@ -1,5 +1,7 @@
 """The env on every shipped task, determinism, state round trips, cameras, gymnasium."""
 
+from pathlib import Path
+
 import gymnasium
 import mujoco
 import numpy as np
@@ -11,6 +13,8 @@ from occbench.check import check_task
 from occbench.env import OccEnv
 
 TASKS = sorted(catalog.task_files())
+# a scene without occluders, for tests that are not about one task
+SCENE = str(Path(__file__).parent / "data" / "bddl" / "predicates_scene.bddl")
 HOLD = np.array([0, 0, 0, 0, 0, 0, -1.0])
 
 
@@ -23,7 +27,7 @@ def test_same_seed_same_50_steps():
     actions = np.random.default_rng(7).uniform(-1, 1, size=(50, 7))
     states = []
     for _ in range(2):
-        env = OccEnv(TASKS[0], cameras=())
+        env = OccEnv(SCENE, cameras=())
         env.reset(seed=123)
         for a in actions:
             env.step(a)
@@ -33,7 +37,7 @@ def test_same_seed_same_50_steps():
 
 
 def test_seed_changes_the_layout_of_movables_only():
-    env = OccEnv(TASKS[0], cameras=())
+    env = OccEnv(SCENE, cameras=())
     env.reset(seed=1)
     a = env.data.qpos.copy()
     hash_a = env.model_hash
@@ -48,7 +52,7 @@ def test_seed_changes_the_layout_of_movables_only():
 
 
 def test_init_state_option_restores_exactly():
-    env = OccEnv(TASKS[0], cameras=(), sim_state=True)
+    env = OccEnv(SCENE, cameras=(), sim_state=True)
     env.reset(seed=5)
     for _ in range(3):
         env.step(HOLD)
@@ -66,7 +70,7 @@ def test_init_state_option_restores_exactly():
 
 
 def test_cameras_off_renders_nothing():
-    env = OccEnv(TASKS[0], cameras=())
+    env = OccEnv(SCENE, cameras=())
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(HOLD)
     assert set(obs) == {"state"}
@@ -75,7 +79,7 @@ def test_cameras_off_renders_nothing():
 
 
 def test_observation_layout():
-    env = OccEnv(TASKS[0], image_size=64)
+    env = OccEnv(SCENE, image_size=64)
     obs, _ = env.reset(seed=0)
     assert obs["agentview"].shape == (64, 64, 3) and obs["agentview"].dtype == np.uint8
     assert obs["wrist"].shape == (64, 64, 3)
@@ -91,23 +95,22 @@ def test_observation_layout():
 
 def test_images_are_upright_and_cameras_where_the_spec_says():
     """An object's projected centre (from the CameraSpec) is that object in the segmentation."""
-    env = OccEnv(TASKS[0], image_size=128)
+    env = OccEnv(SCENE, image_size=128)
     env.reset(seed=0)
     seg = env._renderer.segment(env.data, "agentview", 128)
     spec = env.scene.camera_specs[0]
     index = env.scene.index
-    hits = 0
+    seen = set()
     for inst in index.instances.values():
-        if inst.fixture:
-            continue
-        top = env.data.xpos[inst.root_body] + np.array([0, 0, 0.01])
+        top = env.data.xpos[inst.root_body] + np.array([0, 0, 0.005])
         u, v, _ = spec.project(tuple(top), 128, 128)
         if not (0 <= u < 128 and 0 <= v < 128):
             continue
         geom = seg[int(v), int(u)]
         if geom >= 0 and index.geom_owner[geom] == inst.ordinal:
-            hits += 1
-    assert hits >= 2
+            seen.add(inst.name)
+    # the stove is low in the image and the plate near its middle: a flipped image misses both
+    assert {"flat_stove_1", "plate_1"} <= seen
     env.close()
 
 
@@ -116,13 +119,13 @@ def test_gymnasium_make_and_occbench_make():
     obs, info = env.reset(seed=0)
     assert "success" in info and obs["state"].shape == (8,)
     env.close()
-    e2 = occbench.make(TASKS[0], cameras=())
+    e2 = occbench.make(SCENE, cameras=())
     assert e2.action_space.shape == (7,) and float(e2.action_space.low[0]) == -1.0
     e2.close()
 
 
 def test_state_vector_is_mujoco_integration_state():
-    env = OccEnv(TASKS[0], cameras=())
+    env = OccEnv(SCENE, cameras=())
     env.reset(seed=0)
     state = env.get_state()
     assert state.shape == (mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_INTEGRATION),)

@@ -10,6 +10,8 @@ visual meshes (group 3, ``robot_look="mesh"``); it hides robosuite's mocap targe
 
 from __future__ import annotations
 
+import atexit
+import weakref
 from collections.abc import Iterable
 
 import mujoco
@@ -71,6 +73,10 @@ class CameraRenderer:
             if segmentation:
                 r.enable_segmentation_rendering()
             cache[key] = r
+            # mujoco's EGL module terminates the display at exit; free this context before it
+            # does (atexit runs last-registered first), without keeping the renderer alive
+            ref = weakref.ref(r)
+            atexit.register(lambda: (x := ref()) is not None and x.close())
         return cache[key]
 
     def render(
@@ -97,7 +103,7 @@ class CameraRenderer:
 
     def close(self) -> None:
         """Free the GL contexts."""
-        for r in (*self._renderers.values(), *self._seg.values()):
-            r.close()
-        self._renderers.clear()
-        self._seg.clear()
+        for cache in (self._renderers, self._seg):
+            for r in cache.values():
+                r.close()
+            cache.clear()
