@@ -1,0 +1,82 @@
+"""The camera ring: extra workspace cameras placed around the table, as data.
+
+Azimuths are measured from the agent-view direction (the agent-view camera sits at
+azimuth 0, on +x, looking back at the robot), counter-clockwise seen from above.
+Presets are the paper's (appendix B): LIBERO 60/120/240/300 degrees plus overhead,
+CALVIN 30/216/288 plus overhead.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from occbench.scene.cameras import CameraError, CameraSpec, Vec3
+from occbench.scene.index import TABLE_TOP_Z
+
+PRESETS: dict[str, tuple[float, ...]] = {
+    "libero": (60.0, 120.0, 240.0, 300.0),
+    "calvin": (30.0, 216.0, 288.0),
+}
+WORKSPACE_CENTRE: Vec3 = (0.0, 0.0, TABLE_TOP_Z)
+RING_RADIUS = 1.3
+RING_HEIGHT = 1.7
+RING_FOVY = 64.0
+OVERHEAD_HEIGHT = 2.05
+OVERHEAD_FOVY = 62.0
+
+
+def ring_name(azimuth: float) -> str:
+    """``ring_060`` for 60 degrees: three digits, rounded to the degree."""
+    return f"ring_{round(azimuth) % 360:03d}"
+
+
+def ring(
+    preset: str | Sequence[float] = "libero",
+    *,
+    radius: float = RING_RADIUS,
+    height: float = RING_HEIGHT,
+    fovy: float = RING_FOVY,
+    target: Vec3 = WORKSPACE_CENTRE,
+    overhead: bool = True,
+) -> tuple[CameraSpec, ...]:
+    """Cameras on a circle of ``radius`` around ``target`` at ``height``, plus ``overhead``.
+
+    ``preset`` is ``"libero"``, ``"calvin"`` or a list of azimuths in degrees.
+    """
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise CameraError(f"unknown ring preset {preset!r}; known: {', '.join(PRESETS)}")
+        azimuths = PRESETS[preset]
+    else:
+        azimuths = tuple(float(a) for a in preset)
+    names = [ring_name(a) for a in azimuths]
+    if len(set(names)) != len(names):
+        raise CameraError(f"ring azimuths {list(azimuths)} give duplicate camera names {names}")
+    cams = []
+    for azimuth, name in zip(azimuths, names, strict=True):
+        a = math.radians(azimuth)
+        pos = (target[0] + radius * math.cos(a), target[1] + radius * math.sin(a), height)
+        cams.append(CameraSpec(name=name, pos=pos, target=target, fovy=fovy))
+    if overhead:
+        cams.append(
+            CameraSpec(
+                name="overhead",
+                pos=(target[0], target[1], OVERHEAD_HEIGHT),
+                target=target,
+                fovy=OVERHEAD_FOVY,
+            )
+        )
+    return tuple(cams)
+
+
+def parse_ring(text: str) -> str | tuple[float, ...]:
+    """``"libero"``, ``"calvin"`` or ``"30,150,270"`` from a command line."""
+    if text in PRESETS:
+        return text
+    try:
+        return tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise CameraError(
+            f"--ring must be {' or '.join(PRESETS)} or degrees like 60,120; got {text!r}"
+        ) from None
