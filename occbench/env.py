@@ -24,6 +24,7 @@ from occbench.bddl import Problem
 from occbench.scene.cameras import CameraSpec
 from occbench.scene.render import CameraRenderer
 from occbench.scene.scene import WRIST_CAMERA, TabletopScene
+from occbench.scene.view import SceneView
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 CAMERA_ALIASES = {"wrist": WRIST_CAMERA}
@@ -194,6 +195,12 @@ class OccEnv(gymnasium.Env):
     def evaluate(self) -> dict[str, bool]:
         """Success and each sub-goal at the current state."""
         return self.scene.evaluate()
+
+    def scene_view(self) -> SceneView:
+        """Live read access to the simulation, for privileged policies (experts)."""
+        assert self.scene.index is not None
+        eef = self.scene.robots[0].eef_site_id["right"]
+        return SceneView(self.scene.index, self.model, self.data, int(eef))
 
     def close(self) -> None:
         """Free the GL contexts and the simulation."""

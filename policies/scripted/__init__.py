@@ -1,0 +1,68 @@
+"""The scripted expert: privileged state, waypoints through the OSC controller, no images.
+
+One plan per task, registered by task id with ``@plan``; ``ScriptedPolicy`` runs the
+plan of the task it is reset with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+from occbench.policies.base import Needs, TaskContext
+from occbench.policies.scripted.motion import Motion
+
+from occbench.scene.view import SceneView
+
+PlanFn = Callable[[Motion, SceneView], Iterator[np.ndarray]]
+PLANS: dict[str, PlanFn] = {}
+IDLE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
+
+
+class NoPlanError(LookupError):
+    """A task the scripted expert has no plan for."""
+
+
+def plan(task_id: str) -> Callable[[PlanFn], PlanFn]:
+    """Register ``fn`` as the scripted plan of ``task_id``."""
+
+    def register(fn: PlanFn) -> PlanFn:
+        PLANS[task_id] = fn
+        return fn
+
+    return register
+
+
+class ScriptedPolicy:
+    """Runs the registered plan of a task; holds still once the plan is done."""
+
+    needs = Needs(cameras=(), state=True, privileged=True)
+
+    def __init__(self) -> None:
+        self._actions: Iterator[np.ndarray] = iter(())
+        self._hold = IDLE
+
+    def reset(self, task: TaskContext) -> None:
+        """Start the task's plan on its live simulation."""
+        from occbench.policies.scripted import plans  # noqa: F401  (registers the plans)
+
+        if task.task_id not in PLANS:
+            raise NoPlanError(
+                f"the scripted expert has no plan for {task.task_id!r}; "
+                f"it knows: {', '.join(sorted(PLANS))}"
+            )
+        if task.view is None:
+            raise ValueError("the scripted expert needs privileged access (TaskContext.view)")
+        motion = Motion(task.view)
+        self._actions = PLANS[task.task_id](motion, task.view)
+        self._hold = IDLE.copy()
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The plan's next action, or the last gripper command held still when it is done."""
+        try:
+            action = next(self._actions)
+        except StopIteration:
+            return self._hold
+        self._hold = np.zeros(7)
+        self._hold[6] = action[6]
+        return action
