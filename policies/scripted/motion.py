@@ -77,7 +77,7 @@ class Motion:
         max_steps: int = 120,
         grip: float | None = None,
     ) -> Actions:
-        """Go to ``target`` (the grip site's position); stop within ``tol`` metres or at max_steps."""
+        """Go to ``target`` (grip-site position); stop within ``tol`` metres or at max_steps."""
         self.grip = self.grip if grip is None else grip
         target = np.asarray(target, dtype=float)
         for _ in range(max_steps):
