@@ -135,6 +135,21 @@ def check_paths(targets: list[str | Path], **kwargs: Any) -> list[CheckReport]:
     return [check(str(t), **kwargs) for t in targets]
 
 
+def robot_contacts(env: Any) -> set[str]:
+    """Instances (the table excepted) that the robot touches right now."""
+    from occbench.scene.scene import ROBOT_PREFIXES
+
+    m, d, index = env.model, env.data, env.scene.index
+    robot = np.array([m.body(b).name.startswith(ROBOT_PREFIXES) for b in range(m.nbody)])
+    names = {i.ordinal: i.name for i in index.instances.values() if i.name != index.workspace}
+    touched = set()
+    for c in d.contact[: d.ncon]:
+        for g, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+            if robot[m.geom_bodyid[g]] and index.geom_owner[other] in names:
+                touched.add(names[index.geom_owner[other]])
+    return touched
+
+
 def check_task(task: str | Path, steps: int = 10) -> None:
     """Assert that a task builds into a well-formed env (the public checker tests run per task).
 
@@ -156,6 +171,8 @@ def check_task(task: str | Path, steps: int = 10) -> None:
         for _ in range(steps):
             obs, reward, terminated, truncated, info = env.step(hold)
         assert env.observation_space.contains(obs), "step observation outside observation_space"
+        touched = robot_contacts(env)
+        assert not touched, f"{task}: the robot touches {sorted(touched)} at rest after reset"
         assert not terminated and reward == 0.0, f"{task}: goal holds after {steps} idle steps"
         state = env.get_state()
         env.set_state(state)

@@ -98,7 +98,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``occbench`` command."""
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
-    return func(args)
+    try:
+        return func(args)
+    except BrokenPipeError:  # `occbench tasks | head`: the reader left, nothing is wrong
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -370,18 +370,18 @@ def test_regions_hold_a_guest(category, guest, site, rule):
     )
 
 
-def test_bottle_lying_on_the_rack_is_in_its_top_region():
+def test_bottle_standing_on_the_rack_board_is_in_its_top_region():
     model = make_world(
         ("wine_rack", True, (0, 0, TABLE_TOP), (0, 0, 0)),
-        ("wine_bottle", False, (-0.15, 0.055, TABLE_TOP + 0.19), (0, np.pi / 2, 0)),
+        ("wine_bottle", False, (0.03, -0.02, TABLE_TOP + 0.175), (0, 0, 0)),
     )
     data = mujoco.MjData(model)
     for _ in range(1000):
         mujoco.mj_step(model, data)
     bottle = bid(model, "wine_bottle_1_main")
     assert on_site(model, data, "wine_rack_1_top_region", data.xpos[bottle])
-    assert data.xpos[bottle][2] > TABLE_TOP + 0.15
-    assert abs(data.xmat[bottle].reshape(3, 3)[2, 2]) < 0.1  # still lying down
+    assert data.xpos[bottle][2] == pytest.approx(TABLE_TOP + 0.165, abs=3e-3)  # on the board
+    assert data.xmat[bottle].reshape(3, 3)[2, 2] > 0.99  # still upright
 
 
 def test_microwave_door_swings_out_through_the_front():

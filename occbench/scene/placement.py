@@ -34,19 +34,31 @@ class PlacementError(RuntimeError):
 
 @dataclass(frozen=True)
 class Footprint:
-    """An axis-aligned box in the table plane: centre and half-extents, metres."""
+    """A rectangle in the table plane: centre, half-extents and yaw (radians)."""
 
     x: float
     y: float
     hx: float
     hy: float
+    yaw: float = 0.0
+
+    def axes(self) -> np.ndarray:
+        """The rectangle's two unit axes (rows)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.array([[c, s], [-s, c]])
 
     def overlaps(self, other: Footprint, clearance: float = CLEARANCE) -> bool:
-        """True when the two boxes, each grown by half the clearance, intersect."""
-        return (
-            abs(self.x - other.x) < self.hx + other.hx + clearance
-            and abs(self.y - other.y) < self.hy + other.hy + clearance
-        )
+        """True when the rectangles, grown by half the clearance each, intersect (separating axes)."""
+        d = np.array([other.x - self.x, other.y - self.y])
+        a, b = self.axes(), other.axes()
+        ha = np.array([self.hx, self.hy]) + clearance / 2.0
+        hb = np.array([other.hx, other.hy]) + clearance / 2.0
+        for axis in (*a, *b):
+            ra = np.abs(a @ axis) @ ha
+            rb = np.abs(b @ axis) @ hb
+            if abs(d @ axis) > ra + rb:
+                return False
+        return True
 
 
 def rotated_half_extents(hx: float, hy: float, yaw: float) -> tuple[float, float]:

@@ -8,6 +8,7 @@ articulations are drawn at every reset from the scene's placement generator.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from collections.abc import Sequence
 from importlib import resources
@@ -76,6 +77,32 @@ def restyle_robot(task: ManipulationTask) -> None:
             elif geom.get("group", "0") == "0":
                 geom.set("rgba", colour)
                 geom.attrib.pop("material", None)
+
+
+def geom_footprints(
+    m: mujoco.MjModel, d: mujoco.MjData, inst: InstanceIndex
+) -> list[placement.Footprint]:
+    """One table-plane rectangle per geom of an instance, in its current pose.
+
+    An open door or drawer counts where it is, and a door at an angle counts as the
+    turned slab it is, not as the box around it.
+    """
+    boxes = []
+    for g in np.flatnonzero(np.isin(m.geom_bodyid, inst.bodies)):
+        rot = d.geom_xmat[g].reshape(3, 3)
+        centre = d.geom_xpos[g] + rot @ m.geom_aabb[g, :3]
+        # the geom's box seen from above: its local x/y half-extents turned by its yaw
+        # (geoms that tilt out of the plane fall back to their world-aligned box)
+        if abs(rot[2, 2]) > 0.999:
+            yaw = math.atan2(rot[1, 0], rot[0, 0])
+            hx, hy = m.geom_aabb[g, 3], m.geom_aabb[g, 4]
+        else:
+            yaw = 0.0
+            hx, hy = (np.abs(rot) @ m.geom_aabb[g, 3:])[:2]
+        boxes.append(
+            placement.Footprint(float(centre[0]), float(centre[1]), float(hx), float(hy), yaw)
+        )
+    return boxes
 
 
 class KitchenTableArena(Arena):
@@ -312,7 +339,13 @@ class TabletopScene(ManipulationEnv):
                     lo, hi = j.articulation.on_range if want_on else j.articulation.off_range
                     d.qpos[j.qpos] = rng.uniform(lo, hi)
         mujoco.mj_forward(m, d)
-        occupied = list(self._fixture_footprints)
+        # fixtures as they are now (an open drawer or door reaches beyond the closed footprint)
+        occupied = [
+            box
+            for inst in self.index.instances.values()
+            if inst.fixture and inst.name != self.index.workspace
+            for box in geom_footprints(m, d, inst)
+        ]
         placed: set[str] = set()
         pending = [
             p

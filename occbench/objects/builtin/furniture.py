@@ -146,13 +146,16 @@ RACK_DEPTH = 0.25
 RACK_WIDTH = 0.25
 RACK_RAIL_TOP = 0.15
 RACK_HEIGHT = 0.165
+RACK_BOARD_INSET = 0.015
+"""How far ``top_region`` stays inside the top board's edges."""
 
 
 def wine_rack() -> str:
-    """The wine rack: a wooden frame with X-braced sides, two bottle slots per level.
+    """The wine rack: a wooden frame with X-braced sides and a flat top board.
 
-    A bottle lies on top across the front and back top rails, between the corner
-    posts and the centre pegs; ``top_region`` is the volume above the top rails.
+    Below, two bottle slots per level between corner posts and centre pegs; the
+    posts carry a solid board over the top rails, on which a bottle stands upright.
+    ``top_region`` is a thin box whose top face is the board's top surface.
     """
     m = Mjcf("wine_rack")
     px, py = RACK_DEPTH / 2 - 0.01, RACK_WIDTH / 2 - 0.01
@@ -163,7 +166,7 @@ def wine_rack() -> str:
                 m.obj,
                 f"post_{ix}_{iy}",
                 (x - 0.01, y - 0.01, 0),
-                (x + 0.01, y + 0.01, RACK_HEIGHT),
+                (x + 0.01, y + 0.01, RACK_RAIL_TOP),
                 WOOD_LIGHT,
                 0.15,
             )
@@ -177,15 +180,14 @@ def wine_rack() -> str:
                 WOOD,
                 0.1,
             )
-            if level != "base":
-                m.box(
-                    m.obj,
-                    f"peg_{ix}_{level}",
-                    (x - 0.01, -0.005, zc + 0.01),
-                    (x + 0.01, 0.005, zc + 0.024),
-                    WOOD_LIGHT,
-                    0.01,
-                )
+        m.box(
+            m.obj,
+            f"peg_{ix}_low",
+            (x - 0.01, -0.005, 0.055),
+            (x + 0.01, 0.005, 0.069),
+            WOOD_LIGHT,
+            0.01,
+        )
     for iy, sy in (("left", -1), ("right", 1)):
         y = sy * py
         for level, zc in (("base", 0.01), ("top", RACK_RAIL_TOP - 0.01)):
@@ -207,7 +209,15 @@ def wine_rack() -> str:
                 0.04,
                 fromto=fmt((-px + 0.01, y, z_a, px - 0.01, y, z_b)),
             )
-    m.region(m.obj, "top_region", (-0.20, -py, RACK_RAIL_TOP - 0.02), (0.20, py, RACK_RAIL_TOP))
+    hx, hy = RACK_DEPTH / 2, RACK_WIDTH / 2
+    m.box(m.obj, "top_board", (-hx, -hy, RACK_RAIL_TOP), (hx, hy, RACK_HEIGHT), WOOD_FRONT, 0.4)
+    inset = RACK_BOARD_INSET
+    m.region(
+        m.obj,
+        "top_region",
+        (-hx + inset, -hy + inset, RACK_HEIGHT - 0.02),
+        (hx - inset, hy - inset, RACK_HEIGHT),
+    )
     return m.xml(RACK_HEIGHT, 0.18)
 
 
