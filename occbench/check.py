@@ -142,11 +142,12 @@ def robot_contacts(env: Any) -> set[str]:
     m, d, index = env.model, env.data, env.scene.index
     robot = np.array([m.body(b).name.startswith(ROBOT_PREFIXES) for b in range(m.nbody)])
     names = {i.ordinal: i.name for i in index.instances.values() if i.name != index.workspace}
+    n = d.ncon
+    g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
     touched = set()
-    for c in d.contact[: d.ncon]:
-        for g, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-            if robot[m.geom_bodyid[g]] and index.geom_owner[other] in names:
-                touched.add(names[index.geom_owner[other]])
+    for g, other in ((g1, g2), (g2, g1)):
+        owners = index.geom_owner[other[robot[m.geom_bodyid[g]]]]
+        touched |= {names[o] for o in owners if o in names}
     return touched
 
 

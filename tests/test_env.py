@@ -131,3 +131,17 @@ def test_state_vector_is_mujoco_integration_state():
     assert state.shape == (mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_INTEGRATION),)
     assert state[0] == env.data.time
     env.close()
+
+
+def test_robot_contacts_names_what_the_gripper_touches():
+    from occbench.check import robot_contacts
+
+    env = OccEnv(SCENE, cameras=())
+    env.reset(seed=0)
+    assert robot_contacts(env) == set()
+    inst = env.scene.index.instance("akita_black_bowl_1")
+    grip = env.data.site_xpos[env.scene.robots[0].eef_site_id["right"]]
+    env.data.qpos[inst.free_qpos : inst.free_qpos + 3] = grip - [0.0, 0.0, 0.02]
+    mujoco.mj_forward(env.model, env.data)
+    assert robot_contacts(env) == {"akita_black_bowl_1"}
+    env.close()
