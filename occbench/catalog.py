@@ -6,10 +6,17 @@ Shipped tasks are the ``.bddl`` files under ``tasks/<suite>/`` (installed as the
 
 from __future__ import annotations
 
+import json
+import os
+import tempfile
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from occbench.bddl import Problem, parse_file
+
+SUITE_FILE = "suite.json"
 
 
 class TaskNotFoundError(LookupError):
@@ -54,3 +61,69 @@ def resolve(task: str | Path) -> Path:
 def load(task: str | Path) -> Problem:
     """Parse a task by id or path."""
     return parse_file(resolve(task))
+
+
+def suite_of(task_file: Path) -> str:
+    """The suite a shipped task file belongs to (its folder's name)."""
+    return task_file.parent.name
+
+
+def suite_meta(suite: str) -> dict[str, Any]:
+    """A suite's metadata (``tasks/<suite>/suite.json``): per task ``max_steps`` and more."""
+    path = task_root() / suite / SUITE_FILE
+    if not path.is_file():
+        return {"suite": suite, "tasks": {}}
+    return json.loads(path.read_text())
+
+
+def write_suite_meta(suite: str, meta: dict[str, Any]) -> Path:
+    """Write a suite's metadata atomically."""
+    path = task_root() / suite / SUITE_FILE
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".json.tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(meta, f, indent=2, sort_keys=True)
+        f.write("\n")
+    os.replace(tmp, path)
+    return path
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    """A shipped task as ``occbench tasks`` lists it."""
+
+    id: str
+    suite: str
+    bddl: Path
+    problem: Problem
+    max_steps: int | None
+    init_states: int
+
+    def as_json(self) -> dict[str, Any]:
+        """The listing's JSON object."""
+        return {
+            "id": self.id,
+            "suite": self.suite,
+            "instruction": self.problem.language,
+            "bddl": str(self.bddl),
+            "sha256": self.problem.sha256,
+            "max_steps": self.max_steps,
+            "init_states": self.init_states,
+            "sheet": self.problem.sheet,
+        }
+
+
+def task_info(task_id: str) -> TaskInfo:
+    """Everything occbench knows about a shipped task."""
+    import numpy as np
+
+    from occbench import init_states
+
+    path = resolve(task_id)
+    suite = suite_of(path)
+    meta = suite_meta(suite).get("tasks", {}).get(path.stem, {})
+    store = init_states.path_for(path)
+    count = 0
+    if store.is_file():
+        with np.load(store, allow_pickle=False) as z:
+            count = int(z["states"].shape[0])
+    return TaskInfo(path.stem, suite, path, parse_file(path), meta.get("max_steps"), count)

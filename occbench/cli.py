@@ -40,28 +40,70 @@ def _tasks(args: argparse.Namespace) -> int:
     from occbench import catalog
 
     try:
-        files = catalog.task_files(args.suite)
+        infos = [catalog.task_info(t) for t in catalog.task_files(args.suite)]
     except catalog.TaskNotFoundError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
-    rows = []
-    for task_id, path in files.items():
-        p = catalog.load(path)
-        rows.append(
-            {
-                "id": task_id,
-                "instruction": p.language,
-                "bddl": str(path),
-                "sha256": p.sha256,
-                "sheet": p.sheet,
-            }
-        )
     if args.json:
-        print(json.dumps(rows, indent=2))
-    else:
-        for r in rows:
-            print(f"{r['id']:16s} {r['instruction']}")
+        print(json.dumps([i.as_json() for i in infos], indent=2))
+        return 0
+    for i in infos:
+        print(f"{i.id}  [{i.suite}]  {i.problem.language}")
+        print(
+            f"  file {i.bddl}  sha256 {i.problem.sha256[:16]}  "
+            f"max_steps {i.max_steps}  init_states {i.init_states}"
+        )
+        for line in i.problem.sheet.splitlines():
+            print(f"  | {line}")
     return 0
+
+
+def _task_ids(args: argparse.Namespace) -> list[str]:
+    from occbench import catalog
+
+    if args.tasks:
+        return [t.strip() for t in args.tasks.split(",") if t.strip()]
+    return list(catalog.task_files(args.suite))
+
+
+def _init_states(args: argparse.Namespace) -> int:
+    from occbench import calibrate, catalog
+
+    try:
+        tasks = _task_ids(args)
+        for task in tasks:
+            print(f"{task}: wrote {calibrate.make_init_states(task, args.count)}")
+    except catalog.TaskNotFoundError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.calibrate:
+        for task in tasks:
+            run = calibrate.calibrate_task(task)
+            print(
+                f"{task}: expert {run.successes}/{run.episodes}, longest {run.longest} "
+                f"steps -> max_steps {run.max_steps}"
+            )
+    return 0
+
+
+def _certify(args: argparse.Namespace) -> int:
+    from occbench import catalog
+    from occbench.certify import CertifyError, certify, format_table
+    from occbench.init_states import InitStateError
+
+    try:
+        tasks = args.tasks or list(catalog.task_files(args.suite))
+        certs = certify(tasks, size=args.size, states=args.states, png_dir=args.png)
+    except (catalog.TaskNotFoundError, CertifyError, InitStateError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.json:
+        print(json.dumps({"tasks": {t: c.as_json() for t, c in certs.items()}}, indent=2))
+    else:
+        print(format_table(certs))
+        if args.png:
+            print(f"contact sheets in {args.png}/")
+    return 0 if all(c.passed for c in certs.values()) else 1
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -86,6 +128,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--suite", default=None)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_tasks)
+
+    p = sub.add_parser("init-states", help="(re)make the fixed init states of tasks")
+    p.add_argument("--suite", default=None)
+    p.add_argument("--tasks", default=None, help="comma-separated task ids")
+    p.add_argument("--count", type=int, default=50)
+    p.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="also run the scripted expert and write max steps into the suite",
+    )
+    p.set_defaults(func=_init_states)
+
+    p = sub.add_parser("certify", help="measure how hidden each task's critical object is")
+    p.add_argument("tasks", nargs="*", metavar="TASK")
+    p.add_argument("--suite", default=None)
+    p.add_argument("--size", type=int, default=128, help="image size of the measurement")
+    p.add_argument("--states", type=int, default=None, help="only the first N init states")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--png", default=None, metavar="DIR", help="write a contact sheet per task")
+    p.set_defaults(func=_certify)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

@@ -20,7 +20,9 @@ from gymnasium import spaces
 from robosuite.utils.transform_utils import quat2axisangle
 
 from occbench import catalog
+from occbench import init_states as init_store
 from occbench.bddl import Problem
+from occbench.init_states import InitStateError
 from occbench.scene.cameras import CameraSpec
 from occbench.scene.render import CameraRenderer
 from occbench.scene.scene import WRIST_CAMERA, TabletopScene
@@ -141,9 +143,15 @@ class OccEnv(gymnasium.Env):
     def _init_state(self, init: int | np.ndarray) -> np.ndarray:
         if isinstance(init, (int, np.integer)):
             if self.init_states is None:
-                raise ValueError("init_state given as an index but this env has no init_states")
+                self.init_states = self._load_init_states()
             return self.init_states[int(init) % len(self.init_states)]
         return np.asarray(init, dtype=np.float64)
+
+    def _load_init_states(self) -> np.ndarray:
+        """The task's stored init states, refused if they belong to another model."""
+        if self.problem.path is None:
+            raise InitStateError("init_state given as an index but this env has no init_states")
+        return init_store.load(init_store.path_for(self.problem.path), self.model_hash).states
 
     def step(
         self, action: np.ndarray

@@ -70,8 +70,8 @@ class ObjectInfo:
             with ``<instance>_``), its ``size`` the region's half-extents.
         articulations: the joints Open/Close/TurnOn/TurnOff read.
         parts: named parts that can be a task's critical cue (``knob``,
-            ``bottom_drawer``), each a tuple of body names inside the object
-            (unprefixed); every geom under those bodies belongs to the part.
+            ``bottom_drawer``), each a tuple of body or geom names inside the object
+            (unprefixed): a body brings every geom under it, a geom itself.
         footprint: half-extents (x, y) of the object's footprint on the table in
             its own frame, for collision-free placement.
         height: height of the object above its bottom, in metres.

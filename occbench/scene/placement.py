@@ -48,7 +48,7 @@ class Footprint:
         return np.array([[c, s], [-s, c]])
 
     def overlaps(self, other: Footprint, clearance: float = CLEARANCE) -> bool:
-        """True when the rectangles, grown by half the clearance each, intersect (separating axes)."""
+        """True when the rectangles (each grown by half the clearance) intersect."""
         d = np.array([other.x - self.x, other.y - self.y])
         a, b = self.axes(), other.axes()
         ha = np.array([self.hx, self.hy]) + clearance / 2.0

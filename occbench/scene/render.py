@@ -91,11 +91,25 @@ class CameraRenderer:
         return out
 
     def segment(
-        self, data: mujoco.MjData, camera: str, height: int, width: int | None = None
+        self,
+        data: mujoco.MjData,
+        camera: str,
+        height: int,
+        width: int | None = None,
+        only_group: int | None = None,
     ) -> np.ndarray:
-        """Per-pixel geom id (H, W) int32, -1 where no geom is seen."""
+        """Per-pixel geom id (H, W) int32, -1 where no geom is seen.
+
+        ``only_group``: draw nothing but the geoms of that group.
+        """
         r = self._get(self._seg, height, width or height, True)
-        r.update_scene(data, camera=camera, scene_option=self.option)
+        option = self.option
+        if only_group is not None:
+            option = mujoco.MjvOption()
+            option.geomgroup[:] = 0
+            option.geomgroup[only_group] = 1
+            option.sitegroup[:] = 0
+        r.update_scene(data, camera=camera, scene_option=option)
         seg = r.render()
         ids = seg[..., 0].astype(np.int32)
         ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1

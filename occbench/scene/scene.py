@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+from xml.etree import ElementTree as ET
 from collections.abc import Sequence
 from importlib import resources
 from typing import Any
@@ -118,8 +119,18 @@ def is_workspace(name: str, category: str) -> bool:
     return name in WORKSPACE_NAMES or category in WORKSPACE_NAMES
 
 
-def model_hash(xml: str) -> str:
-    """sha256 of a model's XML with install-specific file paths reduced to file names."""
+def model_hash(xml: str, extra_cameras: Sequence[str] = ()) -> str:
+    """sha256 of a model's XML, install-specific file paths reduced to file names.
+
+    Extra cameras (the ring) are left out: they change what can be rendered, not the
+    physics, so states stay valid whichever cameras a build adds.
+    """
+    root = ET.fromstring(xml)
+    world = root.find("worldbody")
+    for cam in list(world.findall("camera")):
+        if cam.get("name") in extra_cameras:
+            world.remove(cam)
+    xml = ET.tostring(root, encoding="unicode")
     normal = re.sub(r'(file|meshdir|texturedir|assetdir)="[^"]*?([^/"]*)"', r'\1="\2"', xml)
     return hashlib.sha256(normal.encode()).hexdigest()
 
@@ -247,7 +258,7 @@ class TabletopScene(ManipulationEnv):
         for processor in self._xml_processors:
             xml = processor(xml)
         self.model_xml = xml
-        self.model_hash = model_hash(xml)
+        self.model_hash = model_hash(xml, [c.name for c in self.camera_specs[1:]])
         super()._initialize_sim(xml)
 
     # -- references ------------------------------------------------------------

@@ -230,7 +230,12 @@ CATEGORIES: dict[str, Category] = {
                 _drawer_articulation(level) for level in ("top", "middle", "bottom")
             ),
             parts={
-                f"{level}_drawer": (f"{level}_drawer",) for level in ("top", "middle", "bottom")
+                **{f"{lv}_drawer": (f"{lv}_drawer",) for lv in ("top", "middle", "bottom")},
+                # what shows of a closed drawer: its front panel and handle
+                **{
+                    f"{lv}_drawer_front": (f"{lv}_drawer_front", f"{lv}_drawer_handle")
+                    for lv in ("top", "middle", "bottom")
+                },
             },
             footprint=(HANDLE_X + 0.007, CAB_WIDTH / 2),
             height=CAB_HEIGHT,

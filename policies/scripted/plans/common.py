@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from occbench.policies.scripted.motion import closing_yaw
+from occbench.policies.scripted.motion import MAX_DROT, Actions, Motion, axis_angle, closing_yaw
 from occbench.scene.view import SceneView
 
 BOWL_RIM = 0.058  # metres from the bowl's axis to the middle of its wall
@@ -17,3 +19,55 @@ def bowl_grasp(view: SceneView, bowl: str, side: np.ndarray) -> tuple[np.ndarray
     side = np.asarray(side, dtype=float) / np.linalg.norm(side)
     grasp = centre + np.array([side[0], side[1], 0.0]) * BOWL_RIM + [0.0, 0.0, BOWL_GRIP_Z]
     return grasp, closing_yaw(side)
+
+
+def tilted_grip(front: np.ndarray, tilt: float) -> np.ndarray:
+    """Grip-site rotation for a bar facing ``front``, fingers tilted ``tilt`` rad from vertical.
+
+    The fingers point down and into the front (towards -``front``), close in the vertical
+    plane through ``front`` (so across a bar that runs sideways), and the hand stays out
+    in front of the face, up and back, clear of what is above the bar.
+    """
+    f = np.array([front[0], front[1], 0.0]) / np.hypot(front[0], front[1])
+    up = np.array([0.0, 0.0, 1.0])
+    out = -math.sin(tilt) * f - math.cos(tilt) * up  # grip-site z: out of the fingers
+    close = -math.cos(tilt) * f + math.sin(tilt) * up  # grip-site x: the closing axis
+    return np.column_stack([close, np.cross(out, close), out])
+
+
+def pose_action(
+    m: Motion, target: np.ndarray, rot: np.ndarray, grip: float, speed: float = 1.0
+) -> np.ndarray:
+    """Like ``Motion.action`` but towards any grip-site rotation ``rot``."""
+    act = m.action(target, 0.0, grip, speed)
+    act[3:6] = np.clip(axis_angle(rot @ m.view.eef_rot.T) / MAX_DROT, -1.0, 1.0)
+    return act
+
+
+def move_pose(
+    m: Motion,
+    target: np.ndarray,
+    rot: np.ndarray,
+    *,
+    grip: float | None = None,
+    tol: float = 0.006,
+    rot_tol: float = 0.05,
+    speed: float = 1.0,
+    max_steps: int = 120,
+) -> Actions:
+    """Go to ``target`` with the grip site at rotation ``rot``, within ``tol`` m and ``rot_tol`` rad."""
+    m.grip = m.grip if grip is None else grip
+    target = np.asarray(target, dtype=float)
+    for _ in range(max_steps):
+        turn = np.linalg.norm(axis_angle(rot @ m.view.eef_rot.T))
+        if np.linalg.norm(target - m.view.eef_pos) < tol and turn < rot_tol:
+            return
+        yield pose_action(m, target, rot, m.grip, speed)
+
+
+def hold_pose(m: Motion, rot: np.ndarray, steps: int, grip: float | None = None) -> Actions:
+    """Stay put at rotation ``rot`` for ``steps`` steps with gripper command ``grip``."""
+    m.grip = m.grip if grip is None else grip
+    target = m.view.eef_pos
+    for _ in range(steps):
+        yield pose_action(m, target, rot, m.grip)
