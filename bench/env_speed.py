@@ -33,24 +33,34 @@ def _actions(n: int) -> np.ndarray:
     return a
 
 
-def bench_steps(task: str, steps: int) -> dict[str, float]:
-    """Steps/s: robosuite's own step, occbench cameras off, 2 cameras at 128 and 256."""
+def _median_ratio(a: list[float], b: list[float]) -> float:
+    return float(np.median(np.asarray(a) / np.asarray(b)))
+
+
+def bench_steps(task: str, steps: int, rounds: int = 5) -> dict[str, float]:
+    """Steps/s: robosuite's own step against occbench's, interleaved in rounds (median)."""
     from occbench.env import OccEnv
 
     acts = _actions(steps)
-    out: dict[str, float] = {}
     env = OccEnv(task, cameras=())
-    env.reset(seed=0)
-    t0 = time.perf_counter()
-    for a in acts:
-        env.scene.step(a)
-    out["robosuite_step_per_s"] = steps / (time.perf_counter() - t0)
-    env.reset(seed=0)
-    t0 = time.perf_counter()
-    for a in acts:
-        env.step(a)
-    out["occbench_step_cameras_off_per_s"] = steps / (time.perf_counter() - t0)
+    raw, ours = [], []
+    for _ in range(rounds):
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for a in acts:
+            env.scene.step(a)
+        raw.append(steps / (time.perf_counter() - t0))
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for a in acts:
+            env.step(a)
+        ours.append(steps / (time.perf_counter() - t0))
     env.close()
+    out = {
+        "robosuite_step_per_s": float(np.median(raw)),
+        "occbench_step_cameras_off_per_s": float(np.median(ours)),
+        "step_cost_ratio": _median_ratio(raw, ours),  # time per occbench step / robosuite step
+    }
     for size in (128, 256):
         env = OccEnv(task, image_size=size)
         env.reset(seed=0)
@@ -59,14 +69,11 @@ def bench_steps(task: str, steps: int) -> dict[str, float]:
             env.step(a)
         out[f"occbench_step_2cams_{size}_per_s"] = steps / (time.perf_counter() - t0)
         env.close()
-    out["step_overhead_ratio"] = (
-        out["robosuite_step_per_s"] / out["occbench_step_cameras_off_per_s"]
-    )
     return out
 
 
-def bench_frames(task: str, frames: int, size: int) -> dict[str, float]:
-    """ms/frame through occbench's renderer and through a raw mujoco.Renderer, same work."""
+def bench_frames(task: str, frames: int, size: int, rounds: int = 5) -> dict[str, float]:
+    """ms/frame through occbench's renderer and a raw mujoco.Renderer, same work, interleaved."""
     import mujoco
 
     from occbench.env import OccEnv
@@ -75,29 +82,29 @@ def bench_frames(task: str, frames: int, size: int) -> dict[str, float]:
     env = OccEnv(task, cameras=("agentview", "wrist"), image_size=size)
     env.reset(seed=0)
     cams = ("agentview", "wrist")
-    env.render_cameras(cams)  # warm up the context
-    t0 = time.perf_counter()
-    for _ in range(frames // 2):
-        env.render_cameras(cams)
-    ours = (time.perf_counter() - t0) / (2 * (frames // 2)) * 1e3
+    names = ("agentview", "robot0_eye_in_hand")
     raw = mujoco.Renderer(env.model, size, size)
     opt = scene_option()
-    names = ("agentview", "robot0_eye_in_hand")
-    for n in names:
-        raw.update_scene(env.data, camera=n, scene_option=opt)
-        raw.render()
-    t0 = time.perf_counter()
-    for _ in range(frames // 2):
-        for n in names:
-            raw.update_scene(env.data, camera=n, scene_option=opt)
-            raw.render()
-    base = (time.perf_counter() - t0) / (2 * (frames // 2)) * 1e3
+    env.render_cameras(cams)
+    per_round = max(2, frames // (2 * rounds))
+    ours_ms, raw_ms = [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(per_round):
+            env.render_cameras(cams)
+        ours_ms.append((time.perf_counter() - t0) / (2 * per_round) * 1e3)
+        t0 = time.perf_counter()
+        for _ in range(per_round):
+            for n in names:
+                raw.update_scene(env.data, camera=n, scene_option=opt)
+                raw.render()
+        raw_ms.append((time.perf_counter() - t0) / (2 * per_round) * 1e3)
     raw.close()
     env.close()
     return {
-        f"occbench_ms_per_frame_{size}": ours,
-        f"raw_ms_per_frame_{size}": base,
-        f"render_cost_ratio_{size}": ours / base,
+        f"occbench_ms_per_frame_{size}": float(np.median(ours_ms)),
+        f"raw_ms_per_frame_{size}": float(np.median(raw_ms)),
+        f"render_cost_ratio_{size}": _median_ratio(ours_ms, raw_ms),
     }
 
 

@@ -106,6 +106,57 @@ def _certify(args: argparse.Namespace) -> int:
     return 0 if all(c.passed for c in certs.values()) else 1
 
 
+def _policies(args: argparse.Namespace) -> int:
+    from occbench.policies import registry
+
+    rows = [registry.describe(n) for n in sorted(registry.entry_points())]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for r in rows:
+        needs = r["needs"] or {}
+        cams = ",".join(needs.get("cameras", ())) or "no cameras"
+        extra = " +privileged" if needs.get("privileged") else ""
+        opts = " ".join(f"{k}={v}" for k, v in r["options"].items())
+        print(f"{r['name']:10s} {cams}{extra}  {r['doc']}")
+        if opts:
+            print(f"{'':10s} options: {opts}")
+    return 0
+
+
+def _score(args: argparse.Namespace) -> int:
+    from occbench import catalog
+    from occbench.init_states import InitStateError
+    from occbench.policies.registry import PolicyError, parse_policy_args
+    from occbench.runner import RunError
+    from occbench.score import score
+
+    try:
+        summary = score(
+            args.policy,
+            policy_args=parse_policy_args(args.policy_arg),
+            tasks=[t for t in (args.tasks or "").split(",") if t] or None,
+            suite=args.suite,
+            episodes=args.episodes,
+            seed=args.seed,
+            workers=args.workers,
+            backend=args.backend,
+            out=args.out,
+            video=args.video,
+            resume=args.resume,
+            step_timeout=args.step_timeout,
+            max_steps=args.max_steps,
+        )
+    except (PolicyError, RunError, InitStateError, catalog.TaskNotFoundError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    from occbench.scoring import table_rows
+
+    print(table_rows([summary], list(summary["tasks"])), end="")
+    print(f"wrote {args.out}/: episodes.jsonl summary.json table.md success.png")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from occbench.demo import run_demo
 
@@ -148,6 +199,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.add_argument("--png", default=None, metavar="DIR", help="write a contact sheet per task")
     p.set_defaults(func=_certify)
+
+    p = sub.add_parser("policies", help="list the installed policies and what they need")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_policies)
+
+    p = sub.add_parser("score", help="score a policy on tasks under the fixed protocol")
+    p.add_argument("--policy", required=True, help="a policy name or package.module:Class")
+    p.add_argument("--policy-arg", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--suite", default="occlusion")
+    p.add_argument("--tasks", default=None, help="comma-separated task ids (instead of --suite)")
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--out", default="runs/score")
+    p.add_argument("--video", action="store_true", help="an mp4 per episode (agentview | wrist)")
+    p.add_argument("--resume", action="store_true", help="finish the run in --out")
+    p.add_argument("--step-timeout", type=float, default=60.0)
+    p.add_argument("--max-steps", type=int, default=None, help="override every task's max steps")
+    p.set_defaults(func=_score)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

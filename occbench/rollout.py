@@ -48,7 +48,8 @@ def rollout(
     for _ in range(WARMUP_STEPS):
         obs, _, _, _, info = env.step(WARMUP_ACTION)
     view = env.scene_view() if policy.needs.privileged else None
-    policy.reset(TaskContext(task_id, env.problem, view))
+    index = init_state if isinstance(init_state, (int, np.integer)) else None
+    policy.reset(TaskContext(task_id, env.problem, view, seed=seed, init_index=index))
     steps = clipped = 0
     success = bool(info["success"])
     pending: list[np.ndarray] = []

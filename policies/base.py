@@ -42,6 +42,8 @@ class TaskContext:
     task_id: str
     problem: Problem
     view: SceneView | None = None
+    seed: int | None = None
+    init_index: int | None = None
     options: dict[str, Any] = field(default_factory=dict)
 
 

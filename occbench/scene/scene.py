@@ -10,10 +10,10 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-from xml.etree import ElementTree as ET
 from collections.abc import Sequence
 from importlib import resources
 from typing import Any
+from xml.etree import ElementTree as ET
 
 import mujoco
 import numpy as np

@@ -7,6 +7,7 @@ plan of the task it is reset with.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 import numpy as np
 from occbench.policies.base import Needs, TaskContext
@@ -34,11 +35,16 @@ def plan(task_id: str) -> Callable[[PlanFn], PlanFn]:
 
 
 class ScriptedPolicy:
-    """Runs the registered plan of a task; holds still once the plan is done."""
+    """The task's scripted expert (privileged state, no images); holds still when done."""
+
+    @dataclass(frozen=True)
+    class Config:
+        """No options: the plan is chosen by the task."""
 
     needs = Needs(cameras=(), state=True, privileged=True)
 
-    def __init__(self) -> None:
+    def __init__(self, config: Config | None = None) -> None:
+        self.config = config or self.Config()
         self._actions: Iterator[np.ndarray] = iter(())
         self._hold = IDLE
 

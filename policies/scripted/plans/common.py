@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 from occbench.policies.scripted.motion import MAX_DROT, Actions, Motion, axis_angle, closing_yaw
@@ -38,9 +39,10 @@ def tilted_grip(front: np.ndarray, tilt: float) -> np.ndarray:
 def pose_action(
     m: Motion, target: np.ndarray, rot: np.ndarray, grip: float, speed: float = 1.0
 ) -> np.ndarray:
-    """Like ``Motion.action`` but towards any grip-site rotation ``rot``."""
+    """Like ``Motion.action`` but towards any grip-site rotation ``rot``, turning at ``speed``."""
     act = m.action(target, 0.0, grip, speed)
-    act[3:6] = np.clip(axis_angle(rot @ m.view.eef_rot.T) / MAX_DROT, -1.0, 1.0)
+    turn = axis_angle(rot @ m.view.eef_rot.T) / MAX_DROT
+    act[3:6] = turn * min(1.0, speed / max(np.abs(turn).max(), 1e-9))
     return act
 
 
@@ -71,3 +73,21 @@ def hold_pose(m: Motion, rot: np.ndarray, steps: int, grip: float | None = None)
     target = m.view.eef_pos
     for _ in range(steps):
         yield pose_action(m, target, rot, m.grip)
+
+
+def body_box(view: SceneView, body: str) -> tuple[np.ndarray, np.ndarray]:
+    """World-axis bounding box (lo, hi corners) of the geoms of one body, by full name."""
+    model, data = view.model, view.data
+    b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    if b < 0:
+        raise KeyError(f"no body named {body!r}")
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    corners = [
+        data.geom_xpos[g]
+        + (model.geom_aabb[g, :3] + signs * model.geom_aabb[g, 3:])
+        @ data.geom_xmat[g].reshape(3, 3).T
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] == b
+    ]
+    pts = np.vstack(corners)
+    return pts.min(axis=0), pts.max(axis=0)

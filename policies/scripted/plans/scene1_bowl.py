@@ -17,21 +17,24 @@ from occbench.scene.view import SceneView
 CABINET = "wooden_cabinet_1"
 REGION = f"{CABINET}_bottom_region"
 BOWL = "akita_black_bowl_1"
-TILT = np.radians(55)  # fingers lean into the front: the hand clears the table and the drawer above
+TILT = np.radians(56)  # fingers lean into the front: the hand clears the table and the drawer above
 OPENED = -0.165  # joint value to pull the drawer to (open below -0.14, travel ends at -0.18)
 
 
 def pull_drawer(m: Motion, view: SceneView) -> Actions:
     """Clamp the bottom handle bar with tilted fingers, pull it out along the front, let go."""
     front = view.rotation(CABINET)[:, 0]
-    bar = view.geom(f"{CABINET}_bottom_drawer_handle")[0]
     rot = tilted_grip(front, TILT)
-    finger = rot[:, 2]
-    yield from move_pose(m, bar - 0.10 * finger, rot, grip=OPEN, tol=0.008, max_steps=150)
+    finger, across = rot[:, 2], rot[:, 0]
+    grasp = view.geom(f"{CABINET}_bottom_drawer_handle")[0] + 0.006 * across
+    clear = grasp + 0.12 * front + [0.0, 0.0, 0.08]  # out in front, where the hand can turn
+    yield from move_pose(m, clear, rot, grip=OPEN, speed=0.5, tol=0.01, max_steps=150)
     yield from hold_pose(m, rot, 6, CLOSE)  # narrow the fingers so they clear the drawer's face
-    yield from move_pose(m, bar, rot, grip=0.0, speed=0.3, tol=0.004)
+    m.grip = 0.0  # keep them there
+    yield from move_pose(m, grasp - 0.06 * finger, rot, speed=0.4, tol=0.005)
+    yield from move_pose(m, grasp, rot, speed=0.2, tol=0.003)
     yield from hold_pose(m, rot, 14, CLOSE)
-    goal = bar + 0.20 * front
+    goal = grasp + 0.20 * front
     for _ in range(200):
         if view.joint(REGION, "open") < OPENED:
             break

@@ -1,8 +1,9 @@
 """scene7_mug: put the yellow and white mug on the plate.
 
-The fingers straddle the whole mug near its rim, closing across it at right angles
-to the handle, so the mug is centred in the grip; it is carried high over the open
-microwave door and set down on the plate's centre.
+The fingers clamp the mug's wall at its rim on the side opposite the handle, one
+finger inside the mug. The open microwave door stands between the gripper and the
+mug (and the plate), so every crossing of the door is made high above its top edge;
+elsewhere the gripper stays low, where the far-reaching arm is not stretched.
 """
 
 from __future__ import annotations
@@ -11,34 +12,40 @@ import numpy as np
 
 from occbench.policies.scripted import plan
 from occbench.policies.scripted.motion import Actions, Motion, closing_yaw
+from occbench.policies.scripted.plans.common import body_box
 from occbench.scene.view import SceneView
 
-MUG_GRIP_Z = 0.068  # grip-site height above the mug's bottom: pads on the band, palm above the rim
-OVER_DOOR = 0.06  # mug bottom above the door's top edge while carrying
+MUG = "white_yellow_mug_1"
+RIM = 0.0325  # metres from the mug's axis to the middle of its wall
+GRIP_Z = 0.078  # grip-site height above the mug's bottom: pads on the rim, palm above it
+CLEAR = 0.06  # mug bottom above the door's top edge when crossing it
 
 
 @plan("scene7_mug")
 def mug_to_plate(m: Motion, view: SceneView) -> Actions:
-    """Close across the mug's body, lift it over the door, lower it onto the plate, let go."""
-    mug = "white_yellow_mug_1"
-    handle = view.rotation(mug)[:, 1]  # the handle sticks out along the mug's local +y
-    yaw = closing_yaw(np.cross([0.0, 0.0, 1.0], handle))
-    door_pos, door_rot, door_size = view.geom("microwave_1_door_frame")
-    door_top = door_pos[2] + np.abs(door_rot[2]) @ door_size
-    high = door_top + OVER_DOOR + MUG_GRIP_Z  # grip-site height that carries the mug over the door
+    """Clamp the rim, lift the mug over the door, lower it onto the plate's centre, let go."""
+    handle = view.rotation(MUG)[:, 1]  # the handle sticks out along the mug's local +y
+    side = -np.array([handle[0], handle[1], 0.0]) / np.hypot(handle[0], handle[1])
+    yaw = closing_yaw(side)
+    offset = side * RIM + [0.0, 0.0, GRIP_Z]  # grip site relative to the mug's origin
+    door_lo, door_hi = body_box(view, "microwave_1_door")
+    high = door_hi[2] + CLEAR + GRIP_Z
+    past = door_hi[0] + 0.07  # x in front of the door: low enough there
 
-    # the door stands between the gripper's start and the mug: go over it
+    grasp = view.position(MUG) + offset
     yield from m.move([*view.eef_pos[:2], high], yaw, grip=-1.0, tol=0.01)
-    yield from m.move([*view.position(mug)[:2], high], yaw, tol=0.006)
-    grasp = view.position(mug) + [0.0, 0.0, MUG_GRIP_Z]
-    yield from m.move(grasp + [0.0, 0.0, 0.04], yaw, speed=0.6, tol=0.004)
-    yield from m.move(grasp, yaw, speed=0.3, tol=0.003)
+    yield from m.move([past, grasp[1], high], yaw, tol=0.01)
+    yield from m.move(grasp + [0.0, 0.0, 0.06], yaw, tol=0.006)
+    grasp = view.position(MUG) + offset
+    yield from m.move(grasp, yaw, speed=0.4, tol=0.003)
     yield from m.close(yaw, steps=15)
 
-    yield from m.move([*view.eef_pos[:2], high], yaw, speed=0.6, tol=0.01)
-    plate = view.position("plate_1")
-    yield from m.move([*plate[:2], high], yaw, speed=0.6, tol=0.008)
-    yield from m.move(plate + [0.0, 0.0, MUG_GRIP_Z + 0.04], yaw, speed=0.5, tol=0.006)
-    yield from m.move(plate + [0.0, 0.0, MUG_GRIP_Z + 0.008], yaw, speed=0.25, tol=0.003)
+    yield from m.move(grasp + [0.0, 0.0, 0.06], yaw, speed=0.5, tol=0.01)
+    held = view.eef_pos - view.position(MUG)  # where the mug really sits in the grip
+    yield from m.move([past, grasp[1], high], yaw, speed=0.6, tol=0.01)
+    release = view.position("plate_1") + held
+    yield from m.move([*release[:2], high], yaw, speed=0.6, tol=0.008)
+    yield from m.move(release + [0.0, 0.0, 0.04], yaw, speed=0.5, tol=0.005)
+    yield from m.move(release + [0.0, 0.0, 0.004], yaw, speed=0.25, tol=0.003, max_steps=30)
     yield from m.open(yaw, steps=12)
     yield from m.move(view.eef_pos + [0.0, 0.0, 0.1], yaw, speed=0.5, tol=0.01)

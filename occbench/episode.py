@@ -1,0 +1,165 @@
+"""One scored episode, run defensively: whatever the policy does, the episode ends with a record.
+
+A policy that raises, returns NaN or the wrong shape, or takes longer than the step
+timeout costs only its episode, which is recorded with the reason. Actions outside
+[-1, 1] are clipped and counted; an unstable simulation is recorded as such.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from occbench.env import OccEnv
+from occbench.policies.base import TaskContext
+from occbench.rollout import WARMUP_ACTION, WARMUP_STEPS
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """Episode ``episode`` of ``task``: it starts from init state ``init_index``."""
+
+    task: str
+    episode: int
+    init_index: int
+    seed: int
+    max_steps: int
+
+
+@dataclass
+class EpisodeRecord:
+    """One line of ``episodes.jsonl``."""
+
+    task: str
+    episode: int
+    init_index: int
+    seed: int
+    success: bool
+    steps: int
+    wall_s: float
+    subgoals: dict[str, bool]
+    error: str | None = None
+    clipped_actions: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_json(self) -> dict[str, Any]:
+        """The record as a JSON object."""
+        return asdict(self)
+
+
+class StepTimeout(Exception):
+    """The policy took longer than the step timeout."""
+
+
+def _alarm(_signum: int, _frame: object) -> None:
+    raise StepTimeout
+
+
+def call_with_timeout(fn: Callable[[], Any], seconds: float) -> Any:
+    """Run ``fn`` and raise StepTimeout if it takes longer than ``seconds`` (main thread only)."""
+    if seconds <= 0:
+        return fn()
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return fn()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def check_action(out: Any) -> list[np.ndarray]:
+    """The policy's output as a list of (7,) actions, or ValueError saying what is wrong."""
+    a = np.asarray(out, dtype=np.float64)
+    if a.shape == (7,):
+        chunk = [a]
+    elif a.ndim == 2 and a.shape[1] == 7 and len(a) > 0:
+        chunk = list(a)
+    else:
+        raise ValueError(f"policy returned shape {a.shape}, expected (7,) or (T, 7)")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("policy returned NaN or infinite values")
+    return chunk
+
+
+def unstable(data: mujoco.MjData) -> str | None:
+    """Why the simulation went unstable, or None."""
+    if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+        return "simulation unstable: MuJoCo reset it after a bad acceleration (BADQACC)"
+    if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+        return "simulation unstable: non-finite positions or velocities"
+    return None
+
+
+def run_episode(
+    env: OccEnv,
+    policy: Any,
+    spec: EpisodeSpec,
+    *,
+    step_timeout: float = 60.0,
+    on_step: Callable[[], None] | None = None,
+    frames: list[np.ndarray] | None = None,
+) -> EpisodeRecord:
+    """Run one episode under LIBERO's protocol and return its record, errors included."""
+    t0 = time.perf_counter()
+    steps = clipped = 0
+    info: dict[str, Any] = {}
+    error = None
+    extra: dict[str, Any] = {}
+    try:
+        obs, info = env.reset(seed=spec.seed, options={"init_state": spec.init_index})
+        for _ in range(WARMUP_STEPS):
+            obs, _, _, _, info = env.step(WARMUP_ACTION)
+        view = env.scene_view() if policy.needs.privileged else None
+        ctx = TaskContext(spec.task, env.problem, view, seed=spec.seed, init_index=spec.init_index)
+        call_with_timeout(lambda: policy.reset(ctx), step_timeout)
+        success = bool(info["success"])
+        pending: list[np.ndarray] = []
+        while not success and steps < spec.max_steps:
+            if not pending:
+                pending = check_action(call_with_timeout(lambda o=obs: policy.act(o), step_timeout))
+            action = pending.pop(0)
+            if np.any(np.abs(action) > 1.0):
+                clipped += 1
+                action = np.clip(action, -1.0, 1.0)
+            obs, _, terminated, _, info = env.step(action)
+            steps += 1
+            success = bool(terminated)
+            if frames is not None:
+                frames.append(_video_frame(env))
+            if on_step is not None:
+                on_step()
+            why = unstable(env.data)
+            if why:
+                raise RuntimeError(why)
+        get_extra = getattr(policy, "episode_extra", None)
+        extra = dict(get_extra()) if callable(get_extra) else {}
+    except StepTimeout:
+        error = f"policy step took longer than the step timeout ({step_timeout:g} s)"
+    except Exception as exc:  # the episode is lost, the run goes on
+        error = f"{type(exc).__name__}: {exc}"
+    subgoals = {k: bool(v) for k, v in info.items() if k not in ("success", "model_hash")}
+    return EpisodeRecord(
+        spec.task,
+        spec.episode,
+        spec.init_index,
+        spec.seed,
+        bool(info.get("success", False)) and error is None,
+        steps,
+        round(time.perf_counter() - t0, 3),
+        subgoals,
+        error,
+        clipped,
+        extra,
+    )
+
+
+def _video_frame(env: OccEnv) -> np.ndarray:
+    images = env.render_cameras(("agentview", "wrist"))
+    return np.concatenate([images["agentview"], images["wrist"]], axis=1)

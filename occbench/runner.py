@@ -1,0 +1,304 @@
+"""The one runner behind ``occbench score``: policy x tasks x init states -> episodes.jsonl.
+
+Episodes run in worker processes (spawned, never forked: a GL context does not survive
+a fork), each building its own env and policy. Episode i of a task starts from init
+state i (wrapping), so the set of episodes never depends on ``--workers``; records are
+appended to ``episodes.jsonl`` as each episode ends, so a killed run keeps them and
+``resume`` runs only the missing ones. A worker that stops answering (a policy stuck
+in native code, past the step timeout) is killed and replaced; its episode is recorded
+with the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import queue
+import time
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from occbench import catalog
+from occbench.episode import EpisodeRecord, EpisodeSpec
+
+EPISODES_FILE = "episodes.jsonl"
+RUN_FILE = "run.json"
+HANG_GRACE_S = 30.0
+
+
+class RunError(ValueError):
+    """A run that cannot start or resume as asked."""
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Everything that decides which episodes a run has and how they are played."""
+
+    policy: str
+    policy_args: dict[str, str] = field(default_factory=dict)
+    tasks: tuple[str, ...] = ()
+    episodes: int = 50
+    seed: int = 0
+    step_timeout: float = 60.0
+    max_steps: dict[str, int] = field(default_factory=dict)
+    video: bool = False
+
+    def protocol(self) -> dict[str, Any]:
+        """The settings a comparison between runs depends on."""
+        d = asdict(self)
+        d.pop("video")
+        return d
+
+
+def episode_specs(settings: RunSettings) -> list[EpisodeSpec]:
+    """The run's episodes: for each task, episode i from init state i (wrapping), seed + i."""
+    specs = []
+    for task in settings.tasks:
+        n_init = catalog.task_info(task).init_states or 1
+        for i in range(settings.episodes):
+            specs.append(
+                EpisodeSpec(task, i, i % n_init, settings.seed + i, settings.max_steps[task])
+            )
+    return specs
+
+
+def resolve_max_steps(tasks: tuple[str, ...], override: int | None = None) -> dict[str, int]:
+    """Each task's max steps from its suite's metadata (or one override for all)."""
+    out = {}
+    for task in tasks:
+        steps = override if override is not None else catalog.task_info(task).max_steps
+        if steps is None:
+            raise RunError(
+                f"task {task!r} has no max_steps in its suite metadata: run "
+                f"`occbench init-states --tasks {task} --calibrate` or pass --max-steps"
+            )
+        out[task] = int(steps)
+    return out
+
+
+def read_records(out: Path) -> list[EpisodeRecord]:
+    """Every complete record of a run folder (a torn last line is ignored)."""
+    path = out / EPISODES_FILE
+    records = []
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                records.append(EpisodeRecord(**json.loads(line)))
+            except (json.JSONDecodeError, TypeError):
+                continue
+    return records
+
+
+def prepare_out(out: Path, settings: RunSettings, resume: bool, manifest: dict[str, Any]) -> set:
+    """Create or reopen a run folder; the (task, episode) pairs already done."""
+    out.mkdir(parents=True, exist_ok=True)
+    run_file = out / RUN_FILE
+    done = {(r.task, r.episode) for r in read_records(out)}
+    if run_file.is_file():
+        previous = json.loads(run_file.read_text())
+        if not resume:
+            raise RunError(
+                f"{out} already holds a run: pass --resume to finish it, or another --out"
+            )
+        if previous["settings"] != json.loads(json.dumps(settings.protocol())):
+            raise RunError(f"{out}: --resume with other settings than the run there ({run_file})")
+    elif done:
+        raise RunError(f"{out}: {EPISODES_FILE} without {RUN_FILE}: not an occbench run folder")
+    else:
+        payload = {"settings": settings.protocol(), "manifest": manifest}
+        run_file.write_text(json.dumps(payload, indent=2, default=str) + "\n")
+    return done
+
+
+def _worker(
+    settings: RunSettings, tasks_q: Any, results_q: Any, beat: Any, video_dir: str | None
+) -> None:
+    """A worker process: build envs and the policy, run episodes until told to stop."""
+    import occbench  # noqa: F401  (GL backend before mujoco)
+    from occbench.env import OccEnv
+    from occbench.episode import run_episode
+    from occbench.policies import registry
+
+    policy, _ = registry.build(settings.policy, settings.policy_args)
+    needs = policy.needs
+    env, env_task = None, None
+
+    def tick() -> None:
+        beat.value = time.time()
+
+    while True:
+        spec = tasks_q.get()
+        if spec is None:
+            break
+        tick()
+        if env_task != spec.task:
+            if env is not None:
+                env.close()
+            env = OccEnv(
+                spec.task,
+                cameras=needs.cameras,
+                image_size=needs.image_size,
+                sim_state=needs.sim_state,
+            )
+            env_task = spec.task
+        frames: list | None = [] if video_dir else None
+        record = run_episode(
+            env, policy, spec, step_timeout=settings.step_timeout, on_step=tick, frames=frames
+        )
+        if video_dir and frames:
+            from occbench.video import write_mp4
+
+            write_mp4(Path(video_dir) / f"{spec.task}_{spec.episode:03d}.mp4", frames)
+        results_q.put(record)
+    if env is not None:
+        env.close()
+
+
+class _Slot:
+    """One worker process with its own queues, so a lost worker's episode is known."""
+
+    def __init__(self, pool: LocalPool) -> None:
+        self.pool = pool
+        self.spec: EpisodeSpec | None = None
+        self._start()
+
+    def _start(self) -> None:
+        ctx = self.pool.ctx
+        self.tq, self.rq = ctx.Queue(), ctx.Queue()
+        self.beat = ctx.Value("d", time.time())
+        self.proc = ctx.Process(
+            target=_worker,
+            args=(self.pool.settings, self.tq, self.rq, self.beat, self.pool.video_dir),
+            daemon=True,
+        )
+        self.proc.start()
+
+    def assign(self, spec: EpisodeSpec) -> None:
+        self.spec = spec
+        self.beat.value = time.time()
+        self.tq.put(spec)
+
+    def failure(self, limit: float) -> str | None:
+        if not self.proc.is_alive():
+            return f"worker died (exit code {self.proc.exitcode})"
+        if time.time() - self.beat.value > limit:
+            return (
+                f"worker hung for more than {limit:g} s (step timeout + {HANG_GRACE_S:g} s); killed"
+            )
+        return None
+
+    def replace(self) -> None:
+        self.proc.kill()
+        self.proc.join(timeout=10)
+        self.spec = None
+        self._start()
+
+    def stop(self) -> None:
+        if self.proc.is_alive():
+            self.tq.put(None)
+            self.proc.join(timeout=30)
+        if self.proc.is_alive():
+            self.proc.kill()
+
+
+class LocalPool:
+    """N spawned worker processes on this machine, with a hang watchdog."""
+
+    def __init__(self, settings: RunSettings, workers: int, video_dir: Path | None) -> None:
+        self.settings, self.n = settings, max(1, workers)
+        self.ctx = mp.get_context("spawn")
+        self.video_dir = str(video_dir) if video_dir else None
+
+    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord]:
+        """Records as episodes end (in completion order)."""
+        limit = self.settings.step_timeout + HANG_GRACE_S
+        pending = deque(specs)
+        slots = [_Slot(self) for _ in range(min(self.n, len(pending)))]
+        try:
+            while pending or any(s.spec for s in slots):
+                idle = True
+                for s in slots:
+                    if s.spec is None and pending:
+                        s.assign(pending.popleft())
+                    if s.spec is None:
+                        continue
+                    try:
+                        record = s.rq.get_nowait()
+                    except queue.Empty:
+                        why = s.failure(limit)
+                        if why:
+                            lost = s.spec
+                            s.replace()
+                            yield _lost(lost, why)
+                        continue
+                    idle = False
+                    s.spec = None
+                    yield record
+                if idle:
+                    time.sleep(0.005)
+        finally:
+            for s in slots:
+                s.stop()
+
+
+def _lost(spec: EpisodeSpec, why: str) -> EpisodeRecord:
+    return EpisodeRecord(
+        spec.task, spec.episode, spec.init_index, spec.seed, False, 0, 0.0, {}, why
+    )
+
+
+def append_record(out: Path, record: EpisodeRecord) -> None:
+    """Append one line and make it durable before the next episode starts."""
+    with open(out / EPISODES_FILE, "a") as f:
+        f.write(json.dumps(record.as_json()) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def run(
+    settings: RunSettings,
+    out: str | Path,
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    resume: bool = False,
+    manifest: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> list[EpisodeRecord]:
+    """Run (or finish) a scoring run into ``out``; returns every record of the run."""
+    out = Path(out)
+    done = prepare_out(out, settings, resume, manifest or {})
+    specs = [s for s in episode_specs(settings) if (s.task, s.episode) not in done]
+    video_dir = out / "videos" if settings.video else None
+    if video_dir:
+        video_dir.mkdir(exist_ok=True)
+    if backend == "ray":
+        from occbench.ray_backend import RayPool
+
+        pool: Any = RayPool(settings, workers, video_dir)
+    elif backend == "local":
+        pool = LocalPool(settings, workers, video_dir)
+    else:
+        raise RunError(f"unknown backend {backend!r}; use local or ray")
+    total = len(specs) + len(done)
+    wins = sum(r.success for r in read_records(out))
+    bar = tqdm(
+        total=total,
+        initial=len(done),
+        desc=f"score {settings.policy}",
+        disable=not progress,
+        unit="ep",
+    )
+    for record in pool.run(specs):
+        append_record(out, record)
+        wins += record.success
+        bar.update(1)
+        bar.set_postfix(success=f"{wins}/{bar.n}")
+    bar.close()
+    return read_records(out)

@@ -1,0 +1,115 @@
+"""From episode records to numbers: success rates with Wilson intervals, tables, a bar chart.
+
+Scoring reads only the ``success`` flags that ``evaluate()`` produced; an episode
+that ended in an error counts as a failure and is also counted under ``errors``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from occbench.episode import EpisodeRecord
+
+Z95 = 1.959963984540054
+
+
+def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95% by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize(
+    records: Sequence[EpisodeRecord], policy: str, tasks: Sequence[str], manifest: dict[str, Any]
+) -> dict[str, Any]:
+    """The ``summary.json`` object: per task counts, rate, interval, errors; the average."""
+    per_task: dict[str, Any] = {}
+    for task in tasks:
+        rs = [r for r in records if r.task == task]
+        wins = sum(r.success for r in rs)
+        lo, hi = wilson(wins, len(rs))
+        per_task[task] = {
+            "episodes": len(rs),
+            "successes": wins,
+            "success_rate": wins / len(rs) if rs else 0.0,
+            "ci95": [lo, hi],
+            "errors": sum(r.error is not None for r in rs),
+            "clipped_actions": sum(r.clipped_actions for r in rs),
+        }
+    rates = [t["success_rate"] for t in per_task.values()]
+    return {
+        "policy": policy,
+        "tasks": per_task,
+        "average": sum(rates) / len(rates) if rates else 0.0,
+        "manifest": manifest,
+    }
+
+
+def table_rows(summaries: Sequence[dict[str, Any]], tasks: Sequence[str]) -> str:
+    """The paper's Table 3 layout in Markdown: one row per policy, one column per task, Avg."""
+    head = "| Policy | " + " | ".join(tasks) + " | Avg. |"
+    rule = "|---|" + "---:|" * (len(tasks) + 1)
+    lines = [head, rule]
+    for s in summaries:
+        cells = [
+            f"{100 * s['tasks'][t]['success_rate']:.1f}" if t in s["tasks"] else "-" for t in tasks
+        ]
+        lines.append(f"| {s['policy']} | " + " | ".join(cells) + f" | {100 * s['average']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def bar_chart(summary: dict[str, Any], path: str | Path) -> Path:
+    """Success rate per task with its 95% interval, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = list(summary["tasks"])
+    rates = [100 * summary["tasks"][t]["success_rate"] for t in tasks]
+    lo = [rates[i] - 100 * summary["tasks"][t]["ci95"][0] for i, t in enumerate(tasks)]
+    hi = [100 * summary["tasks"][t]["ci95"][1] - rates[i] for i, t in enumerate(tasks)]
+    fig, ax = plt.subplots(figsize=(1.3 * len(tasks) + 2, 3.6))
+    ax.bar(tasks, rates, yerr=[lo, hi], capsize=4, color="#4c72b0")
+    ax.axhline(
+        100 * summary["average"],
+        color="#dd8452",
+        ls="--",
+        label=f"average {100 * summary['average']:.1f}%",
+    )
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success rate (%)")
+    n = max((summary["tasks"][t]["episodes"] for t in tasks), default=0)
+    ax.set_title(f"{summary['policy']}: success with 95% Wilson intervals ({n} episodes per task)")
+    ax.legend(loc="upper right", fontsize=8)
+    plt.setp(ax.get_xticklabels(), rotation=20, ha="right")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(
+    out: str | Path,
+    records: Sequence[EpisodeRecord],
+    policy: str,
+    tasks: Sequence[str],
+    manifest: dict[str, Any],
+) -> dict[str, Any]:
+    """``summary.json``, ``table.md`` and ``success.png`` in ``out``."""
+    out = Path(out)
+    summary = summarize(records, policy, tasks, manifest)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    (out / "table.md").write_text(table_rows([summary], tasks))
+    bar_chart(summary, out / "success.png")
+    return summary
