@@ -90,8 +90,9 @@ def check_action(out: Any) -> list[np.ndarray]:
 
 def unstable(data: mujoco.MjData) -> str | None:
     """Why the simulation went unstable, or None."""
-    if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-        return "simulation unstable: MuJoCo reset it after a bad acceleration (BADQACC)"
+    for warning in ("BADQPOS", "BADQVEL", "BADQACC"):
+        if data.warning[getattr(mujoco.mjtWarning, f"mjWARN_{warning}")].number > 0:
+            return f"simulation unstable: MuJoCo reset it after {warning} (non-finite or huge values)"
     if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
         return "simulation unstable: non-finite positions or velocities"
     return None

@@ -95,10 +95,21 @@ def read_records(out: Path) -> list[EpisodeRecord]:
     return records
 
 
+def _drop_torn_line(path: Path) -> None:
+    """Cut a last line that a killed run left half-written, so appends start clean."""
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with open(path, "r+b") as f:
+            f.truncate(data.rfind(b"\n") + 1)
+
+
 def prepare_out(out: Path, settings: RunSettings, resume: bool, manifest: dict[str, Any]) -> set:
     """Create or reopen a run folder; the (task, episode) pairs already done."""
     out.mkdir(parents=True, exist_ok=True)
     run_file = out / RUN_FILE
+    _drop_torn_line(out / EPISODES_FILE)
     done = {(r.task, r.episode) for r in read_records(out)}
     if run_file.is_file():
         previous = json.loads(run_file.read_text())

@@ -76,8 +76,8 @@ def bar_chart(summary: dict[str, Any], path: str | Path) -> Path:
 
     tasks = list(summary["tasks"])
     rates = [100 * summary["tasks"][t]["success_rate"] for t in tasks]
-    lo = [rates[i] - 100 * summary["tasks"][t]["ci95"][0] for i, t in enumerate(tasks)]
-    hi = [100 * summary["tasks"][t]["ci95"][1] - rates[i] for i, t in enumerate(tasks)]
+    lo = [max(0.0, rates[i] - 100 * summary["tasks"][t]["ci95"][0]) for i, t in enumerate(tasks)]
+    hi = [max(0.0, 100 * summary["tasks"][t]["ci95"][1] - rates[i]) for i, t in enumerate(tasks)]
     fig, ax = plt.subplots(figsize=(1.3 * len(tasks) + 2, 3.6))
     ax.bar(tasks, rates, yerr=[lo, hi], capsize=4, color="#4c72b0")
     ax.axhline(

@@ -192,9 +192,12 @@ def test_sites_parts_joints_exist(category):
         s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{inst(category)}_{site}")
         assert s >= 0 and model.site_type[s] == mujoco.mjtGeom.mjGEOM_BOX, site
         assert np.all(model.site_size[s] > 0) and model.site_rgba[s, 3] == 0
-    for bodies in info.parts.values():
-        for body in bodies:
-            assert bid(model, f"{inst(category)}_{body}") > 0
+    for names in info.parts.values():
+        for name in names:  # a body, or a single geom
+            full = f"{inst(category)}_{name}"
+            found = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, full) > 0
+            found = found or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, full) >= 0
+            assert found, full
     for art in info.articulations:
         assert (
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{inst(category)}_{art.joint}")
@@ -223,9 +226,11 @@ def test_masses(category):
     main = bid(model, f"{inst(category)}_main")
     if category in MOVABLE:
         assert 0.1 <= model.body_subtreemass[main] <= 0.5
-    for bodies in PROVIDER.info(category).parts.values():
-        for body in bodies:
-            assert 0.01 <= model.body_mass[bid(model, f"{inst(category)}_{body}")] <= 0.6
+    for names in PROVIDER.info(category).parts.values():
+        for name in names:
+            body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{inst(category)}_{name}")
+            if body > 0:  # parts may also name single geoms, which have no mass of their own
+                assert 0.01 <= model.body_mass[body] <= 0.6
 
 
 @pytest.mark.parametrize("category", MOVABLE)

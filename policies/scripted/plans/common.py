@@ -22,18 +22,19 @@ def bowl_grasp(view: SceneView, bowl: str, side: np.ndarray) -> tuple[np.ndarray
     return grasp, closing_yaw(side)
 
 
-def tilted_grip(front: np.ndarray, tilt: float) -> np.ndarray:
-    """Grip-site rotation for a bar facing ``front``, fingers tilted ``tilt`` rad from vertical.
+def lean_grip(front: np.ndarray, lean: float) -> np.ndarray:
+    """Grip-site rotation with the fingers leaning ``lean`` rad from vertical into a face.
 
-    The fingers point down and into the front (towards -``front``), close in the vertical
-    plane through ``front`` (so across a bar that runs sideways), and the hand stays out
-    in front of the face, up and back, clear of what is above the bar.
+    ``front`` is the face's outward normal (horizontal). The fingers point down and
+    into the face, close along the face (sideways), and the hand leans back out, away
+    from whatever is above on the face. Columns: closing axis, finger-width axis,
+    finger axis (grip-site z).
     """
-    f = np.array([front[0], front[1], 0.0]) / np.hypot(front[0], front[1])
+    back = -np.array([front[0], front[1], 0.0]) / np.hypot(front[0], front[1])
     up = np.array([0.0, 0.0, 1.0])
-    out = -math.sin(tilt) * f - math.cos(tilt) * up  # grip-site z: out of the fingers
-    close = -math.cos(tilt) * f + math.sin(tilt) * up  # grip-site x: the closing axis
-    return np.column_stack([close, np.cross(out, close), out])
+    width = math.cos(lean) * back + math.sin(lean) * up
+    out = math.sin(lean) * back - math.cos(lean) * up
+    return np.column_stack([np.cross(width, out), width, out])
 
 
 def pose_action(

@@ -5,42 +5,46 @@ from __future__ import annotations
 import numpy as np
 
 from occbench.policies.scripted import plan
-from occbench.policies.scripted.motion import CLOSE, OPEN, Actions, Motion
-from occbench.policies.scripted.plans.common import (
-    bowl_grasp,
-    hold_pose,
-    move_pose,
-    tilted_grip,
-)
+from occbench.policies.scripted.motion import CLOSE, Actions, Motion
+from occbench.policies.scripted.plans.common import bowl_grasp, lean_grip, move_pose
 from occbench.scene.view import SceneView
 
 CABINET = "wooden_cabinet_1"
 REGION = f"{CABINET}_bottom_region"
 BOWL = "akita_black_bowl_1"
-TILT = np.radians(56)  # fingers lean into the front: the hand clears the table and the drawer above
+LEAN = np.radians(50)  # fingers lean into the front: the hand passes under the handle above
+FINGER_HALF = 0.0105  # half thickness of a closed Panda finger across its width axis
+OVERHANG = 0.006  # how far the fingertips reach past the bar
+PRESS = 0.006  # how far the target sits inside the bar: the press that holds the hook
 OPENED = -0.165  # joint value to pull the drawer to (open below -0.14, travel ends at -0.18)
 
 
+def hook_pose(view: SceneView, rot: np.ndarray) -> np.ndarray:
+    """Grip-site position with the closed fingers' underside resting on the bar's back-top."""
+    bar, _, size = view.geom(f"{CABINET}_bottom_drawer_handle")
+    width, finger = rot[:, 1], rot[:, 2]
+    return bar + (FINGER_HALF + size[0]) * width - (0.009 - OVERHANG) * finger
+
+
 def pull_drawer(m: Motion, view: SceneView) -> Actions:
-    """Clamp the bottom handle bar with tilted fingers, pull it out along the front, let go."""
+    """Hook the closed fingertips over the bottom handle bar and drag it out along the front."""
     front = view.rotation(CABINET)[:, 0]
-    rot = tilted_grip(front, TILT)
-    finger, across = rot[:, 2], rot[:, 0]
-    grasp = view.geom(f"{CABINET}_bottom_drawer_handle")[0] + 0.006 * across
-    clear = grasp + 0.12 * front + [0.0, 0.0, 0.08]  # out in front, where the hand can turn
-    yield from move_pose(m, clear, rot, grip=OPEN, speed=0.5, tol=0.01, max_steps=150)
-    yield from hold_pose(m, rot, 6, CLOSE)  # narrow the fingers so they clear the drawer's face
-    m.grip = 0.0  # keep them there
-    yield from move_pose(m, grasp - 0.06 * finger, rot, speed=0.4, tol=0.005)
-    yield from move_pose(m, grasp, rot, speed=0.2, tol=0.003)
-    yield from hold_pose(m, rot, 14, CLOSE)
-    goal = grasp + 0.20 * front
-    for _ in range(200):
+    rot = lean_grip(front, LEAN)
+    width, finger = rot[:, 1], rot[:, 2]
+    start = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]
+    yield from m.move(start, 0.0, grip=CLOSE, tol=0.02, speed=0.6)
+    hook = hook_pose(view, rot)
+    above = hook + 0.008 * width
+    yield from move_pose(m, above - 0.08 * finger, rot, speed=0.5, tol=0.006, max_steps=150)
+    yield from move_pose(m, above, rot, speed=0.25, tol=0.003)
+    yield from move_pose(m, hook - PRESS * width, rot, speed=0.2, tol=0.003, max_steps=20)
+    for _ in range(250):
         if view.joint(REGION, "open") < OPENED:
             break
-        yield from move_pose(m, goal, rot, speed=0.3, max_steps=1)
-    yield from hold_pose(m, rot, 10, OPEN)
-    yield from move_pose(m, view.eef_pos - 0.08 * finger, rot, speed=0.5, tol=0.01)
+        target = hook_pose(view, rot) - PRESS * width + 0.02 * front
+        yield from move_pose(m, target, rot, speed=0.3, max_steps=1)
+    yield from move_pose(m, view.eef_pos + 0.02 * width, rot, speed=0.3, tol=0.005, max_steps=20)
+    yield from move_pose(m, view.eef_pos - 0.06 * finger, rot, speed=0.5, tol=0.01)
 
 
 def bowl_into_drawer(m: Motion, view: SceneView) -> Actions:
