@@ -157,6 +157,24 @@ def _score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _leaderboard(args: argparse.Namespace) -> int:
+    from occbench import leaderboard
+
+    if args.action == "add":
+        if not args.run_dir:
+            print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        try:
+            path = leaderboard.add(args.run_dir, args.name)
+        except leaderboard.SubmissionError as exc:
+            print(exc, file=sys.stderr)
+            return EXIT_BAD_INPUT
+        print(f"added {path}")
+    md, page = leaderboard.build()
+    print(f"wrote {md} and {page}")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from occbench.demo import run_demo
 
@@ -219,6 +237,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-timeout", type=float, default=60.0)
     p.add_argument("--max-steps", type=int, default=None, help="override every task's max steps")
     p.set_defaults(func=_score)
+
+    p = sub.add_parser("leaderboard", help="add a validated run; build the leaderboard pages")
+    p.add_argument("action", choices=("add", "build"))
+    p.add_argument("run_dir", nargs="?", default=None)
+    p.add_argument("--name", default=None, help="row label (default: the policy name)")
+    p.set_defaults(func=_leaderboard)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

@@ -92,7 +92,9 @@ def unstable(data: mujoco.MjData) -> str | None:
     """Why the simulation went unstable, or None."""
     for warning in ("BADQPOS", "BADQVEL", "BADQACC"):
         if data.warning[getattr(mujoco.mjtWarning, f"mjWARN_{warning}")].number > 0:
-            return f"simulation unstable: MuJoCo reset it after {warning} (non-finite or huge values)"
+            return (
+                f"simulation unstable: MuJoCo reset it after {warning} (non-finite or huge values)"
+            )
     if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
         return "simulation unstable: non-finite positions or velocities"
     return None
