@@ -176,9 +176,10 @@ def _leaderboard(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from occbench.demo import run_demo
+    from occbench.demo import run_demo, run_score_demo
 
     run_demo(args.out, size=args.size)
+    run_score_demo(args.out, episodes=args.episodes, workers=args.workers)
     return 0
 
 
@@ -247,6 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")
     p.add_argument("--size", type=int, default=128)
+    p.add_argument("--episodes", type=int, default=2, help="episodes per task of the score run")
+    p.add_argument("--workers", type=int, default=2)
     p.set_defaults(func=_demo)
     return parser
 

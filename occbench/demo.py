@@ -1,4 +1,4 @@
-"""``occbench demo``: build every shipped task, step it, and picture its cameras."""
+"""``occbench demo``: picture every task's cameras, score the scripted expert, build the leaderboard."""
 
 from __future__ import annotations
 
@@ -43,3 +43,22 @@ def run_demo(out: str | Path, size: int = 128, steps: int = DEMO_STEPS) -> Path:
     sheet = contact_sheet(rows, Path(out) / "cameras.png", scale=2)
     print(f"wrote {sheet}")
     return sheet
+
+
+def run_score_demo(out: str | Path, episodes: int = 2, workers: int = 2) -> dict:
+    """The main job, small: the scripted expert on the occlusion suite, then the leaderboard."""
+    from occbench import leaderboard
+    from occbench.score import score
+    from occbench.scoring import table_rows
+
+    run_dir = Path(out) / "score"
+    if run_dir.exists():
+        import shutil
+
+        shutil.rmtree(run_dir)
+    summary = score("scripted", suite="occlusion", episodes=episodes, workers=workers, out=run_dir)
+    print(table_rows([summary], list(summary["tasks"])), end="")
+    print(f"wrote {run_dir}/ (episodes.jsonl, summary.json, table.md, success.png)")
+    md, page = leaderboard.build()
+    print(f"wrote {md} and {page}")
+    return summary

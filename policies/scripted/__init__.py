@@ -50,12 +50,13 @@ class ScriptedPolicy:
 
     def reset(self, task: TaskContext) -> None:
         """Start the task's plan on its live simulation."""
-        from occbench.policies.scripted import plans  # noqa: F401  (registers the plans)
+        from occbench.policies.scripted import plans
 
+        plans.load(task.task_id)
         if task.task_id not in PLANS:
             raise NoPlanError(
                 f"the scripted expert has no plan for {task.task_id!r}; "
-                f"it knows: {', '.join(sorted(PLANS))}"
+                f"it knows: {', '.join(plans.available())}"
             )
         if task.view is None:
             raise ValueError("the scripted expert needs privileged access (TaskContext.view)")

@@ -22,19 +22,35 @@ def bowl_grasp(view: SceneView, bowl: str, side: np.ndarray) -> tuple[np.ndarray
     return grasp, closing_yaw(side)
 
 
-def lean_grip(front: np.ndarray, lean: float) -> np.ndarray:
-    """Grip-site rotation with the fingers leaning ``lean`` rad from vertical into a face.
+def grip_rot(close: np.ndarray, finger: np.ndarray) -> np.ndarray:
+    """Grip-site rotation that closes the fingers along ``close`` and points them along ``finger``.
 
-    ``front`` is the face's outward normal (horizontal). The fingers point down and
-    into the face, close along the face (sideways), and the hand leans back out, away
-    from whatever is above on the face. Columns: closing axis, finger-width axis,
-    finger axis (grip-site z).
+    ``finger`` is made perpendicular to ``close``; the columns are the closing axis,
+    the finger-width axis and the finger axis (the grip site's z).
     """
+    x = np.asarray(close, dtype=float) / np.linalg.norm(close)
+    z = np.asarray(finger, dtype=float) - np.dot(finger, x) * x
+    z /= np.linalg.norm(z)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def leaning(front: np.ndarray, lean: float) -> np.ndarray:
+    """A finger direction tilted ``lean`` rad from straight down towards -``front``."""
     back = -np.array([front[0], front[1], 0.0]) / np.hypot(front[0], front[1])
-    up = np.array([0.0, 0.0, 1.0])
-    width = math.cos(lean) * back + math.sin(lean) * up
-    out = math.sin(lean) * back - math.cos(lean) * up
-    return np.column_stack([np.cross(width, out), width, out])
+    return math.sin(lean) * back - math.cos(lean) * np.array([0.0, 0.0, 1.0])
+
+
+BOWL_WALL = ((0.036, 0.004), (0.058, 0.0489))  # (radius, height) of the wall's foot and rim
+
+
+def bowl_wall(view: SceneView, bowl: str, side: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """A point on the middle of the bowl's wall at ``height`` on ``side``, and the wall's outward normal."""
+    (r0, z0), (r1, z1) = BOWL_WALL
+    side = np.array([side[0], side[1], 0.0]) / np.hypot(side[0], side[1])
+    radius = r0 + (r1 - r0) * (height - z0) / (z1 - z0)
+    flare = math.atan2(r1 - r0, z1 - z0)
+    point = view.position(bowl) + radius * side + [0.0, 0.0, height]
+    return point, math.cos(flare) * side - math.sin(flare) * np.array([0.0, 0.0, 1.0])
 
 
 def pose_action(

@@ -1,22 +1,39 @@
-"""scene1_bowl: open the bottom drawer of the cabinet and put the bowl in it."""
+"""scene1_bowl: open the bottom drawer of the cabinet and put the bowl in it.
+
+The Panda hand is 0.2 m wide and the handle bar sits 35 mm proud of the front,
+68 mm above the table and 105 mm below the next handle: no grasp of the bar
+fits. Instead the closed fingers, leaning into the front, hook over the bar and
+drag it out. The bowl is carried with the fingers leaning the same way, which
+keeps the forearm off the cabinet's top corner.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from occbench.policies.scripted import plan
-from occbench.policies.scripted.motion import CLOSE, Actions, Motion
-from occbench.policies.scripted.plans.common import bowl_grasp, lean_grip, move_pose
+from occbench.policies.scripted.motion import CLOSE, OPEN, Actions, Motion
+from occbench.policies.scripted.plans.common import (
+    bowl_wall,
+    grip_rot,
+    hold_pose,
+    leaning,
+    move_pose,
+)
 from occbench.scene.view import SceneView
 
 CABINET = "wooden_cabinet_1"
 REGION = f"{CABINET}_bottom_region"
 BOWL = "akita_black_bowl_1"
-LEAN = np.radians(50)  # fingers lean into the front: the hand passes under the handle above
-FINGER_HALF = 0.0105  # half thickness of a closed Panda finger across its width axis
+HOOK_LEAN = np.radians(50)  # fingers lean into the front: the hand passes under the handle above
+FINGER_HALF = 0.0105  # half thickness of a closed Panda finger across its width
 OVERHANG = 0.006  # how far the fingertips reach past the bar
-PRESS = 0.006  # how far the target sits inside the bar: the press that holds the hook
+PRESS = 0.006  # how far the target sits inside the bar: the press that keeps the hook on
 OPENED = -0.165  # joint value to pull the drawer to (open below -0.14, travel ends at -0.18)
+BOWL_LEAN = np.radians(20)  # lean of the bowl grip, for the forearm's sake
+GRIP_HEIGHT = 0.038  # grip height on the bowl's wall above its bottom
+BOWL_INSET = (0.075, 0.04)  # bowl centre: behind the drawer front's inside face, and to +x
+DROP = 0.012  # release height of the bowl's bottom above the drawer floor
 
 
 def hook_pose(view: SceneView, rot: np.ndarray) -> np.ndarray:
@@ -26,10 +43,17 @@ def hook_pose(view: SceneView, rot: np.ndarray) -> np.ndarray:
     return bar + (FINGER_HALF + size[0]) * width - (0.009 - OVERHANG) * finger
 
 
+def hook_rot(view: SceneView) -> np.ndarray:
+    """Fingers closing along the bar, leaning into the front, their width axis pointing up-back."""
+    along, front = view.rotation(CABINET)[:, 1], view.rotation(CABINET)[:, 0]
+    rot = grip_rot(along, leaning(front, HOOK_LEAN))
+    return rot if rot[2, 1] > 0 else grip_rot(-along, leaning(front, HOOK_LEAN))
+
+
 def pull_drawer(m: Motion, view: SceneView) -> Actions:
     """Hook the closed fingertips over the bottom handle bar and drag it out along the front."""
     front = view.rotation(CABINET)[:, 0]
-    rot = lean_grip(front, LEAN)
+    rot = hook_rot(view)
     width, finger = rot[:, 1], rot[:, 2]
     start = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]
     yield from m.move(start, 0.0, grip=CLOSE, tol=0.02, speed=0.6)
@@ -48,16 +72,25 @@ def pull_drawer(m: Motion, view: SceneView) -> Actions:
 
 
 def bowl_into_drawer(m: Motion, view: SceneView) -> Actions:
-    """Grip the bowl's -x wall, lower it into the front part of the drawer, let go."""
+    """Grip the bowl's -x wall with leaning fingers, lower it into the drawer's front part."""
     front = view.rotation(CABINET)[:, 0]
-    grasp, yaw = bowl_grasp(view, BOWL, np.array([-1.0, 0.0]))
-    offset = grasp - view.position(BOWL)
-    yield from m.pick(grasp, yaw)
+    side = np.array([-1.0, 0.0])
+    grasp, normal = bowl_wall(view, BOWL, side, GRIP_HEIGHT)
+    rot = grip_rot(normal, leaning(front, BOWL_LEAN))
+    hold = grasp - view.position(BOWL)
+    yield from move_pose(m, grasp + [0.0, 0.0, 0.10], rot, grip=OPEN, speed=0.8, tol=0.01, max_steps=150)
+    yield from move_pose(m, grasp, rot, speed=0.4, tol=0.004)
+    yield from hold_pose(m, rot, 14, CLOSE)
     centre, _, half = view.site(REGION)
-    inner = centre + front * half[0]  # inside face of the drawer's front panel
-    target = inner - front * 0.072  # bowl clear of the front, the hand clear of the handle above
-    target[2] = centre[2] - half[2] + 0.01
-    yield from m.place(target + offset + [0.0, 0.0, 0.01], yaw, retreat=0.12)
+    spot = centre + front * (half[0] - BOWL_INSET[0]) + [BOWL_INSET[1], 0.0, 0.0]
+    spot[2] = centre[2] - half[2] + DROP
+    release = spot + hold
+    carry = release[2] + 0.13
+    yield from move_pose(m, view.eef_pos + [0.0, 0.0, carry - view.eef_pos[2]], rot, speed=0.6, tol=0.01)
+    yield from move_pose(m, release + [0.0, 0.0, carry - release[2]], rot, speed=0.8, tol=0.01, max_steps=150)
+    yield from move_pose(m, release, rot, speed=0.4, tol=0.004)
+    yield from hold_pose(m, rot, 10, OPEN)
+    yield from move_pose(m, release - 0.08 * rot[:, 2], rot, speed=0.5, tol=0.01)
 
 
 @plan("scene1_bowl")

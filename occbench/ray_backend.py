@@ -1,0 +1,107 @@
+"""``--backend ray``: the same episodes on a local or existing Ray cluster.
+
+Each Ray actor is one worker (its own process, env, GL context and policy), running
+the same ``run_episode`` as the local pool, so records are identical. Ray connects to
+``RAY_ADDRESS`` when it is set, else starts a local cluster. Install with
+``pip install 'occbench[ray]'``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from occbench.episode import EpisodeRecord, EpisodeSpec
+
+
+class _EpisodeWorker:
+    """The body of a Ray actor: one env at a time, the policy built once."""
+
+    def __init__(self, settings: Any, video_dir: str | None) -> None:
+        import occbench  # noqa: F401  (GL backend before mujoco)
+        from occbench.policies import registry
+
+        self.settings, self.video_dir = settings, video_dir
+        self.policy, _ = registry.build(settings.policy, settings.policy_args)
+        self.env, self.task = None, None
+
+    def run(self, spec: EpisodeSpec) -> EpisodeRecord:
+        from occbench.env import OccEnv
+        from occbench.episode import run_episode
+
+        needs = self.policy.needs
+        if self.task != spec.task:
+            if self.env is not None:
+                self.env.close()
+            self.env = OccEnv(
+                spec.task,
+                cameras=needs.cameras,
+                image_size=needs.image_size,
+                sim_state=needs.sim_state,
+            )
+            self.task = spec.task
+        frames: list | None = [] if self.video_dir else None
+        record = run_episode(
+            self.env, self.policy, spec, step_timeout=self.settings.step_timeout, frames=frames
+        )
+        if self.video_dir and frames:
+            from occbench.video import write_mp4
+
+            write_mp4(Path(self.video_dir) / f"{spec.task}_{spec.episode:03d}.mp4", frames)
+        return record
+
+
+class RayPool:
+    """N Ray actors fed episodes as they free up."""
+
+    def __init__(self, settings: Any, workers: int, video_dir: Path | None) -> None:
+        try:
+            import ray
+        except ImportError:
+            from occbench.runner import RunError
+
+            raise RunError("--backend ray needs Ray: pip install 'occbench[ray]'") from None
+        if not ray.is_initialized():
+            ray.init(ignore_reinit_error=True, log_to_driver=False)
+        self.ray = ray
+        self.settings, self.n = settings, max(1, workers)
+        self.video_dir = str(video_dir) if video_dir else None
+
+    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord]:
+        """Records as episodes end."""
+        ray = self.ray
+        actor_cls = ray.remote(num_cpus=1)(_EpisodeWorker)
+        actors = [
+            actor_cls.remote(self.settings, self.video_dir) for _ in range(min(self.n, len(specs)))
+        ]
+        pending = list(specs)
+        running: dict[Any, tuple[Any, EpisodeSpec]] = {}
+        for actor in actors:
+            if pending:
+                spec = pending.pop(0)
+                running[actor.run.remote(spec)] = (actor, spec)
+        while running:
+            (ref,), _ = ray.wait(list(running), num_returns=1)
+            actor, spec = running.pop(ref)
+            try:
+                record = ray.get(ref)
+            except ray.exceptions.RayError as exc:
+                record = EpisodeRecord(
+                    spec.task,
+                    spec.episode,
+                    spec.init_index,
+                    spec.seed,
+                    False,
+                    0,
+                    0.0,
+                    {},
+                    f"ray worker failed: {type(exc).__name__}",
+                )
+                actor = actor_cls.remote(self.settings, self.video_dir)
+            yield record
+            if pending:
+                nxt = pending.pop(0)
+                running[actor.run.remote(nxt)] = (actor, nxt)
+        for actor in actors:
+            ray.kill(actor)

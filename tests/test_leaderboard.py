@@ -1,0 +1,65 @@
+"""The leaderboard accepts complete runs under the current protocol and refuses the rest."""
+
+import json
+
+import pytest
+
+from occbench import catalog, leaderboard
+from occbench.episode import EpisodeRecord
+from occbench.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
+from occbench.score import manifest
+from occbench.scoring import write_outputs
+
+TASKS = tuple(catalog.task_files("occlusion"))
+
+
+def fake_run(path, *, wins=25, drop=None, tamper=None):
+    """A run folder as `occbench score` writes it, with made-up outcomes."""
+    path.mkdir()
+    settings = RunSettings(policy="fake", tasks=TASKS, episodes=50,
+                           max_steps=resolve_max_steps(TASKS))
+    info = manifest(settings)
+    if tamper:
+        tamper(info)
+    (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
+    records = []
+    for task in TASKS:
+        for i in range(50):
+            if drop == (task, i):
+                continue
+            r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {})
+            append_record(path, r)
+            records.append(r)
+    write_outputs(path, records, "fake", TASKS, info)
+    return path
+
+
+def test_complete_current_run_is_added_and_built(tmp_path):
+    root = tmp_path / "lb"
+    sub = leaderboard.add(fake_run(tmp_path / "run"), name="Fake Policy", root=root)
+    assert sub.name == "fake-policy.json"
+    md, page = leaderboard.build(root)
+    text = md.read_text()
+    assert "| Fake Policy | 50.0 [37-63] |" in text and text.count("| 50.0 [37-63]") == 1
+    assert "<details><summary>Fake Policy: manifest" in text
+    assert "Fake Policy" in page.read_text() and "Avg." in page.read_text()
+
+
+def test_wrong_task_hash_is_refused(tmp_path):
+    def tamper(info):
+        info["task_sha256"][TASKS[0]] = "deadbeef" * 8
+
+    run = fake_run(tmp_path / "run", tamper=tamper)
+    with pytest.raises(leaderboard.SubmissionError, match=f"task {TASKS[0]} was scored on file sha256 deadbeefdead"):
+        leaderboard.validate(run)
+
+
+def test_incomplete_run_is_refused(tmp_path):
+    run = fake_run(tmp_path / "run", drop=(TASKS[1], 7))
+    with pytest.raises(leaderboard.SubmissionError, match=f"{TASKS[1]} is incomplete: episodes \\[7\\]"):
+        leaderboard.validate(run)
+
+
+def test_not_a_run_is_refused(tmp_path):
+    with pytest.raises(leaderboard.SubmissionError, match="not a finished occbench run"):
+        leaderboard.validate(tmp_path)
