@@ -1,4 +1,4 @@
-"""``occbench demo``: picture every task's cameras, score the scripted expert, build the leaderboard."""
+"""``occbench demo``: picture every task, score the scripted expert, build the leaderboard."""
 
 from __future__ import annotations
 
