@@ -8,8 +8,6 @@ also how it is set down on the rack's top board.
 
 from __future__ import annotations
 
-import numpy as np
-
 from occbench.policies.scripted import plan
 from occbench.policies.scripted.motion import Actions, Motion
 from occbench.scene.view import SceneView
@@ -34,7 +32,8 @@ def bottle_to_rack(m: Motion, view: SceneView) -> Actions:
     yield from m.move([*centre[:2], carry_z], speed=0.4, tol=0.006)
     yield from m.hold(10)  # let the hanging bottle stop swinging
 
-    yield from m.move([*centre[:2], board + CAP_GRIP_Z + 0.01], speed=0.25, tol=0.004)
-    yield from m.move([*centre[:2], board + CAP_GRIP_Z - 0.003], speed=0.15, tol=0.002, max_steps=20)
+    stand = [*centre[:2], board + CAP_GRIP_Z]  # grip site with the bottle's bottom on the board
+    yield from m.move([*stand[:2], stand[2] + 0.01], speed=0.25, tol=0.004)
+    yield from m.move([*stand[:2], stand[2] - 0.003], speed=0.15, tol=0.002, max_steps=20)
     yield from m.open(steps=12)
     yield from m.move(view.eef_pos + [0.0, 0.0, 0.08], speed=0.5, tol=0.01)

@@ -1,12 +1,14 @@
 """scene7_mug: put the yellow and white mug on the plate.
 
-The fingers clamp the mug's wall at its rim on the side opposite the handle, one
-finger inside the mug. The open microwave door stands between the gripper and the
+The fingers clamp the mug's wall at its rim, away from the handle and towards the
+robot, one finger inside the mug. The open microwave door stands between the gripper and the
 mug (and the plate), so every crossing of the door is made high above its top edge;
 elsewhere the gripper stays low, where the far-reaching arm is not stretched.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -21,14 +23,26 @@ GRIP_Z = 0.078  # grip-site height above the mug's bottom: pads on the rim, palm
 CLEAR = 0.06  # mug bottom above the door's top edge when crossing it
 
 
+def grip_side(view: SceneView) -> np.ndarray:
+    """Unit vector from the mug's axis to the rim point to clamp.
+
+    Away from the handle, turned 45 degrees towards the robot (-x): the mug stands at
+    the far edge of the arm's reach, and the hand, which lies along this vector,
+    stays clear of the door's free edge.
+    """
+    handle = view.rotation(MUG)[:, 1]  # the handle sticks out along the mug's local +y
+    away = math.atan2(handle[1], handle[0]) + math.pi
+    angle = min((away - math.pi / 4, away + math.pi / 4), key=math.cos)
+    return np.array([math.cos(angle), math.sin(angle), 0.0])
+
+
 @plan("scene7_mug")
 def mug_to_plate(m: Motion, view: SceneView) -> Actions:
     """Clamp the rim, lift the mug over the door, lower it onto the plate's centre, let go."""
-    handle = view.rotation(MUG)[:, 1]  # the handle sticks out along the mug's local +y
-    side = -np.array([handle[0], handle[1], 0.0]) / np.hypot(handle[0], handle[1])
+    side = grip_side(view)
     yaw = closing_yaw(side)
     offset = side * RIM + [0.0, 0.0, GRIP_Z]  # grip site relative to the mug's origin
-    door_lo, door_hi = body_box(view, "microwave_1_door")
+    _, door_hi = body_box(view, "microwave_1_door")
     high = door_hi[2] + CLEAR + GRIP_Z
     past = door_hi[0] + 0.07  # x in front of the door: low enough there
 
@@ -37,7 +51,7 @@ def mug_to_plate(m: Motion, view: SceneView) -> Actions:
     yield from m.move([past, grasp[1], high], yaw, tol=0.01)
     yield from m.move(grasp + [0.0, 0.0, 0.06], yaw, tol=0.006)
     grasp = view.position(MUG) + offset
-    yield from m.move(grasp, yaw, speed=0.4, tol=0.003)
+    yield from m.move(grasp, yaw, speed=0.4, tol=0.004, max_steps=60)
     yield from m.close(yaw, steps=15)
 
     yield from m.move(grasp + [0.0, 0.0, 0.06], yaw, speed=0.5, tol=0.01)

@@ -19,9 +19,9 @@ from occbench.scene.view import SceneView
 
 POT = "moka_pot_1"
 STOVE = "flat_stove_1"
-POT_GRIP_Z = 0.118  # grip-site height above the pot's bottom: pads on the jug rim, palm over the lid
+POT_GRIP_Z = 0.118  # grip site above the pot's bottom: pads on the jug rim, palm over the lid
 CLEAR = 0.05  # pot bottom above the cabinet's top while carrying
-LEVER_GRIP = 0.0115  # grip site above the knob's top: fingertips just clear of it, pads on the lever
+LEVER_GRIP = 0.0115  # grip site above the knob's top: fingertips clear of it, pads on the lever
 OFF = -0.12  # knob angle to turn to (off is below 0, the joint stops at -0.5)
 LEAD = 0.3  # rad the gripper's yaw runs ahead of the lever while turning
 
