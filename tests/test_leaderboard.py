@@ -16,8 +16,9 @@ TASKS = tuple(catalog.task_files("occlusion"))
 def fake_run(path, *, wins=25, drop=None, tamper=None):
     """A run folder as `occbench score` writes it, with made-up outcomes."""
     path.mkdir()
-    settings = RunSettings(policy="fake", tasks=TASKS, episodes=50,
-                           max_steps=resolve_max_steps(TASKS))
+    settings = RunSettings(
+        policy="fake", tasks=TASKS, episodes=50, max_steps=resolve_max_steps(TASKS)
+    )
     info = manifest(settings)
     if tamper:
         tamper(info)
@@ -50,13 +51,17 @@ def test_wrong_task_hash_is_refused(tmp_path):
         info["task_sha256"][TASKS[0]] = "deadbeef" * 8
 
     run = fake_run(tmp_path / "run", tamper=tamper)
-    with pytest.raises(leaderboard.SubmissionError, match=f"task {TASKS[0]} was scored on file sha256 deadbeefdead"):
+    with pytest.raises(
+        leaderboard.SubmissionError, match=f"task {TASKS[0]} was scored on file sha256 deadbeefdead"
+    ):
         leaderboard.validate(run)
 
 
 def test_incomplete_run_is_refused(tmp_path):
     run = fake_run(tmp_path / "run", drop=(TASKS[1], 7))
-    with pytest.raises(leaderboard.SubmissionError, match=f"{TASKS[1]} is incomplete: episodes \\[7\\]"):
+    with pytest.raises(
+        leaderboard.SubmissionError, match=f"{TASKS[1]} is incomplete: episodes \\[7\\]"
+    ):
         leaderboard.validate(run)
 
 

@@ -35,8 +35,19 @@ def test_import_path_and_typed_options():
 
 
 def test_bad_policy_arg_on_the_command_line_exits_2(capsys, tmp_path):
-    code = main(["score", "--policy", "random", "--policy-arg", "scale", "--tasks", TASK,
-                 "--out", str(tmp_path / "r")])
+    code = main(
+        [
+            "score",
+            "--policy",
+            "random",
+            "--policy-arg",
+            "scale",
+            "--tasks",
+            TASK,
+            "--out",
+            str(tmp_path / "r"),
+        ]
+    )
     assert code == 2 and "KEY=VALUE" in capsys.readouterr().err
 
 
@@ -61,8 +72,14 @@ def test_a_failing_episode_is_recorded_and_the_run_goes_on(tmp_path, policy, rea
 
 def test_a_hanging_policy_costs_its_episode(tmp_path):
     out = tmp_path / "run"
-    score("fake_policies:Sleeps", policy_args={"only_episode": "0"}, episodes=2, out=out,
-          step_timeout=1.0, **FAST)
+    score(
+        "fake_policies:Sleeps",
+        policy_args={"only_episode": "0"},
+        episodes=2,
+        out=out,
+        step_timeout=1.0,
+        **FAST,
+    )
     records = sorted(read_records(out), key=lambda r: r.episode)
     assert "step timeout (1 s)" in records[0].error
     assert records[1].error is None and records[1].steps == 6
@@ -105,7 +122,9 @@ def test_resume_runs_only_the_missing_episodes(tmp_path):
     score("random", episodes=3, out=out, resume=True, **FAST)
     records = read_records(out)
     assert sorted(r.episode for r in records) == [0, 1, 2]
-    missing = next(r for r in records if r.episode not in {json.loads(x)["episode"] for x in lines[:2]})
+    missing = next(
+        r for r in records if r.episode not in {json.loads(x)["episode"] for x in lines[:2]}
+    )
     assert missing.steps == first[missing.episode]["steps"]
     assert missing.subgoals == first[missing.episode]["subgoals"]
 
@@ -115,8 +134,9 @@ def test_same_outcomes_with_one_and_two_workers(tmp_path):
     for workers in (1, 2):
         out = tmp_path / f"w{workers}"
         score("scripted", episodes=4, workers=workers, out=out, tasks=[TASK], progress=False)
-        outcomes.append(sorted((r.episode, r.init_index, r.seed, r.success, r.steps)
-                               for r in read_records(out)))
+        outcomes.append(
+            sorted((r.episode, r.init_index, r.seed, r.success, r.steps) for r in read_records(out))
+        )
     assert outcomes[0] == outcomes[1]
     assert all(o[3] for o in outcomes[0])  # the expert solves them
 
@@ -135,8 +155,16 @@ def test_outputs_have_the_documented_layout(tmp_path):
     assert (out / "table.md").read_text().splitlines()[2].startswith("| noop | 0.0 |")
     assert (out / "success.png").stat().st_size > 1000
     record = json.loads((out / "episodes.jsonl").read_text().splitlines()[0])
-    assert set(record) >= {"task", "init_index", "seed", "success", "steps", "wall_s",
-                           "subgoals", "error"}
+    assert set(record) >= {
+        "task",
+        "init_index",
+        "seed",
+        "success",
+        "steps",
+        "wall_s",
+        "subgoals",
+        "error",
+    }
 
 
 def test_wilson_interval_known_values():
@@ -155,4 +183,7 @@ def test_table_layout_is_the_papers():
     s = summarize(recs, "p", ["a", "b"], {})
     assert s["average"] == pytest.approx(0.75)
     assert table_rows([s], ["a", "b"]).splitlines() == [
-        "| Policy | a | b | Avg. |", "|---|---:|---:|---:|", "| p | 50.0 | 100.0 | 75.0 |"]
+        "| Policy | a | b | Avg. |",
+        "|---|---:|---:|---:|",
+        "| p | 50.0 | 100.0 | 75.0 |",
+    ]

@@ -10,9 +10,9 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+
 from occbench.policies.base import Needs, TaskContext
 from occbench.policies.scripted.motion import Motion
-
 from occbench.scene.view import SceneView
 
 PlanFn = Callable[[Motion, SceneView], Iterator[np.ndarray]]
