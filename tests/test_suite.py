@@ -16,7 +16,9 @@ PAPER = {
     "scene1_bowl": "open the bottom drawer of the cabinet and put the bowl in it",
     "scene2_bowl": "put the black bowl on the left plate",
     "scene4_wine": "pick up the wine bottle at the back and put it on the wine rack",
-    "scene4_drawer": "put the black bowl at the left in the bottom drawer of the cabinet and close it",
+    "scene4_drawer": (
+        "put the black bowl at the left in the bottom drawer of the cabinet and close it"
+    ),
     "scene7_mug": "put the yellow and white mug on the plate",
     "scene8_moka": "turn off the stove and put the moka pot on top of the cabinet",
 }
