@@ -97,7 +97,8 @@ def _drawer(m: Mjcf, level: str, z0: float) -> None:
         fromto=fmt((HANDLE_X, -0.058, zh, HANDLE_X, 0.058, zh)),
     )
     m.region(
-        body, f"{level}_region", (back + wall, -hy + wall, 0.005), (front, hy - wall, top + 0.02)
+        # the tray's inside, up to the top of its walls: a bowl held above them is not "in"
+        body, f"{level}_region", (back + wall, -hy + wall, 0.005), (front, hy - wall, top)
     )
 
 

@@ -7,7 +7,15 @@ import math
 import mujoco
 import numpy as np
 
-from occbench.policies.scripted.motion import MAX_DROT, Actions, Motion, axis_angle, closing_yaw
+from occbench.policies.scripted.motion import (
+    CLOSE,
+    MAX_DROT,
+    OPEN,
+    Actions,
+    Motion,
+    axis_angle,
+    closing_yaw,
+)
 from occbench.scene.view import SceneView
 
 BOWL_RIM = 0.058  # metres from the bowl's axis to the middle of its wall
@@ -43,8 +51,10 @@ def leaning(front: np.ndarray, lean: float) -> np.ndarray:
 BOWL_WALL = ((0.036, 0.004), (0.058, 0.0489))  # (radius, height) of the wall's foot and rim
 
 
-def bowl_wall(view: SceneView, bowl: str, side: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:
-    """A point on the middle of the bowl's wall at ``height`` on ``side``, and the wall's outward normal."""
+def bowl_wall(
+    view: SceneView, bowl: str, side: np.ndarray, height: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The middle of the bowl's wall at ``height`` on ``side``, and the wall's outward normal."""
     (r0, z0), (r1, z1) = BOWL_WALL
     side = np.array([side[0], side[1], 0.0]) / np.hypot(side[0], side[1])
     radius = r0 + (r1 - r0) * (height - z0) / (z1 - z0)
@@ -74,7 +84,7 @@ def move_pose(
     speed: float = 1.0,
     max_steps: int = 120,
 ) -> Actions:
-    """Go to ``target`` with the grip site at rotation ``rot``, within ``tol`` m and ``rot_tol`` rad."""
+    """Go to ``target`` with the grip site turned to ``rot`` (to ``tol`` m and ``rot_tol`` rad)."""
     m.grip = m.grip if grip is None else grip
     target = np.asarray(target, dtype=float)
     for _ in range(max_steps):
@@ -108,3 +118,126 @@ def body_box(view: SceneView, body: str) -> tuple[np.ndarray, np.ndarray]:
     ]
     pts = np.vstack(corners)
     return pts.min(axis=0), pts.max(axis=0)
+
+
+# Drawers of the wooden cabinet. The Panda hand is 0.2 m across its closing axis and
+# 0.09 m tall, while a handle bar stands only 35 mm proud of its drawer front, 68 mm
+# above the table and 105 mm below the next handle, so no grasp of the bar fits. The
+# closed fingers, leaning into the front, hook over the bar instead (pull) or press on
+# its face (push); the hand stays out in front, under the handle above.
+HOOK_LEAN = math.radians(50)  # fingers' lean from vertical into the drawer front
+FINGER_HALF = 0.0105  # half thickness of a closed Panda finger across its width
+FINGER_TIP = 0.009  # fingertip beyond the grip site, along the fingers
+HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
+HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
+
+
+def drawer_rot(view: SceneView, cabinet: str) -> np.ndarray:
+    """Closed fingers along a drawer's handle bar, leaning into the front; width axis up-back."""
+    frame = view.rotation(cabinet)
+    finger = leaning(frame[:, 0], HOOK_LEAN)
+    rot = grip_rot(frame[:, 1], finger)
+    return rot if rot[2, 1] > 0 else grip_rot(-frame[:, 1], finger)
+
+
+def hook_pose(view: SceneView, cabinet: str, level: str, rot: np.ndarray) -> np.ndarray:
+    """Grip-site position with the closed fingers' underside resting on the bar's back-top."""
+    bar, _, size = view.geom(f"{cabinet}_{level}_drawer_handle")
+    return bar + (FINGER_HALF + size[0]) * rot[:, 1] - (FINGER_TIP - HOOK_OVERHANG) * rot[:, 2]
+
+
+def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
+    """Hook the closed fingertips over a drawer's handle bar and drag it out to joint ``until``."""
+    region = f"{cabinet}_{level}_region"
+    front = view.rotation(cabinet)[:, 0]
+    rot = drawer_rot(view, cabinet)
+    width, finger = rot[:, 1], rot[:, 2]
+    out = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]  # first away from the handles
+    yield from m.move(out, grip=CLOSE, speed=0.6, tol=0.02)
+    above = hook_pose(view, cabinet, level, rot) + 0.008 * width
+    yield from move_pose(m, above - 0.08 * finger, rot, speed=0.5, tol=0.006, max_steps=150)
+    yield from move_pose(m, above, rot, speed=0.25, tol=0.003)
+    hooked = hook_pose(view, cabinet, level, rot) - HOOK_PRESS * width
+    yield from move_pose(m, hooked, rot, speed=0.2, tol=0.003, max_steps=20)
+    for _ in range(300):
+        if view.joint(region, "open") < until:
+            break
+        target = hook_pose(view, cabinet, level, rot) - HOOK_PRESS * width + 0.02 * front
+        yield pose_action(m, target, rot, m.grip, 0.3)
+    yield from move_pose(m, view.eef_pos + 0.02 * width, rot, speed=0.3, tol=0.005, max_steps=20)
+    yield from move_pose(m, view.eef_pos - 0.06 * finger, rot, speed=0.5, tol=0.01)
+
+
+def push_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
+    """Press the closed fingertips on a drawer's handle bar from the front, push it to ``until``."""
+    region = f"{cabinet}_{level}_region"
+    front = view.rotation(cabinet)[:, 0]
+    rot = drawer_rot(view, cabinet)
+    finger = rot[:, 2]
+    bar, _, size = view.geom(f"{cabinet}_{level}_drawer_handle")
+    touch = bar - (size[0] + FINGER_TIP) * finger  # fingertips square on the bar's front-top
+    m.grip = CLOSE
+    ready = touch - 0.06 * finger
+    yield from move_pose(m, ready + [0.0, 0.0, 0.05], rot, speed=0.6, tol=0.01, max_steps=150)
+    yield from move_pose(m, ready, rot, speed=0.5, tol=0.006)
+    yield from move_pose(m, touch - 0.01 * finger, rot, speed=0.3, tol=0.003)
+    for _ in range(300):
+        if view.joint(region, "open") > until:
+            break
+        bar = view.geom(f"{cabinet}_{level}_drawer_handle")[0]
+        target = bar - (size[0] + FINGER_TIP) * finger - 0.03 * front
+        yield pose_action(m, target, rot, m.grip, 0.3)
+    yield from move_pose(m, view.eef_pos - 0.08 * finger, rot, speed=0.5, tol=0.01)
+
+
+BOWL_LEAN = math.radians(25)  # lean of a bowl grip near the cabinet: keeps the forearm off its top
+BOWL_GRIP_HEIGHT = 0.038  # grip height on the bowl's wall above its bottom
+BOWL_INSET = (0.072, 0.055)  # bowl centre in a drawer: behind its front's inside face, and to +x
+BOWL_RIM_CLEAR = 0.067  # bowl rim radius plus margin, kept from the handle above the drawer
+BOWL_DROP = 0.012  # release height of the bowl's bottom above the drawer floor
+BOWL_UNDER = 0.015  # bowl bottom below the drawer front's top while it slides in under the handle
+BOWL_CARRY = 0.09  # carry height of the bowl above where it comes down into the drawer
+ABOVE = {"bottom": "middle", "middle": "top"}  # the drawer whose handle hangs over each drawer
+
+
+def drawer_path(view: SceneView, cabinet: str, level: str) -> list[np.ndarray]:
+    """Bowl-bottom waypoints into an open drawer: in over its front, low under the handle above.
+
+    The bowl comes down where its rim stays clear of the next drawer's handle, to just
+    below the top of the drawer front, then slides back into place and down to the floor.
+    """
+    front = view.rotation(cabinet)[:, 0]
+    centre, _, half = view.site(f"{cabinet}_{level}_region")
+    inner = centre + front * half[0]  # inside face of the drawer front
+    spot = inner - front * BOWL_INSET[0] + [BOWL_INSET[1], 0.0, 0.0]
+    spot[2] = centre[2] - half[2] + BOWL_DROP
+    entry = spot
+    if level in ABOVE:
+        handle, _, size = view.geom(f"{cabinet}_{ABOVE[level]}_drawer_handle")
+        reach = np.dot(handle - inner, -front) - size[0] - BOWL_RIM_CLEAR
+        entry = spot + front * max(0.0, np.dot(spot - inner, -front) - reach)
+    panel, _, panel_size = view.geom(f"{cabinet}_{level}_drawer_front")
+    low = np.array([0.0, 0.0, panel[2] + panel_size[2] - BOWL_UNDER - spot[2]])
+    return [entry + low, spot + low, spot]
+
+
+def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level: str) -> Actions:
+    """Grip the bowl's -x wall with leaning fingers, lower it into an open drawer's front part."""
+    front = view.rotation(cabinet)[:, 0]
+    grasp, normal = bowl_wall(view, bowl, np.array([-1.0, 0.0]), BOWL_GRIP_HEIGHT)
+    rot = grip_rot(normal, leaning(front, BOWL_LEAN))
+    above = grasp + [0.0, 0.0, 0.10]
+    yield from move_pose(m, above, rot, grip=OPEN, speed=0.8, tol=0.01, max_steps=150)
+    yield from move_pose(m, grasp, rot, speed=0.4, tol=0.004)
+    yield from hold_pose(m, rot, 14, CLOSE)
+    yield from move_pose(m, grasp + [0.0, 0.0, 0.06], rot, speed=0.5, tol=0.01)
+    hold = view.eef_pos - view.position(bowl)  # as the bowl actually hangs in the fingers
+    path = [p + hold for p in drawer_path(view, cabinet, level)]
+    carry = path[0] + [0.0, 0.0, BOWL_CARRY]
+    lift = view.eef_pos + [0.0, 0.0, carry[2] - view.eef_pos[2]]
+    yield from move_pose(m, lift, rot, speed=0.6, tol=0.01)
+    yield from move_pose(m, carry, rot, speed=0.8, tol=0.01, max_steps=150)
+    for waypoint in path:
+        yield from move_pose(m, waypoint, rot, speed=0.4, tol=0.005)
+    yield from hold_pose(m, rot, 10, OPEN)
+    yield from move_pose(m, view.eef_pos - 0.08 * rot[:, 2], rot, speed=0.5, tol=0.01)
