@@ -41,7 +41,8 @@ def test_complete_current_run_is_added_and_built(tmp_path):
     assert sub.name == "fake-policy.json"
     md, page = leaderboard.build(root)
     text = md.read_text()
-    assert "| Fake Policy | 50.0 [37-63] |" in text and text.count("| 50.0 [37-63]") == 1
+    row = "| Fake Policy | " + " | ".join(["50.0 [37-63]"] * len(TASKS)) + " | 50.0 |"
+    assert row in text.splitlines()
     assert "<details><summary>Fake Policy: manifest" in text
     assert "Fake Policy" in page.read_text() and "Avg." in page.read_text()
 
