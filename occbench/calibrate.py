@@ -50,7 +50,7 @@ def run_expert(task_id: str, limit: int = CALIBRATION_LIMIT) -> ExpertRun:
     policy = ScriptedPolicy()
     steps, wins = [], 0
     try:
-        n = len(env._load_init_states())
+        n = len(env.load_init_states())
         bar = tqdm(range(n), desc=f"{task_id} expert", leave=False)
         for i in bar:
             r = rollout(env, policy, task_id, max_steps=limit, init_state=i)

@@ -167,7 +167,7 @@ def certify_task(
     env = OccEnv(task_id, cameras=(), extra_cameras=ring("libero"))
     renderer = CameraRenderer(env.model)
     try:
-        init = env._load_init_states()
+        init = env.load_init_states()
         if states is not None:
             init = init[:states]
         critical, targets = targets_of(env)

@@ -175,6 +175,61 @@ def _leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    import os
+    import warnings
+    from pathlib import Path
+
+    # the terminal is the operator's: no progress bars (read when `datasets` is imported)
+    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+
+    from occbench import catalog
+    from occbench.collect import CollectConfig, CollectError, collect
+    from occbench.collect.registry import parse_options
+    from occbench.init_states import InitStateError
+
+    try:
+        config = CollectConfig(
+            task=args.task,
+            out=Path(args.out),
+            device=args.device,
+            episodes=args.episodes,
+            device_options=parse_options(args.device_arg),
+            resume=args.resume,
+            init=args.init,
+            seed=args.seed,
+            mcap=None if args.mcap is None else Path(args.mcap or Path(args.out) / "raw"),
+            view=args.view,
+            view_port=args.view_port,
+            realtime=args.realtime,
+            max_steps=args.max_steps,
+            image_size=args.image_size,
+            max_attempts=args.max_attempts,
+        )
+        import av.logging
+
+        av.logging.set_libav_level(av.logging.ERROR)  # else libx264 prints its statistics
+        summary = collect(config)
+    except (CollectError, InitStateError, catalog.TaskNotFoundError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if summary.recovered:
+        print(f"note: {summary.recovered}")
+    print(
+        f"kept {summary.kept} of {summary.attempts} episodes ({summary.discarded} discarded, "
+        f"{summary.restarted} restarted, {summary.timed_out} timed out); {summary.out} now "
+        f"has {summary.total_episodes}; step p50 {summary.step_ms_p50:.1f} ms, "
+        f"p99 {summary.step_ms_p99:.1f} ms"
+    )
+    if summary.mcap is not None:
+        print(f"raw log: {summary.mcap}")
+    if summary.interrupted:
+        print("interrupted: the episode in progress was dropped; continue with --resume")
+        return 130
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from occbench.demo import run_demo, run_score_demo
 
@@ -244,6 +299,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", nargs="?", default=None)
     p.add_argument("--name", default=None, help="row label (default: the policy name)")
     p.set_defaults(func=_leaderboard)
+
+    p = sub.add_parser("collect", help="record teleoperated demonstrations into a LeRobot dataset")
+    p.add_argument("--task", required=True, help="a task id or .bddl path")
+    p.add_argument(
+        "--device", default="keyboard", help="spacemouse, keyboard, web, scripted or module:Class"
+    )
+    p.add_argument("--device-arg", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--episodes", type=int, default=1, help="episodes to keep")
+    p.add_argument("--out", required=True, metavar="DATASET_DIR")
+    p.add_argument("--resume", action="store_true", help="add episodes to the dataset in --out")
+    p.add_argument(
+        "--mcap",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="PATH",
+        help="write the session's raw MCAP log (default: DATASET_DIR/raw/session-<time>.mcap)",
+    )
+    p.add_argument(
+        "--init",
+        choices=("fixed", "sampled"),
+        default="fixed",
+        help="the task's stored init states in turn, or freshly sampled ones",
+    )
+    p.add_argument("--seed", type=int, default=0, help="first seed with --init sampled")
+    p.add_argument(
+        "--view",
+        choices=("auto", "viser", "window", "terminal", "none"),
+        default="auto",
+        help="live view (auto: the web page, a window, or a line)",
+    )
+    p.add_argument("--view-port", type=int, default=8080, help="port of a viser live view")
+    p.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="hold the loop to 20 Hz (default: yes for people, no for scripted)",
+    )
+    p.add_argument("--max-steps", type=int, default=None, help="steps before an episode times out")
+    p.add_argument("--image-size", type=int, default=128)
+    p.add_argument(
+        "--max-attempts",
+        type=int,
+        default=None,
+        help="episodes to try before giving up (default: no limit for people, "
+        "3 per wanted episode for scripted)",
+    )
+    p.set_defaults(func=_collect)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

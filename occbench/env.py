@@ -143,11 +143,11 @@ class OccEnv(gymnasium.Env):
     def _init_state(self, init: int | np.ndarray) -> np.ndarray:
         if isinstance(init, (int, np.integer)):
             if self.init_states is None:
-                self.init_states = self._load_init_states()
+                self.init_states = self.load_init_states()
             return self.init_states[int(init) % len(self.init_states)]
         return np.asarray(init, dtype=np.float64)
 
-    def _load_init_states(self) -> np.ndarray:
+    def load_init_states(self) -> np.ndarray:
         """The task's stored init states, refused if they belong to another model."""
         if self.problem.path is None:
             raise InitStateError("init_state given as an index but this env has no init_states")

@@ -23,7 +23,7 @@ from robosuite.models.arenas import Arena
 from robosuite.models.objects import MujocoObject
 from robosuite.models.tasks import ManipulationTask
 
-from occbench.bddl import Predicate, Problem
+from occbench.bddl import BDDLError, Predicate, Problem, Region
 from occbench.objects import registry
 from occbench.objects.base import ObjectProvider
 from occbench.scene import placement
@@ -242,10 +242,10 @@ class TabletopScene(ManipulationEnv):
         obj.set_pos([x, y, TABLE_TOP_Z - float(obj.bottom_offset[2])])
         obj.set_euler([0.0, 0.0, yaw])
 
-    def _table_region(self, key: str, instance: str):
+    def _table_region(self, key: str, instance: str) -> Region:
         try:
             region = self.problem.region(key)
-        except Exception:
+        except BDDLError:
             raise SceneError(
                 f"{instance!r} is placed on {key!r}, which is not a declared region"
             ) from None

@@ -1,0 +1,261 @@
+"""Demonstrations: LeRobot v3.0 (parquet + mp4) through ``LeRobotDataset``, plus a sidecar.
+
+Features: ``observation.images.<camera>`` (video, H x W x 3), ``observation.state``
+(float32, 8), ``action`` (float32, 7) and ``observation.sim_state`` (float64, the
+flattened MuJoCo state). LeRobot keeps float64 features as parquet doubles, so the
+states are stored exactly; its ``__getitem__`` turns them into float32 tensors, so
+``episode_states`` reads them back through its dataset's arrow view instead.
+mp4 is lossy: the images a state must reproduce are identified by the sha256 of
+each frame as rendered during collection, kept in the sidecar (``sidecar.py``).
+
+Episodes are saved one at a time and whole: each save resumes the dataset, adds
+the buffered frames, saves the episode and finalizes, inside a journal
+(``journal.py``); Ctrl-C during a save is held until the save is done. Between
+saves nothing is open, so a crash while recording loses only that episode.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occbench.collect import journal, sidecar
+from occbench.collect.errors import DatasetRefused
+from occbench.collect.recorder import RecordedEpisode
+from occbench.collect.sidecar import DatasetSpec
+
+VIDEO_CODEC = "h264"
+ROBOT_TYPE = "panda"
+STATE_NAMES = ["eef_x", "eef_y", "eef_z", "eef_rx", "eef_ry", "eef_rz", "finger_l", "finger_r"]
+ACTION_NAMES = ["dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper"]
+
+
+def image_key(camera: str) -> str:
+    """The LeRobot feature name of a camera."""
+    return f"observation.images.{camera}"
+
+
+def features(spec: DatasetSpec) -> dict[str, dict[str, Any]]:
+    """The LeRobot features of an occbench dataset."""
+    size = spec.image_size
+    out: dict[str, dict[str, Any]] = {
+        image_key(c): {
+            "dtype": "video",
+            "shape": (size, size, 3),
+            "names": ["height", "width", "channels"],
+        }
+        for c in spec.cameras
+    }
+    out["observation.state"] = {"dtype": "float32", "shape": (8,), "names": STATE_NAMES}
+    out["observation.sim_state"] = {"dtype": "float64", "shape": (spec.state_size,), "names": None}
+    out["action"] = {"dtype": "float32", "shape": (7,), "names": ACTION_NAMES}
+    return out
+
+
+def repo_id(root: Path) -> str:
+    """The name LeRobot knows a local dataset by (it is never pushed from here)."""
+    return f"occbench/{Path(root).name}"
+
+
+def _encoder() -> Any:
+    from lerobot.configs import RGBEncoderConfig
+
+    return RGBEncoderConfig(vcodec=VIDEO_CODEC)
+
+
+@contextlib.contextmanager
+def held_interrupts() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) until the block is done, then raise it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+class DemoDataset:
+    """An occbench demonstration dataset folder; ``create`` or ``resume`` one, then ``save``."""
+
+    streaming = True
+    """Encode videos from memory (LeRobot's streaming encoder) instead of through PNG files."""
+
+    def __init__(self, root: Path, spec: DatasetSpec, recovered: str | None = None) -> None:
+        self.root = Path(root)
+        self.spec = spec
+        self.recovered = recovered
+        self._versions: dict[str, Any] | None = None
+
+    @classmethod
+    def create(cls, root: str | Path, spec: DatasetSpec, model_xml: str) -> DemoDataset:
+        """A new, empty dataset; refuses a folder that exists."""
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        from occbench import versions
+
+        root = Path(root)
+        if root.exists():
+            raise DatasetRefused(
+                f"{root} already exists; pass --resume to add episodes to it, "
+                "or choose another --out"
+            )
+        ds = LeRobotDataset.create(
+            repo_id(root),
+            fps=spec.fps,
+            features=features(spec),
+            root=root,
+            robot_type=ROBOT_TYPE,
+            use_videos=True,
+            rgb_encoder=_encoder(),
+        )
+        ds.finalize()
+        sidecar.write_spec(root, spec, model_xml, {"created_with": versions.manifest()})
+        return cls(root, spec)
+
+    @classmethod
+    def resume(cls, root: str | Path, spec: DatasetSpec, model_xml: str) -> DemoDataset:
+        """An existing dataset to add episodes to; refuses one of another task or model."""
+        root = Path(root)
+        if not root.is_dir():
+            raise DatasetRefused(f"no dataset at {root} to resume; drop --resume to create it")
+        info = root / "meta" / "info.json"
+        if not info.is_file():
+            raise DatasetRefused(f"{root} is not a LeRobot dataset (no meta/info.json)")
+        found = sidecar.read_spec(root)
+        sidecar.check_matches(root, found, spec)
+        recovered = journal.recover(root)
+        total = json.loads(info.read_text())["total_episodes"]
+        records = len(sidecar.read_episodes(root))
+        if total != records:
+            raise DatasetRefused(
+                f"{root} has {total} LeRobot episodes but {records} occbench records: it was "
+                "changed by another tool; collect into another --out"
+            )
+        xml = root / sidecar.SIDECAR / f"model_{spec.model_hash}.xml"
+        if not xml.is_file():
+            sidecar.write_atomic(xml, model_xml)
+        return cls(root, found, recovered)
+
+    @property
+    def records(self) -> list[dict[str, Any]]:
+        """occbench's record of every episode saved, by index."""
+        return sidecar.read_episodes(self.root)
+
+    @property
+    def num_episodes(self) -> int:
+        """Episodes saved so far."""
+        return len(self.records)
+
+    def _record(self, ep: RecordedEpisode, index: int, device: str) -> dict[str, Any]:
+        from occbench import versions
+
+        if self._versions is None:
+            self._versions = versions.installed()
+        return {
+            "episode_index": index,
+            "task_id": self.spec.task_id,
+            "task_sha256": self.spec.task_sha256,
+            "model_hash": self.spec.model_hash,
+            "init_index": ep.start.init_index,
+            "seed": ep.start.seed,
+            "success": ep.success,
+            "outcome": ep.outcome,
+            "length": len(ep),
+            "device": device,
+            "subgoals": ep.subgoals,
+            "frame_success": "".join("1" if s else "0" for s in ep.frame_success),
+            "frame_sha256": {
+                c: [sidecar.image_sha256(img) for img in ep.images[c]] for c in self.spec.cameras
+            },
+            "final_state": ep.final_state.tolist(),
+            "recorded_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "versions": self._versions,
+        }
+
+    def save(self, ep: RecordedEpisode, device: str = "") -> int:
+        """Append one kept episode, all or nothing; its episode index."""
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        if len(ep) == 0:
+            raise ValueError("an episode without frames cannot be saved")
+        index = self.num_episodes
+        record = self._record(ep, index, device)
+        with held_interrupts():
+            journal.begin(self.root, index)
+            try:
+                # a queue that holds the whole episode: the streaming encoder drops
+                # frames when its queue is full, and every frame is already in memory
+                ds = LeRobotDataset.resume(
+                    repo_id(self.root),
+                    root=self.root,
+                    rgb_encoder=_encoder(),
+                    streaming_encoding=self.streaming,
+                    encoder_queue_maxsize=len(ep) + 1,
+                )
+                try:
+                    for t in range(len(ep)):
+                        ds.add_frame(self._frame(ep, t))
+                    ds.save_episode()
+                finally:
+                    ds.finalize()
+                self._check_saved(ds.meta, index, len(ep))
+                sidecar.write_episode(self.root, record)
+            except BaseException:
+                journal.rollback(self.root)
+                raise
+            journal.finish(self.root)
+        return index
+
+    def _check_saved(self, meta: Any, index: int, length: int) -> None:
+        """Refuse a save that LeRobot reports as complete but is not (a video frame short)."""
+        if meta.total_episodes != index + 1:
+            raise RuntimeError(f"LeRobot saved episode {meta.total_episodes - 1}, expected {index}")
+        latest = meta.latest_episode
+        for cam in self.spec.cameras:
+            key = image_key(cam)
+            end, begin = (latest[f"videos/{key}/{side}_timestamp"][0] for side in ("to", "from"))
+            frames = round((end - begin) * self.spec.fps)
+            if frames != length:
+                raise RuntimeError(
+                    f"{key}: the video of episode {index} has {frames} frames, the episode {length}"
+                )
+
+    def _frame(self, ep: RecordedEpisode, t: int) -> dict[str, Any]:
+        frame: dict[str, Any] = {image_key(c): ep.images[c][t] for c in self.spec.cameras}
+        frame["observation.state"] = ep.state[t].astype(np.float32)
+        frame["observation.sim_state"] = ep.sim_state[t].astype(np.float64)
+        frame["action"] = ep.action[t].astype(np.float32)
+        frame["task"] = self.spec.instruction
+        return frame
+
+
+def open_lerobot(root: str | Path, **options: Any) -> Any:
+    """The dataset as LeRobot opens it, offline, decoding videos with PyAV."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    options.setdefault("video_backend", "pyav")
+    return LeRobotDataset(repo_id(Path(root)), root=root, **options)
+
+
+def episode_states(dataset: Any, episode_index: int) -> np.ndarray:
+    """(T, S) float64 states of one episode, exactly as stored, from an opened LeRobotDataset."""
+    ep = dataset.meta.episodes[episode_index]
+    lo, hi = int(ep["dataset_from_index"]), int(ep["dataset_to_index"])
+    table = dataset.hf_dataset.with_format("arrow")[lo:hi]
+    if table["episode_index"].to_pylist() != [episode_index] * (hi - lo):
+        raise DatasetRefused(f"rows {lo}:{hi} of {dataset.root} are not episode {episode_index}")
+    column = table["observation.sim_state"].combine_chunks()
+    return np.asarray(column.flatten().to_numpy(), dtype=np.float64).reshape(hi - lo, -1)

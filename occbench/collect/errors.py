@@ -1,0 +1,15 @@
+"""The exceptions of occbench collect; each message says what was wrong and what to do."""
+
+from __future__ import annotations
+
+
+class CollectError(RuntimeError):
+    """A collection session that cannot start or go on."""
+
+
+class DatasetRefused(CollectError):
+    """A dataset folder that cannot be created, resumed or read as an occbench dataset."""
+
+
+class DeviceNotFound(CollectError):
+    """A device name that no installed package provides, or options it does not take."""

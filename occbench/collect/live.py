@@ -1,0 +1,211 @@
+"""The live view: the camera images and the success sub-goals while an episode runs.
+
+Where it goes depends on what the session has: a viser page (the ``web`` device's
+own, or one of its own on 127.0.0.1), an OpenCV window when a display exists, or
+else a one-line status in the terminal. Views see each control step through
+``on_step`` (the recorder's step sink) and are told about episodes through ``status``.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from typing import IO, Any, Protocol
+
+import numpy as np
+
+from occbench.collect.recorder import StepInfo
+
+VIEWS = ("auto", "viser", "window", "terminal", "none")
+
+
+class LiveView(Protocol):
+    """Shows each control step."""
+
+    def on_step(self, step: StepInfo) -> None:
+        """Show one control step."""
+        ...
+
+    def status(self, text: str) -> None:
+        """Show a line about the session (episode started, kept, discarded)."""
+        ...
+
+    def close(self) -> None:
+        """Take the view down."""
+        ...
+
+
+def _goal_line(step: StepInfo) -> str:
+    marks = " ".join(f"{'+' if ok else '-'}{name}" for name, ok in step.subgoals.items())
+    return f"step {step.step:4d}  success held {step.streak}/{step.hold_steps}  {marks}"
+
+
+class NoView:
+    """Shows nothing."""
+
+    def on_step(self, step: StepInfo) -> None:
+        """Nothing."""
+
+    def status(self, text: str) -> None:
+        """Nothing."""
+
+    def close(self) -> None:
+        """Nothing."""
+
+
+class StatusLine:
+    """One line in the terminal, rewritten in place every few steps."""
+
+    def __init__(self, stream: IO[str] | None = None, every: int = 5) -> None:
+        self.stream = stream or sys.stderr
+        self.every = every
+
+    def on_step(self, step: StepInfo) -> None:
+        """Rewrite the line."""
+        if step.step % self.every == 0 or step.streak:
+            self.stream.write("\r\x1b[K" + _goal_line(step))
+            self.stream.flush()
+
+    def status(self, text: str) -> None:
+        """A line of its own."""
+        self.stream.write("\r\x1b[K" + text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line."""
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+class WindowView:
+    """An OpenCV window: the cameras side by side, the sub-goals written under them."""
+
+    TITLE = "occbench collect"
+
+    def __init__(self, cameras: tuple[str, ...], scale: int = 3) -> None:
+        import cv2
+
+        self.cv2 = cv2
+        self.cameras = cameras
+        self.scale = scale
+        cv2.namedWindow(self.TITLE, cv2.WINDOW_AUTOSIZE)
+        self._status = ""
+
+    def on_step(self, step: StepInfo) -> None:
+        """Draw the step."""
+        cv2 = self.cv2
+        row = np.concatenate([step.observation[c] for c in self.cameras], axis=1)
+        row = np.repeat(np.repeat(row, self.scale, axis=0), self.scale, axis=1)
+        panel = np.full((60, row.shape[1], 3), 255, np.uint8)
+        image = np.ascontiguousarray(np.concatenate([row, panel], axis=0)[:, :, ::-1])
+        cv2.putText(
+            image,
+            _goal_line(step)[:90],
+            (6, row.shape[0] + 22),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (0, 0, 0),
+            1,
+            cv2.LINE_AA,
+        )
+        cv2.putText(
+            image,
+            self._status[:90],
+            (6, row.shape[0] + 46),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (90, 90, 90),
+            1,
+            cv2.LINE_AA,
+        )
+        cv2.imshow(self.TITLE, image)
+        cv2.waitKey(1)
+
+    def status(self, text: str) -> None:
+        """Shown under the sub-goals."""
+        self._status = text
+
+    def close(self) -> None:
+        """Close the window."""
+        self.cv2.destroyWindow(self.TITLE)
+
+
+class ViserView:
+    """The cameras and sub-goals on a viser page (the web device's, or a new one)."""
+
+    def __init__(
+        self,
+        cameras: tuple[str, ...],
+        server: Any = None,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        jpeg_quality: int = 80,
+    ) -> None:
+        import viser
+
+        self._own = server is None
+        self.server = server or viser.ViserServer(host=host, port=port, verbose=False)
+        self.url = f"http://{host}:{self.server.get_port()}"
+        blank = np.zeros((8, 8, 3), np.uint8)
+        with self.server.gui.add_folder("Live view"):
+            self._status = self.server.gui.add_markdown("waiting for the first episode")
+            self._images = {
+                c: self.server.gui.add_image(
+                    blank, label=c, format="jpeg", jpeg_quality=jpeg_quality
+                )
+                for c in cameras
+            }
+            self._goals = self.server.gui.add_markdown("")
+
+    def on_step(self, step: StepInfo) -> None:
+        """Send the images and the sub-goals."""
+        for cam, handle in self._images.items():
+            handle.image = step.observation[cam]
+        goals = "  \n".join(f"{'✅' if ok else '⬜'} `{n}`" for n, ok in step.subgoals.items())
+        self._goals.content = (
+            f"step {step.step}, success held {step.streak}/{step.hold_steps}  \n{goals}"
+        )
+
+    def status(self, text: str) -> None:
+        """Shown above the images."""
+        self._status.content = text
+
+    def close(self) -> None:
+        """Stop the server if this view started it."""
+        if self._own:
+            self.server.stop()
+
+
+def has_display() -> bool:
+    """Whether a window can be opened (an X or Wayland display, and OpenCV with a GUI)."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return False
+    try:
+        import cv2
+    except ImportError:
+        return False
+    gui = re.search(r"GUI:\s*(\S+)", cv2.getBuildInformation())
+    return gui is not None and gui.group(1).upper() != "NONE"
+
+
+def open_view(
+    kind: str,
+    cameras: tuple[str, ...],
+    *,
+    server: Any = None,
+    port: int = 8080,
+    stream: IO[str] | None = None,
+) -> LiveView:
+    """The live view of ``kind`` (``auto``: the device's page, else a window, else a line)."""
+    if kind not in VIEWS:
+        raise ValueError(f"unknown live view {kind!r}; one of {', '.join(VIEWS)}")
+    if kind == "auto":
+        kind = "viser" if server is not None else "window" if has_display() else "terminal"
+    if kind == "viser":
+        return ViserView(cameras, server=server, port=port)
+    if kind == "window":
+        return WindowView(cameras)
+    if kind == "terminal":
+        return StatusLine(stream)
+    return NoView()
