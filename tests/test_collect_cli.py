@@ -1,8 +1,16 @@
 """``occbench collect``: a thin shell; errors are one line and exit code 2."""
 
+import datasets  # noqa: F401  (imported first: the CLI's no-progress-bar setting stays its own)
+import pytest
+
 from occbench.cli import EXIT_BAD_INPUT, main
 from occbench.collect import sidecar
 from occbench.collect.dataset import open_lerobot
+
+
+@pytest.fixture(autouse=True)
+def _own_environment(monkeypatch):
+    monkeypatch.setenv("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
 
 
 def one_line(text: str) -> str:
