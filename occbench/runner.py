@@ -172,20 +172,20 @@ def _worker(
 
 
 class _Slot:
-    """One worker process with its own queues, so a lost worker's episode is known."""
+    """One worker process with its own task queue, so a lost worker's episode is known."""
 
-    def __init__(self, pool: LocalPool) -> None:
-        self.pool = pool
+    def __init__(self, pool: LocalPool, results: Any) -> None:
+        self.pool, self.results = pool, results
         self.spec: EpisodeSpec | None = None
         self._start()
 
     def _start(self) -> None:
         ctx = self.pool.ctx
-        self.tq, self.rq = ctx.Queue(), ctx.Queue()
+        self.tq = ctx.Queue()
         self.beat = ctx.Value("d", time.time())
         self.proc = ctx.Process(
             target=_worker,
-            args=(self.pool.settings, self.tq, self.rq, self.beat, self.pool.video_dir),
+            args=(self.pool.settings, self.tq, self.results, self.beat, self.pool.video_dir),
             daemon=True,
         )
         self.proc.start()
@@ -230,29 +230,31 @@ class LocalPool:
         """Records as episodes end (in completion order)."""
         limit = self.settings.step_timeout + HANG_GRACE_S
         pending = deque(specs)
-        slots = [_Slot(self) for _ in range(min(self.n, len(pending)))]
+        results = self.ctx.Queue()
+        slots = [_Slot(self, results) for _ in range(min(self.n, len(pending)))]
         try:
             while pending or any(s.spec for s in slots):
-                idle = True
                 for s in slots:
                     if s.spec is None and pending:
                         s.assign(pending.popleft())
-                    if s.spec is None:
-                        continue
-                    try:
-                        record = s.rq.get_nowait()
-                    except queue.Empty:
-                        why = s.failure(limit)
-                        if why:
-                            lost = s.spec
-                            s.replace()
-                            yield _lost(lost, why)
-                        continue
-                    idle = False
-                    s.spec = None
+                try:
+                    record = results.get(timeout=0.5)  # blocks: the parent costs no CPU
+                except queue.Empty:
+                    record = None
+                if record is not None:
+                    for s in slots:
+                        if s.spec and (s.spec.task, s.spec.episode) == (
+                            record.task,
+                            record.episode,
+                        ):
+                            s.spec = None
                     yield record
-                if idle:
-                    time.sleep(0.005)
+                for s in slots:  # a dead or hung worker, whether or not others are busy
+                    why = s.spec is not None and s.failure(limit)
+                    if why:
+                        lost = s.spec
+                        s.replace()
+                        yield _lost(lost, why)
         finally:
             for s in slots:
                 s.stop()
