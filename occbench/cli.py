@@ -146,6 +146,7 @@ def _score(args: argparse.Namespace) -> int:
             resume=args.resume,
             step_timeout=args.step_timeout,
             max_steps=args.max_steps,
+            ray_address=args.ray_address,
         )
     except (PolicyError, RunError, InitStateError, catalog.TaskNotFoundError) as exc:
         print(exc, file=sys.stderr)
@@ -287,6 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: local)")
     p.add_argument("--out", default="runs/score")
     p.add_argument("--video", action="store_true", help="an mp4 per episode (agentview | wrist)")
     p.add_argument("--resume", action="store_true", help="finish the run in --out")

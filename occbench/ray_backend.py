@@ -2,7 +2,7 @@
 
 Each Ray actor is one worker (its own process, env, GL context and policy), running
 the same ``run_episode`` as the local pool, so records are identical. Ray connects to
-``RAY_ADDRESS`` when it is set, else starts a local cluster. Install with
+``--ray-address`` (or ``RAY_ADDRESS``) when given, else starts a local cluster. Install with
 ``pip install 'occbench[ray]'``.
 """
 
@@ -55,7 +55,9 @@ class _EpisodeWorker:
 class RayPool:
     """N Ray actors fed episodes as they free up."""
 
-    def __init__(self, settings: Any, workers: int, video_dir: Path | None) -> None:
+    def __init__(
+        self, settings: Any, workers: int, video_dir: Path | None, address: str | None = None
+    ) -> None:
         try:
             import ray
         except ImportError:
@@ -63,7 +65,7 @@ class RayPool:
 
             raise RunError("--backend ray needs Ray: pip install 'occbench[ray]'") from None
         if not ray.is_initialized():
-            ray.init(ignore_reinit_error=True, log_to_driver=False)
+            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
         self.ray = ray
         self.settings, self.n = settings, max(1, workers)
         self.video_dir = str(video_dir) if video_dir else None

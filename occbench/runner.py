@@ -283,6 +283,7 @@ def run(
     resume: bool = False,
     manifest: dict[str, Any] | None = None,
     progress: bool = True,
+    ray_address: str | None = None,
 ) -> list[EpisodeRecord]:
     """Run (or finish) a scoring run into ``out``; returns every record of the run."""
     out = Path(out)
@@ -294,7 +295,7 @@ def run(
     if backend == "ray":
         from occbench.ray_backend import RayPool
 
-        pool: Any = RayPool(settings, workers, video_dir)
+        pool: Any = RayPool(settings, workers, video_dir, ray_address)
     elif backend == "local":
         pool = LocalPool(settings, workers, video_dir)
     else:

@@ -51,6 +51,7 @@ def score(
     step_timeout: float = 60.0,
     max_steps: int | None = None,
     progress: bool = True,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Score ``policy``; write episodes.jsonl, summary.json, table.md and success.png in ``out``."""
     policy_args = dict(policy_args or {})
@@ -77,5 +78,6 @@ def score(
         resume=resume,
         manifest=info,
         progress=progress,
+        ray_address=ray_address,
     )
     return scoring.write_outputs(out, records, policy, task_ids, info)

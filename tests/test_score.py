@@ -187,3 +187,27 @@ def test_table_layout_is_the_papers():
         "|---|---:|---:|---:|",
         "| p | 50.0 | 100.0 | 75.0 |",
     ]
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_local_backends_outcomes(tmp_path):
+    pytest.importorskip("ray")
+    outcomes = []
+    for backend in ("local", "ray"):
+        out = tmp_path / backend
+        score(
+            "scripted",
+            episodes=3,
+            workers=2,
+            backend=backend,
+            out=out,
+            tasks=[TASK],
+            progress=False,
+        )
+        outcomes.append(
+            sorted(
+                (r.episode, r.success, r.steps, tuple(r.subgoals.items()))
+                for r in read_records(out)
+            )
+        )
+    assert outcomes[0] == outcomes[1]

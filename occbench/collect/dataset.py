@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import shutil
 import signal
 import threading
 import time
@@ -101,7 +102,7 @@ class DemoDataset:
 
     @classmethod
     def create(cls, root: str | Path, spec: DatasetSpec, model_xml: str) -> DemoDataset:
-        """A new, empty dataset; refuses a folder that exists."""
+        """A new, empty dataset; refuses a folder that exists. Made beside it, then renamed."""
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         from occbench import versions
@@ -112,17 +113,24 @@ class DemoDataset:
                 f"{root} already exists; pass --resume to add episodes to it, "
                 "or choose another --out"
             )
-        ds = LeRobotDataset.create(
-            repo_id(root),
-            fps=spec.fps,
-            features=features(spec),
-            root=root,
-            robot_type=ROBOT_TYPE,
-            use_videos=True,
-            rgb_encoder=_encoder(),
-        )
-        ds.finalize()
-        sidecar.write_spec(root, spec, model_xml, {"created_with": versions.manifest()})
+        staging = root.with_name(f".{root.name}.creating")
+        shutil.rmtree(staging, ignore_errors=True)
+        try:
+            ds = LeRobotDataset.create(
+                repo_id(root),
+                fps=spec.fps,
+                features=features(spec),
+                root=staging,
+                robot_type=ROBOT_TYPE,
+                use_videos=True,
+                rgb_encoder=_encoder(),
+            )
+            ds.finalize()
+            sidecar.write_spec(staging, spec, model_xml, {"created_with": versions.manifest()})
+            staging.rename(root)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
         return cls(root, spec)
 
     @classmethod
@@ -138,7 +146,7 @@ class DemoDataset:
         sidecar.check_matches(root, found, spec)
         recovered = journal.recover(root)
         total = json.loads(info.read_text())["total_episodes"]
-        records = len(sidecar.read_episodes(root))
+        records = sidecar.count_episodes(root)
         if total != records:
             raise DatasetRefused(
                 f"{root} has {total} LeRobot episodes but {records} occbench records: it was "
@@ -157,7 +165,7 @@ class DemoDataset:
     @property
     def num_episodes(self) -> int:
         """Episodes saved so far."""
-        return len(self.records)
+        return sidecar.count_episodes(self.root)
 
     def _record(self, ep: RecordedEpisode, index: int, device: str) -> dict[str, Any]:
         from occbench import versions

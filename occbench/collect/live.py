@@ -205,6 +205,8 @@ def open_view(
     if kind == "viser":
         return ViserView(cameras, server=server, port=port)
     if kind == "window":
+        if not has_display():
+            raise ValueError("no display for a window here; use --view viser or --view terminal")
         return WindowView(cameras)
     if kind == "terminal":
         return StatusLine(stream)

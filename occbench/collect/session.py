@@ -89,7 +89,22 @@ class CollectConfig:
 
 @dataclass(frozen=True)
 class CollectSummary:
-    """What a session did."""
+    """What a session did.
+
+    Attributes:
+        out: the dataset folder.
+        attempts: episodes started.
+        kept: episodes saved.
+        discarded: episodes the operator dropped.
+        restarted: episodes the operator restarted from their init state.
+        timed_out: episodes that reached the step limit (and were dropped).
+        total_episodes: episodes in the dataset now.
+        interrupted: the session ended by Ctrl-C (the episode in progress was dropped).
+        mcap: the raw log written, if any.
+        step_ms_p50: median control-step time.
+        step_ms_p99: 99th percentile control-step time.
+        recovered: what was done about a save cut short by an earlier session, if any.
+    """
 
     out: Path
     attempts: int
@@ -155,16 +170,12 @@ def _starts(config: CollectConfig, env: OccEnv, records: list[dict[str, Any]]) -
     if config.init not in INIT_MODES:
         raise CollectError(f"--init must be one of {', '.join(INIT_MODES)}, got {config.init!r}")
     if config.init == "fixed":
-        from occbench import init_states
-
-        if env.problem.path is None:
-            raise CollectError("fixed init states need a task file; use --init sampled")
-        store = init_states.load(init_states.path_for(env.problem.path), env.model_hash)
-        env.init_states = store.states
+        if env.init_states is None:
+            env.init_states = env.load_init_states()  # refuses states of another model
         done = [r["init_index"] for r in records if r.get("init_index") is not None]
-        return _Starts("fixed", max(done) + 1 if done else 0, len(store.states))
+        return _Starts("fixed", done[-1] + 1 if done else 0, len(env.init_states))
     done = [r["seed"] for r in records if r.get("seed") is not None]
-    return _Starts("sampled", max(done) + 1 if done else config.seed, None)
+    return _Starts("sampled", done[-1] + 1 if done else config.seed, None)
 
 
 def _mcap_path(config: CollectConfig) -> Path | None:
@@ -279,15 +290,20 @@ def collect(
         if env is None:
             # no cameras in env.step: the recorder renders them after re-deriving the state
             env = OccEnv(config.task, cameras=(), image_size=config.image_size, sim_state=True)
-        dataset = _open_dataset(config, env)
-        before = dataset.num_episodes
-        print(device.usage(), file=out)
         if view is None:
-            view = open_view(
-                config.view, CAMERAS, server=getattr(device, "server", None), port=config.view_port
-            )
+            try:
+                view = open_view(
+                    config.view,
+                    CAMERAS,
+                    server=getattr(device, "server", None),
+                    port=config.view_port,
+                )
+            except ValueError as exc:
+                raise CollectError(str(exc)) from None
         if getattr(view, "url", None):
             print(f"live view: {view.url}", file=out)  # type: ignore[attr-defined]
+        dataset = _open_dataset(config, env)
+        before = dataset.num_episodes
         mcap_path = _mcap_path(config)
         if mcap_path is not None:
             log = SessionLog(
@@ -300,6 +316,7 @@ def collect(
                     "dataset": str(config.out),
                 },
             )
+        print(device.usage(), file=out)
         _episodes(config, env, device, dataset, view, log, tally)
     except KeyboardInterrupt:
         interrupted = True

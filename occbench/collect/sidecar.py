@@ -148,6 +148,11 @@ def write_episode(root: Path, record: dict[str, Any]) -> Path:
     return write_atomic(episode_path(root, record["episode_index"]), json.dumps(record) + "\n")
 
 
+def count_episodes(root: Path) -> int:
+    """How many episode records there are (without reading them)."""
+    return len(list((root / SIDECAR / EPISODE_DIR).glob("episode_*.json")))
+
+
 def read_episodes(root: Path) -> list[dict[str, Any]]:
     """Every episode's record, by episode index."""
     folder = root / SIDECAR / EPISODE_DIR

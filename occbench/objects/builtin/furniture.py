@@ -98,7 +98,10 @@ def _drawer(m: Mjcf, level: str, z0: float) -> None:
     )
     m.region(
         # the tray's inside, up to the top of its walls: a bowl held above them is not "in"
-        body, f"{level}_region", (back + wall, -hy + wall, 0.005), (front, hy - wall, top)
+        body,
+        f"{level}_region",
+        (back + wall, -hy + wall, 0.005),
+        (front, hy - wall, top),
     )
 
 
