@@ -25,6 +25,7 @@ import shutil
 import tempfile
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +42,13 @@ from occbench.env import OccEnv
 
 def _watch(url: str, stop: threading.Event, received: list[int]) -> threading.Thread:
     """A websocket client that takes every message the page's server sends, as a browser does."""
+    import viser
     import websockets
 
+    protocol = f"viser-v{viser.__version__}"
+
     async def run() -> None:
-        async with websockets.connect(url, max_size=None) as ws:
+        async with websockets.connect(url, max_size=None, subprotocols=[protocol]) as ws:
             while not stop.is_set():
                 try:
                     message = await asyncio.wait_for(ws.recv(), timeout=0.2)
@@ -93,11 +97,10 @@ def bench_loop(
         if log is not None:
             log.close()
     ms = np.concatenate([e.step_ms for e in eps])
-    steps = len(ms)
     out = {
         **_stats(ms),
         "late_steps": late,
-        "hz_achieved": round(steps / wall, 2),
+        "wall_s": round(wall, 2),
         "viewer_messages": len(received),
         "viewer_mb": round(sum(received) / 1e6, 2),
     }
@@ -165,6 +168,7 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
     import av.logging
 
     av.logging.set_libav_level(av.logging.ERROR)
@@ -192,8 +196,8 @@ def main() -> None:
         r = result[key]
         print(
             f"{key:16s} step p50 {r['p50_ms']} ms  p99 {r['p99_ms']} ms  max {r['max_ms']} ms  "
-            f"({r['steps']} steps, {r['late_steps']} late, {r['hz_achieved']} Hz achieved, "
-            f"viewer got {r['viewer_messages']} messages)"
+            f"({r['steps']} steps, {r['late_steps']} missed their 50 ms period; the viewer "
+            f"got {r['viewer_messages']} messages, {r['viewer_mb']} MB)"
         )
     w = result["write"]
     print(

@@ -133,21 +133,6 @@ def test_dataset_opens_with_lerobot_with_the_expected_features(recorded, env):
     assert list((root / "data").rglob("*.parquet")) and not (root / journal.JOURNAL).exists()
 
 
-def test_dataset_opens_offline_in_a_fresh_process(recorded):
-    root, _ = recorded
-    code = (
-        "import sys; from lerobot.datasets.lerobot_dataset import LeRobotDataset; "
-        "ds = LeRobotDataset('occbench/bowl', root=sys.argv[1], video_backend='pyav'); "
-        "print(ds.num_episodes, len(ds), tuple(ds[0]['observation.images.agentview'].shape))"
-    )
-    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
-    out = subprocess.run(
-        [sys.executable, "-c", code, str(root)], env=env, capture_output=True, text=True, check=True
-    ).stdout.split()
-    lengths = sum(r["length"] for r in sidecar.read_episodes(root))
-    assert out == ["2", str(lengths), "(3,", "128,", "128)"]
-
-
 def test_sidecar_records_what_replay_needs(recorded, env):
     root, _ = recorded
     spec = sidecar.read_spec(root)
@@ -326,5 +311,15 @@ def test_killed_process_keeps_the_saved_episodes(tmp_path):
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-    assert open_lerobot(root).num_episodes == 1
-    assert len(sidecar.read_episodes(root)) == 1
+    # what is left opens with LeRobot alone, in a fresh process, offline
+    code = (
+        "import sys; from lerobot.datasets.lerobot_dataset import LeRobotDataset; "
+        "ds = LeRobotDataset('occbench/killed', root=sys.argv[1], video_backend='pyav'); "
+        "print(ds.num_episodes, len(ds), tuple(ds[len(ds) - 1]['observation.images.wrist'].shape))"
+    )
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
+    run = subprocess.run(
+        [sys.executable, "-c", code, str(root)], env=env, capture_output=True, text=True, check=True
+    )
+    (record,) = sidecar.read_episodes(root)
+    assert run.stdout.split() == ["1", str(record["length"]), "(3,", "128,", "128)"]

@@ -263,3 +263,23 @@ def test_pose_delta_is_the_world_frame_rotation():
     assert np.allclose(dpos, 1.0) and np.allclose(drot, 0.0, atol=1e-9)
     dpos, drot = pose_delta(np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3), rot)
     assert np.allclose(drot, [0, 0, -np.pi / 2])
+
+
+def test_keyboard_puts_a_terminal_in_cbreak_mode_and_back():
+    import pty
+    import termios
+
+    controller, terminal = pty.openpty()
+    before = termios.tcgetattr(terminal)
+    kb = Keyboard(stream=terminal)
+    kb.open()
+    during = termios.tcgetattr(terminal)
+    assert not during[3] & termios.ICANON and not during[3] & termios.ECHO
+    assert during[3] & termios.ISIG  # Ctrl-C still interrupts
+    os.write(controller, b"a")
+    kb.reset(context())
+    assert kb.read().action[1] == -0.5
+    kb.close()
+    assert termios.tcgetattr(terminal) == before
+    os.close(controller)
+    os.close(terminal)
