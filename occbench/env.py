@@ -84,6 +84,8 @@ class OccEnv(gymnasium.Env):
         self.robot_look = robot_look
         self._renderer: CameraRenderer | None = None
         self._state_size = mujoco.mj_stateSize(self.model, STATE_SPEC)
+        eef_body = self.scene.robots[0].robot_model.eef_name["right"]
+        self._eef_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, eef_body)
         self._steps = 0
         self.action_space = spaces.Box(-1.0, 1.0, shape=(7,), dtype=np.float32)
         image = spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8)
@@ -137,7 +139,7 @@ class OccEnv(gymnasium.Env):
             self.set_state(self._init_state(init))
         self.scene.refresh_visuals()
         self._steps = 0
-        obs = self._observe(self._proprio())
+        obs = self._observe()
         return obs, {**self.scene.evaluate(), "model_hash": self.model_hash}
 
     def _init_state(self, init: int | np.ndarray) -> np.ndarray:
@@ -160,26 +162,33 @@ class OccEnv(gymnasium.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (7,):
             raise ValueError(f"action must have shape (7,), got {a.shape}")
-        raw, _, _, _ = self.scene.step(a)
+        self.scene.step(a)
+        # robosuite's split step leaves positions one physics substep behind the state:
+        # bring position-dependent quantities (poses, contacts) up to date, so images,
+        # evaluate() and a restored get_state() all describe the same instant
+        mujoco.mj_fwdPosition(self.model, self.data)
+        self.scene.refresh_visuals()
         self._steps += 1
         info = self.scene.evaluate()
         success = info["success"]
         truncated = self.max_steps is not None and self._steps >= self.max_steps
-        return self._observe(raw), float(success), success, truncated, info
+        return self._observe(), float(success), success, truncated, info
 
-    def _proprio(self) -> dict[str, np.ndarray]:
-        return self.scene._get_observations(force_update=True)
+    def proprio(self) -> np.ndarray:
+        """End-effector position (3), axis-angle (3) and gripper finger positions (2), now.
 
-    def _observe(self, raw: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        state = np.concatenate(
-            [
-                raw["robot0_eef_pos"],
-                quat2axisangle(raw["robot0_eef_quat"]),
-                raw["robot0_gripper_qpos"],
-            ]
-        )
+        Same conventions as robosuite's ``robot0_eef_pos``/``robot0_eef_quat``/
+        ``robot0_gripper_qpos`` (and so LIBERO's), read from the current physics.
+        """
+        robot = self.scene.robots[0]
+        eef = self.data.site_xpos[robot.eef_site_id["right"]]
+        quat_wxyz = self.data.xquat[self._eef_body]
+        fingers = self.data.qpos[robot._ref_gripper_joint_pos_indexes["right"]]
+        return np.concatenate([eef, quat2axisangle(quat_wxyz[[1, 2, 3, 0]]), fingers])
+
+    def _observe(self) -> dict[str, np.ndarray]:
         obs = self.render_cameras(self.cameras) if self.cameras else {}
-        obs["state"] = state
+        obs["state"] = self.proprio()
         if self.with_sim_state:
             obs["sim_state"] = self.get_state()
         return obs

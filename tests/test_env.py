@@ -145,3 +145,18 @@ def test_robot_contacts_names_what_the_gripper_touches():
     mujoco.mj_forward(env.model, env.data)
     assert robot_contacts(env) == {"akita_black_bowl_1"}
     env.close()
+
+
+def test_a_restored_state_renders_the_image_the_step_returned():
+    env = OccEnv(SCENE, cameras=("agentview", "wrist"), sim_state=True)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        obs, *_, info = env.step(rng.uniform(-1, 1, 7))
+    env.set_state(obs["sim_state"])
+    again = env.render_cameras(("agentview", "wrist"))
+    assert np.array_equal(again["agentview"], obs["agentview"])
+    assert np.array_equal(again["wrist"], obs["wrist"])
+    assert env.evaluate() == info
+    np.testing.assert_array_equal(env.proprio(), obs["state"])
+    env.close()
