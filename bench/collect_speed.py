@@ -27,6 +27,7 @@ import threading
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,8 +45,9 @@ def _watch(url: str, stop: threading.Event, received: list[int]) -> threading.Th
     """A websocket client that takes every message the page's server sends, as a browser does."""
     import viser
     import websockets
+    from websockets.typing import Subprotocol
 
-    protocol = f"viser-v{viser.__version__}"
+    protocol = Subprotocol(f"viser-v{viser.__version__}")
 
     async def run() -> None:
         async with websockets.connect(url, max_size=None, subprotocols=[protocol]) as ws:
@@ -75,7 +77,8 @@ def bench_loop(
 ) -> tuple[dict[str, float], list[RecordedEpisode]]:
     """Record ``episodes`` scripted episodes at 20 Hz with the viser view (and the MCAP log)."""
     view = ViserView(CAMERAS, port=port)
-    stop, received = threading.Event(), []
+    stop = threading.Event()
+    received: list[int] = []
     watcher = _watch(view.url.replace("http", "ws"), stop, received)
     log = SessionLog(mcap, CAMERAS, {"bench": "collect_speed"}) if mcap else None
     sinks = tuple(s for s in (view, log) if s is not None)
@@ -172,7 +175,7 @@ def main() -> None:
     import av.logging
 
     av.logging.set_libav_level(av.logging.ERROR)
-    result: dict[str, object] = {
+    result: dict[str, Any] = {
         "task": args.task,
         "load_average": os.getloadavg(),
         "cpus": os.cpu_count(),

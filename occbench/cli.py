@@ -218,7 +218,7 @@ def _collect(args: argparse.Namespace) -> int:
     if summary.recovered:
         print(f"note: {summary.recovered}")
     print(
-        f"kept {summary.kept} of {summary.attempts} episodes ({summary.discarded} discarded, "
+        f"kept {summary.kept} of {summary.attempts} episodes tried ({summary.discarded} discarded, "
         f"{summary.restarted} restarted, {summary.timed_out} timed out); {summary.out} now "
         f"has {summary.total_episodes}; step p50 {summary.step_ms_p50:.1f} ms, "
         f"p99 {summary.step_ms_p99:.1f} ms"

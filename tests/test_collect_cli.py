@@ -37,7 +37,7 @@ def test_collect_then_refuse_another_task(tmp_path, capsys):
     ]
     assert main(argv) == 0
     printed = capsys.readouterr().out
-    assert "kept 1 of 1 episodes" in printed and f"{out} now has 1" in printed
+    assert "kept 1 of 1 episodes tried" in printed and f"{out} now has 1" in printed
     assert "raw log: " in printed and len(list((out / "raw").glob("session-*.mcap"))) == 1
     assert open_lerobot(out).num_episodes == 1
     assert sidecar.read_episodes(out)[0]["success"] is True

@@ -213,7 +213,9 @@ def test_spacemouse_replays_a_stream_through_its_options():
     mouse = registry.build("spacemouse", {"replay": str(HID / "compact.jsonl")})
     mouse.open()
     mouse.reset(context())
-    assert mouse.read().action[0] == 1.0
+    steps = [mouse.read() for _ in range(8)]
+    assert steps[0].action[0] == 1.0
+    assert [("quit" in s.events) for s in steps] == [False] * 7 + [True]  # the stream ended
     mouse.close()
 
 

@@ -75,8 +75,8 @@ def rollback(root: Path) -> int:
         elif rel not in before:
             (root / rel).unlink(missing_ok=True)
     for folder in sorted((p for p in root.rglob("*") if p.is_dir()), reverse=True):
-        rel = folder.relative_to(root)
-        if any(rel.is_relative_to(u) for u in UNTOUCHED) or rel == Path("meta"):
+        inside = folder.relative_to(root)
+        if any(inside.is_relative_to(u) for u in UNTOUCHED) or inside == Path("meta"):
             continue
         if not any(folder.iterdir()):
             folder.rmdir()

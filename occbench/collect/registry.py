@@ -69,7 +69,7 @@ def build(name: str, options: dict[str, str] | None = None) -> Any:
     cls = find(name)
     config_cls = getattr(cls, "Config", None)
     options = options or {}
-    if config_cls is None or not dataclasses.is_dataclass(config_cls):
+    if not (isinstance(config_cls, type) and dataclasses.is_dataclass(config_cls)):
         if options:
             raise DeviceNotFound(f"device {name!r} takes no options, got {sorted(options)}")
         return cls()

@@ -1,0 +1,192 @@
+"""Teleoperation from a browser page served by viser (127.0.0.1 by default).
+
+The page shows the table, the gripper's current pose and a gizmo: drag or rotate
+the gizmo to where the gripper should go. Each control step the action is the
+difference between the gizmo's pose and the gripper's, in units of the largest
+OSC_POSE step (0.05 m, 0.5 rad), clipped to [-1, 1], so the arm follows the gizmo
+at up to full speed. Buttons: gripper (open / close), keep, discard, restart, quit.
+The live view (``occbench.collect.live.ViserView``) adds the camera images to the
+same page.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import mujoco
+import numpy as np
+
+from occbench.collectors.base import (
+    DISCARD,
+    KEEP,
+    QUIT,
+    RESET,
+    DeviceError,
+    DeviceInput,
+    EpisodeContext,
+    GripperToggle,
+)
+from occbench.scene.index import TABLE_TOP_Z
+from occbench.scene.scene import TABLE_FULL_SIZE
+from occbench.scene.view import SceneView
+
+MAX_STEP_M = 0.05
+MAX_STEP_RAD = 0.5
+BUTTONS = (
+    ("gripper", "Gripper open / close"),
+    (KEEP, "Keep episode"),
+    (DISCARD, "Discard episode"),
+    (RESET, "Restart episode"),
+    (QUIT, "Quit session"),
+)
+
+
+def pose_delta(
+    target_pos: np.ndarray, target_wxyz: np.ndarray, pos: np.ndarray, rot: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Translation and rotation vector (axis * angle, world frame) from a pose to a target."""
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot, dtype=np.float64).reshape(9))
+    inverse = np.empty(4)
+    mujoco.mju_negQuat(inverse, quat)
+    delta = np.empty(4)
+    target = np.asarray(target_wxyz, dtype=np.float64)
+    mujoco.mju_mulQuat(delta, target / np.linalg.norm(target), inverse)
+    if delta[0] < 0:  # the shorter way round
+        delta = -delta
+    rotvec = np.empty(3)
+    mujoco.mju_quat2Vel(rotvec, delta, 1.0)
+    return np.asarray(target_pos, dtype=np.float64) - pos, rotvec
+
+
+class WebDevice:
+    """A viser page: a gizmo for the gripper's target pose and buttons."""
+
+    @dataclass(frozen=True)
+    class Config:
+        """Web page options.
+
+        Attributes:
+            host: address to serve on (127.0.0.1: this machine only; reach it from
+                elsewhere through an SSH tunnel, ``ssh -L 8080:127.0.0.1:8080``).
+            port: port to serve on (the next free one if taken).
+            gain: how fast the arm closes the gap to the gizmo (1: at most one full step).
+        """
+
+        host: str = "127.0.0.1"
+        port: int = 8080
+        gain: float = 1.0
+
+    paced: ClassVar[bool] = True
+
+    def __init__(self, config: Config | None = None) -> None:
+        self.config = config or self.Config()
+        self.server: Any = None
+        self._gizmo: Any = None
+        self._eef: Any = None
+        self._view: SceneView | None = None
+        self._lock = threading.Lock()
+        self._pressed: set[str] = set()
+        self._gripper = GripperToggle()
+        self.buttons: dict[str, Any] = {}
+
+    @property
+    def url(self) -> str:
+        """Where the page is served."""
+        if self.server is None:
+            return ""
+        return f"http://{self.config.host}:{self.server.get_port()}"
+
+    def open(self) -> None:
+        """Start the page's server and build its scene and controls."""
+        try:
+            import viser
+        except ImportError as exc:
+            raise DeviceError(f"web: viser is missing ({exc}); pip install viser") from None
+        try:
+            self.server = viser.ViserServer(
+                host=self.config.host, port=self.config.port, verbose=False
+            )
+        except OSError as exc:
+            raise DeviceError(
+                f"web: cannot serve on {self.config.host}:{self.config.port} ({exc}); "
+                "pass --device-arg port=<another port>"
+            ) from None
+        scene = self.server.scene
+        scene.add_box(
+            "/table",
+            dimensions=TABLE_FULL_SIZE,
+            color=(200, 190, 170),
+            position=(0.0, 0.0, TABLE_TOP_Z - TABLE_FULL_SIZE[2] / 2),
+        )
+        self._eef = scene.add_frame("/gripper", axes_length=0.08, axes_radius=0.004)
+        self._gizmo = scene.add_transform_controls("/target", scale=0.2)
+        with self.server.gui.add_folder("Controls"):
+            for name, label in BUTTONS:
+                button = self.server.gui.add_button(label)
+                button.on_click(lambda _event, name=name: self.press(name))
+                self.buttons[name] = button
+
+    def usage(self) -> str:
+        """Where to point the browser."""
+        return (
+            f"web: open {self.url} and drag the gizmo where the gripper should go; "
+            "buttons: gripper, keep, discard, restart, quit"
+        )
+
+    def press(self, name: str) -> None:
+        """A button was pressed (called from viser's threads, or directly)."""
+        with self._lock:
+            self._pressed.add(name)
+
+    def reset(self, episode: EpisodeContext) -> None:
+        """Put the gizmo on the gripper; gripper open."""
+        self._view = episode.view
+        self._gripper.reset()
+        with self._lock:
+            self._pressed.clear()
+        self.set_target(episode.view.eef_pos, self._eef_wxyz(episode.view))
+
+    def set_target(self, position: np.ndarray, wxyz: np.ndarray) -> None:
+        """Move the gizmo (what dragging it in the page does)."""
+        self._gizmo.position = tuple(float(v) for v in position)
+        self._gizmo.wxyz = tuple(float(v) for v in wxyz)
+
+    @staticmethod
+    def _eef_wxyz(view: SceneView) -> np.ndarray:
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, view.eef_rot.reshape(9))
+        return quat
+
+    def read(self) -> DeviceInput:
+        """The step towards the gizmo, and the buttons pressed since the last step."""
+        if self._view is None:
+            raise DeviceError("web: read() before reset()")
+        with self._lock:
+            pressed, self._pressed = self._pressed, set()
+        if "gripper" in pressed:
+            self._gripper.toggle()
+        pos, rot = self._view.eef_pos, self._view.eef_rot
+        self._eef.position = tuple(float(v) for v in pos)
+        self._eef.wxyz = tuple(float(v) for v in self._eef_wxyz(self._view))
+        target_pos = np.asarray(self._gizmo.position, dtype=np.float64)
+        target_wxyz = np.asarray(self._gizmo.wxyz, dtype=np.float64)
+        dpos, drot = pose_delta(target_pos, target_wxyz, pos, rot)
+        action = np.zeros(7)
+        action[:3] = self.config.gain * dpos / MAX_STEP_M
+        action[3:6] = self.config.gain * drot / MAX_STEP_RAD
+        action[6] = self._gripper.value
+        raw = {
+            "target_position": target_pos.tolist(),
+            "target_wxyz": target_wxyz.tolist(),
+            "buttons": sorted(pressed),
+        }
+        return DeviceInput(np.clip(action, -1.0, 1.0), frozenset(pressed - {"gripper"}), raw)
+
+    def close(self) -> None:
+        """Stop the server."""
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
