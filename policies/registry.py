@@ -10,12 +10,10 @@ import path ``package.module:ClassName``.
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import types
-import typing
 from importlib import metadata
-from pathlib import Path
 from typing import Any
+
+from occbench import plugins
 
 ENTRY_POINT_GROUP = "occbench.policies"
 
@@ -26,25 +24,12 @@ class PolicyError(ValueError):
 
 def entry_points() -> dict[str, metadata.EntryPoint]:
     """Installed policies by name."""
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return plugins.entry_points(ENTRY_POINT_GROUP)
 
 
 def find(name: str) -> type:
     """The policy class called ``name``, or at import path ``package.module:ClassName``."""
-    if ":" in name:
-        module, _, attr = name.partition(":")
-        try:
-            cls = getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
-            raise PolicyError(f"cannot import policy {name!r}: {exc}") from None
-        return cls
-    eps = entry_points()
-    if name not in eps:
-        raise PolicyError(
-            f"unknown policy {name!r}; installed: {', '.join(sorted(eps))} "
-            f"(or give an import path package.module:ClassName)"
-        )
-    return eps[name].load()
+    return plugins.find(ENTRY_POINT_GROUP, name, "policy", PolicyError)
 
 
 def config_class(cls: type) -> type:
@@ -57,59 +42,14 @@ def config_class(cls: type) -> type:
     return config
 
 
-def _convert(value: str, tp: Any, key: str, policy: str) -> Any:
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if value.lower() in ("none", "null", ""):
-            return None
-        tp = args[0]
-    try:
-        if tp is bool:
-            if value.lower() in ("1", "true", "yes", "on"):
-                return True
-            if value.lower() in ("0", "false", "no", "off"):
-                return False
-            raise ValueError(value)
-        if tp in (int, float, str):
-            return tp(value)
-        if tp is Path:
-            return Path(value)
-        if typing.get_origin(tp) is tuple:
-            (inner, *_) = typing.get_args(tp)
-            return tuple(_convert(v, inner, key, policy) for v in value.split(",") if v)
-    except ValueError:
-        name = getattr(tp, "__name__", str(tp))
-        raise PolicyError(
-            f"policy option {key!r} of {policy!r} must be {name}, got {value!r}"
-        ) from None
-    return value
-
-
 def make_config(cls: type, options: dict[str, str], policy: str) -> Any:
     """The policy's config from ``KEY=VALUE`` strings, each checked against its field's type."""
-    config = config_class(cls)
-    hints = typing.get_type_hints(config)
-    fields = {f.name for f in dataclasses.fields(config)}
-    unknown = sorted(set(options) - fields)
-    if unknown:
-        known = ", ".join(sorted(fields)) or "(none)"
-        raise PolicyError(
-            f"unknown policy option {unknown[0]!r} for policy {policy!r}; its options: {known}"
-        )
-    values = {k: _convert(v, hints[k], k, policy) for k, v in options.items()}
-    return config(**values)
+    return plugins.make_config(config_class(cls), options, policy, "policy", PolicyError)
 
 
 def parse_policy_args(args: list[str]) -> dict[str, str]:
     """``["k=v", ...]`` into a dict, refusing items without ``=``."""
-    out = {}
-    for item in args:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise PolicyError(f"--policy-arg must be KEY=VALUE, got {item!r}")
-        out[key.strip()] = value
-    return out
+    return plugins.parse_options(args, "--policy-arg", PolicyError)
 
 
 def build(name: str, options: dict[str, str] | None = None) -> tuple[Any, Any]:
