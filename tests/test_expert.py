@@ -19,7 +19,7 @@ def test_expert_solves_init_states(task):
     results = [rollout(env, policy, task, max_steps=info.max_steps, init_state=i) for i in (0, 1)]
     env.close()
     for r in results:
-        assert r.success, r.subgoals
+        assert r.success, (r.subgoals, r.error)
         assert r.steps <= info.max_steps
 
 
