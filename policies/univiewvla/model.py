@@ -1,0 +1,317 @@
+"""``UniviewVLA``: one causal transformer for the world model (Stage 1) and the policy (Stage 2).
+
+Inputs are VQ codes (``vq.VQVAE.encode``) of the input cameras at ``t-1`` and ``t``; the
+token layouts are in ``sequence``. The three policy families differ only in
+``view_inputs``: ``two_camera`` (agentview + wrist), ``three_camera`` (plus a physical
+side view) and ``univiewvla`` (agentview + wrist, plus a generated auxiliary view whose
+compact MITC tokens precede the action tokens). All three train both stages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from occbench.policies.univiewvla.compression import CompactTokens
+from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
+from occbench.policies.univiewvla.fast import FASTTokenizer
+from occbench.policies.univiewvla.selection import mean_entropy
+from occbench.policies.univiewvla.sequence import (
+    IGNORE,
+    ActionExample,
+    Batch,
+    Context,
+    SequenceLayout,
+    ViewGrammar,
+    WorldExample,
+)
+from occbench.policies.univiewvla.transformer import (
+    CausalTransformer,
+    Generation,
+    TransformerConfig,
+    generate,
+)
+from occbench.policies.univiewvla.vocab import Vocabulary
+
+VIEW_INPUTS = ("two_camera", "three_camera", "univiewvla")
+LIBERO_VIEWS = ("ring_060", "ring_120", "ring_240", "ring_300", "overhead")
+
+
+@dataclass(frozen=True)
+class UniviewVLAConfig:
+    """Model size and what the model sees.
+
+    Attributes:
+        d_model: transformer width.
+        n_layers: transformer blocks.
+        n_heads: attention heads.
+        mlp_ratio: MLP hidden width over ``d_model``.
+        max_len: longest token sequence (prefix + generated).
+        dropout: dropout rate in training.
+        view_inputs: ``two_camera``, ``three_camera`` or ``univiewvla``.
+        side_view: the physical third camera of ``three_camera``.
+        aux_views: candidate auxiliary views (world-model targets, prompted views).
+        grid: VQ token grid side (``grid**2`` tokens per view).
+        compact_k: MITC tokens kept per generated view.
+        max_action_tokens: the most FAST tokens generated per chunk.
+    """
+
+    d_model: int = 512
+    n_layers: int = 8
+    n_heads: int = 8
+    mlp_ratio: int = 4
+    max_len: int = 4096
+    dropout: float = 0.0
+    view_inputs: str = "univiewvla"
+    side_view: str = "ring_120"
+    aux_views: tuple[str, ...] = LIBERO_VIEWS
+    grid: int = 25
+    compact_k: int = 16
+    max_action_tokens: int = 70
+
+    def __post_init__(self) -> None:
+        if self.view_inputs not in VIEW_INPUTS:
+            raise UniviewVLAError(f"view_inputs {self.view_inputs!r} is not one of {VIEW_INPUTS}")
+
+    @classmethod
+    def tiny(cls, **overrides: Any) -> UniviewVLAConfig:
+        """2 layers, width 64, 4 heads: a policy query in tens of milliseconds on one CPU core."""
+        return replace(cls(d_model=64, n_layers=2, n_heads=4), **overrides)
+
+    @classmethod
+    def base(cls, **overrides: Any) -> UniviewVLAConfig:
+        """8 layers, width 512, 8 heads."""
+        return replace(cls(), **overrides)
+
+    @property
+    def input_cameras(self) -> tuple[str, ...]:
+        """The physical cameras encoded into the prefix."""
+        extra = (self.side_view,) if self.view_inputs == "three_camera" else ()
+        return ("agentview", "wrist", *extra)
+
+    @property
+    def generated_aux(self) -> bool:
+        """Whether Stage 2 generates an auxiliary view before the actions."""
+        return self.view_inputs == "univiewvla"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields."""
+        return {**asdict(self), "aux_views": list(self.aux_views)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> UniviewVLAConfig:
+        """Inverse of ``to_dict``."""
+        return cls(**{**data, "aux_views": tuple(data["aux_views"])})
+
+
+@dataclass(frozen=True)
+class ViewPrediction:
+    """A generated auxiliary view.
+
+    Attributes:
+        view: the camera.
+        codes: ``(K,)`` compact codes, or ``(grid**2,)`` full codes.
+        positions: ``(K,)`` spatial indices of compact codes; ``arange(grid**2)`` when full.
+        generation: the raw generation (tokens, logits, cache).
+    """
+
+    view: str
+    codes: torch.Tensor
+    positions: torch.Tensor
+    generation: Generation
+
+
+@dataclass(frozen=True)
+class ActionPrediction:
+    """An action chunk and how sure the model was of it.
+
+    Attributes:
+        view: the prompted auxiliary view (``None`` without one).
+        chunk: ``(T, D)`` decoded actions (FAST decode, padded/truncated if malformed).
+        action_ids: the generated FAST ids.
+        probs: ``(N_a, fast vocab)`` distributions the action tokens were drawn from,
+            renormalised over the FAST block.
+        entropy: mean Shannon entropy (nats) of ``probs``.
+        compact: the generated view tokens preceding the actions (``None`` without a view).
+    """
+
+    view: str | None
+    chunk: np.ndarray
+    action_ids: list[int]
+    probs: torch.Tensor
+    entropy: float
+    compact: CompactTokens | None
+
+
+class UniviewVLA(nn.Module):
+    """World model and policy over one vocabulary; see ``sequence`` for the layouts."""
+
+    def __init__(self, config: UniviewVLAConfig, vocab: Vocabulary, fast: FASTTokenizer) -> None:
+        super().__init__()
+        if vocab.n_positions != config.grid**2:
+            raise UniviewVLAError(
+                f"vocabulary has {vocab.n_positions} positions, config grid {config.grid} "
+                f"needs {config.grid**2}"
+            )
+        if vocab.action_vocab_size != fast.vocab_size:
+            raise UniviewVLAError("vocabulary and FAST tokenizer disagree on the action vocab size")
+        self.config, self.vocab, self.fast = config, vocab, fast
+        self.transformer = CausalTransformer(
+            TransformerConfig(
+                vocab_size=vocab.size,
+                d_model=config.d_model,
+                n_layers=config.n_layers,
+                n_heads=config.n_heads,
+                mlp_ratio=config.mlp_ratio,
+                max_len=config.max_len,
+                dropout=config.dropout,
+            )
+        )
+        self.layout = SequenceLayout(
+            vocab, config.input_cameras, config.compact_k, config.max_action_tokens
+        )
+
+    # -- training -------------------------------------------------------------------------
+
+    def loss(self, batch: Batch) -> torch.Tensor:
+        """Mean next-token cross-entropy over the target tokens of ``batch``."""
+        logits, _ = self.transformer(batch.ids)
+        return F.cross_entropy(
+            logits[:, :-1].reshape(-1, logits.shape[-1]),
+            batch.labels[:, 1:].reshape(-1),
+            ignore_index=IGNORE,
+        )
+
+    def world_batch(self, examples: Sequence[WorldExample]) -> Batch:
+        """Stage-1 batch: full next-frame tokens of the prompted view."""
+        for ex in examples:
+            self._check_view(ex.view)
+        return self.layout.collate([self.layout.world(ex) for ex in examples])
+
+    def action_batch(self, examples: Sequence[ActionExample]) -> Batch:
+        """Stage-2 batch: compact tokens (``univiewvla``), then FAST tokens and ``<eos>``."""
+        for ex in examples:
+            if self.config.generated_aux:
+                self._check_view(ex.view)
+            elif ex.view is not None:
+                raise ViewError(f"{self.config.view_inputs} has no generated view; got {ex.view!r}")
+        return self.layout.collate([self.layout.action(ex) for ex in examples])
+
+    def world_loss(self, examples: Sequence[WorldExample]) -> torch.Tensor:
+        """Stage-1 loss (``L_world``, mean per target token)."""
+        return self.loss(self.world_batch(examples))
+
+    def action_loss(self, examples: Sequence[ActionExample]) -> torch.Tensor:
+        """Stage-2 loss (``L_act``, mean per target token)."""
+        return self.loss(self.action_batch(examples))
+
+    # -- inference ------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def predict_view(self, context: Context, view: str, full: bool = False) -> ViewPrediction:
+        """Generate ``view`` at ``t+1``: 16 compact tokens, or (``full``) all ``grid**2`` tokens."""
+        self._check_view(view)
+        grammar = self.layout.view_constraint(full=full, then_actions=not full)
+        steps = grammar.view_len + (1 if full else 0)
+        gen = self._generate([self.layout.view_prompt(context, view)], grammar, steps)
+        codes, positions = self._view_tokens(gen.tokens[0], full)
+        return ViewPrediction(view=view, codes=codes, positions=positions, generation=gen)
+
+    @torch.no_grad()
+    def action_distributions(
+        self, context: Context, views: Sequence[str | None], full: bool = False
+    ) -> dict[str | None, ActionPrediction]:
+        """Per prompted view: generate its view tokens and the action chunk (greedy).
+
+        Views are generated as one batch when their prompts have the same length. For
+        models without a generated view pass ``views=[None]``.
+        """
+        if not views:
+            raise ViewError("no views to generate; pass the candidate views (or [None])")
+        prompts = [self._prompt(context, v) for v in views]
+        grammar = ViewGrammar(self.layout, full=full if views[0] is not None else None,
+                              then_actions=True)  # fmt: skip
+        if len({len(p) for p in prompts}) == 1:
+            gens = [
+                (self._generate(prompts, grammar, grammar.max_len), r) for r in range(len(views))
+            ]
+        else:
+            gens = [(self._generate([p], grammar, grammar.max_len), 0) for p in prompts]
+        return {
+            v: self._prediction(v, g, r, grammar) for v, (g, r) in zip(views, gens, strict=True)
+        }
+
+    @torch.no_grad()
+    def act(
+        self, context: Context, view: str | None = None, full: bool = False
+    ) -> ActionPrediction:
+        """The action chunk for ``context`` prompted with ``view`` (``None`` for the baselines)."""
+        if self.config.generated_aux and view is None:
+            raise ViewError("univiewvla needs a prompted auxiliary view; pass view=")
+        return self.action_distributions(context, [view], full=full)[view]
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _check_view(self, view: str | None) -> None:
+        if view not in self.config.aux_views:
+            raise ViewError(f"view {view!r} is not a candidate; one of {self.config.aux_views}")
+
+    def _prompt(self, context: Context, view: str | None) -> list[int]:
+        if view is None:
+            if self.config.generated_aux:
+                raise ViewError("univiewvla needs a prompted auxiliary view, got None")
+            return self.layout.action_prompt(context)
+        if not self.config.generated_aux:
+            raise ViewError(f"{self.config.view_inputs} has no generated view; got {view!r}")
+        self._check_view(view)
+        return self.layout.view_prompt(context, view)
+
+    def _generate(self, prompts: list[list[int]], grammar: ViewGrammar, steps: int) -> Generation:
+        device = self.transformer.embed.weight.device
+        ids = torch.tensor(prompts, dtype=torch.long, device=device)
+        was_training = self.training
+        self.eval()
+        try:
+            return generate(self.transformer, ids, steps, constraint=grammar,
+                            eos_id=self.vocab.eos, pad_id=self.vocab.pad)  # fmt: skip
+        finally:
+            self.train(was_training)
+
+    def _view_tokens(self, tokens: torch.Tensor, full: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        v = self.vocab
+        if full:
+            codes = v.unshift(tokens[: v.n_positions], "vq")
+            return codes, torch.arange(v.n_positions)
+        pairs = tokens[: 2 * self.config.compact_k].reshape(-1, 2)
+        return v.unshift(pairs[:, 1], "vq"), v.unshift(pairs[:, 0], "pos")
+
+    def _prediction(
+        self, view: str | None, gen: Generation, row: int, grammar: ViewGrammar
+    ) -> ActionPrediction:
+        tokens = gen.tokens[row].cpu()
+        stop = int(gen.lengths[row])
+        ended = stop <= tokens.shape[0] and int(tokens[stop - 1]) == self.vocab.eos
+        end = stop - 1 if ended else tokens.shape[0]
+        start, stop_act = self.vocab.block("act")
+        act_tokens = tokens[grammar.action_start : end]
+        fast_ids = self.vocab.unshift(act_tokens, "act").tolist()
+        logits = gen.logits[row, grammar.action_start : end, start:stop_act].cpu()
+        probs = logits.softmax(-1)
+        compact = None
+        if view is not None:
+            codes, positions = self._view_tokens(tokens, grammar.full)
+            compact = CompactTokens(codes=codes, positions=positions)
+        return ActionPrediction(
+            view=view,
+            chunk=self.fast.decode(fast_ids, strict=False),
+            action_ids=fast_ids,
+            probs=probs,
+            entropy=mean_entropy(probs),
+            compact=compact,
+        )

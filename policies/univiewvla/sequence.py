@@ -1,0 +1,245 @@
+"""Token sequence layouts of the two training stages, and the grammar generation follows.
+
+Every sequence starts with the same prefix (``N = grid**2`` VQ tokens per frame)::
+
+    <bos> prompt words <sep>  [<img> c(cam, t-1)] per input cam  [<img> c(cam, t)] per input cam
+
+where the prompt is ``predict {view} view and {instruction}`` when an auxiliary view
+is predicted, else the bare instruction. Then:
+
+* Stage 1 (world):  ``<view> c(v, t+1)_1 .. c(v, t+1)_N <eos>``
+* Stage 2 (action), generated auxiliary view (``univiewvla``):
+  ``<view> (<pos_j1> c_j1) .. (<pos_jK> c_jK) <act> a_1 .. a_Na <eos>`` with the K MITC
+  tokens in ascending spatial order ``j1 < .. < jK``; with ``full=True`` the view block
+  is the N full tokens instead (latency comparison).
+* Stage 2 (action), no generated view (``two_camera``, ``three_camera``):
+  ``<act> a_1 .. a_Na <eos>``.
+
+Loss targets are every token after the prefix's last token (``<view>``/``<act>`` itself
+is part of the prompt for generation). ``labels`` hold ``-100`` elsewhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import torch
+
+from occbench.policies.univiewvla.compression import CompactTokens
+from occbench.policies.univiewvla.errors import UniviewVLAError
+from occbench.policies.univiewvla.prompts import task_prompt
+from occbench.policies.univiewvla.vocab import Vocabulary
+
+IGNORE = -100
+
+
+@dataclass(frozen=True)
+class Context:
+    """What the policy conditions on at time ``t``.
+
+    Attributes:
+        instruction: the task's language instruction.
+        frames: per input camera, ``(2, grid**2)`` VQ codes of frames ``t-1`` and ``t``.
+    """
+
+    instruction: str
+    frames: Mapping[str, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class WorldExample:
+    """One Stage-1 example: predict the full next frame of ``view``.
+
+    Attributes:
+        context: instruction and input frames.
+        view: the auxiliary camera predicted (``ring_060``...).
+        target: ``(grid**2,)`` VQ codes of ``view`` at ``t+1``.
+    """
+
+    context: Context
+    view: str
+    target: torch.Tensor
+
+
+@dataclass(frozen=True)
+class ActionExample:
+    """One Stage-2 example: (compact view tokens, then) the FAST tokens of the action chunk.
+
+    Attributes:
+        context: instruction and input frames.
+        actions: FAST ids of the chunk starting at ``t``.
+        view: the prompted auxiliary camera, ``None`` for baselines without one.
+        compact: MITC tokens of ``view`` at ``t+1`` (when ``view`` is set and not ``full``).
+        full: ``(grid**2,)`` codes of ``view`` at ``t+1`` instead of ``compact``.
+    """
+
+    context: Context
+    actions: Sequence[int]
+    view: str | None = None
+    compact: CompactTokens | None = None
+    full: torch.Tensor | None = None
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Right-padded sequences: ``ids`` and ``labels`` ``(B, L)``, ``labels`` -100 off-target."""
+
+    ids: torch.Tensor
+    labels: torch.Tensor
+
+
+class SequenceLayout:
+    """Builds the stage sequences and the generation grammar for one vocabulary."""
+
+    def __init__(
+        self,
+        vocab: Vocabulary,
+        cameras: Sequence[str],
+        compact_k: int,
+        max_action_tokens: int,
+    ) -> None:
+        self.vocab = vocab
+        self.cameras = tuple(cameras)
+        self.n_tokens = vocab.n_positions
+        self.k = compact_k
+        self.max_action_tokens = max_action_tokens
+        self.sep, self.img = vocab.special("<sep>"), vocab.special("<img>")
+        self.view, self.act = vocab.special("<view>"), vocab.special("<act>")
+
+    # -- prompts ------------------------------------------------------------------------
+
+    def prefix(self, context: Context, view: str | None) -> list[int]:
+        """``<bos> prompt <sep>`` then each input camera's frames ``t-1`` and ``t``."""
+        v = self.vocab
+        ids = [v.bos, *v.encode_text(task_prompt(view, context.instruction)), self.sep]
+        for cam in self.cameras:
+            if cam not in context.frames:
+                raise UniviewVLAError(
+                    f"input camera {cam!r} missing from the context (has {sorted(context.frames)})"
+                )
+            codes = torch.as_tensor(context.frames[cam])
+            if codes.shape != (2, self.n_tokens):
+                raise UniviewVLAError(
+                    f"frames of {cam!r} must be (2, {self.n_tokens}) codes (t-1, t), "
+                    f"got {tuple(codes.shape)}"
+                )
+        for frame in range(2):
+            for cam in self.cameras:
+                ids += [self.img, *v.vq(context.frames[cam][frame]).tolist()]
+        return ids
+
+    def view_prompt(self, context: Context, view: str) -> list[int]:
+        """The prompt a generated view continues: the prefix and ``<view>``."""
+        return [*self.prefix(context, view), self.view]
+
+    def action_prompt(self, context: Context) -> list[int]:
+        """The prompt action tokens continue when there is no generated view."""
+        return [*self.prefix(context, None), self.act]
+
+    # -- training sequences -------------------------------------------------------------
+
+    def world(self, example: WorldExample) -> tuple[list[int], int]:
+        """Stage-1 ids and the index of their first target token."""
+        head = self.view_prompt(example.context, example.view)
+        body = [*self.vocab.vq(self._full(example.target)).tolist(), self.vocab.eos]
+        return head + body, len(head)
+
+    def action(self, example: ActionExample) -> tuple[list[int], int]:
+        """Stage-2 ids and the index of their first target token."""
+        v = self.vocab
+        acts = [*v.act(torch.as_tensor(list(example.actions), dtype=torch.long)).tolist(), v.eos]
+        if not example.actions:
+            raise UniviewVLAError("an action example needs at least one FAST token")
+        if example.view is None:
+            head = self.action_prompt(example.context)
+            return head + acts, len(head)
+        head = self.view_prompt(example.context, example.view)
+        if example.full is not None:
+            aux = v.vq(self._full(example.full)).tolist()
+        elif example.compact is not None:
+            aux = self.compact_ids(example.compact)
+        else:
+            raise UniviewVLAError(f"view {example.view!r} is prompted but no view tokens given")
+        return head + aux + [self.act] + acts, len(head)
+
+    def compact_ids(self, compact: CompactTokens) -> list[int]:
+        """``<pos_j> c_j`` pairs of MITC tokens (must be ``k`` ascending positions)."""
+        pos = torch.as_tensor(compact.positions).reshape(-1)
+        if pos.numel() != self.k or (pos.numel() > 1 and bool((pos.diff() <= 0).any())):
+            raise UniviewVLAError(f"compact tokens must be {self.k} strictly ascending positions")
+        pairs = torch.stack([self.vocab.pos(pos), self.vocab.vq(compact.codes.reshape(-1))], 1)
+        return pairs.reshape(-1).tolist()
+
+    def collate(self, sequences: Sequence[tuple[list[int], int]]) -> Batch:
+        """Right-pad sequences and mark target tokens (from each start index on) in labels."""
+        longest = max(len(ids) for ids, _ in sequences)
+        ids = torch.full((len(sequences), longest), self.vocab.pad, dtype=torch.long)
+        labels = torch.full_like(ids, IGNORE)
+        for row, (seq, start) in enumerate(sequences):
+            ids[row, : len(seq)] = torch.as_tensor(seq)
+            labels[row, start : len(seq)] = torch.as_tensor(seq[start:])
+        return Batch(ids=ids, labels=labels)
+
+    # -- generation grammar -------------------------------------------------------------
+
+    def view_constraint(self, full: bool, then_actions: bool = True) -> ViewGrammar:
+        """The grammar after ``<view>``: compact (or full) tokens, then actions or ``<eos>``."""
+        return ViewGrammar(self, full=full, then_actions=then_actions)
+
+    def _full(self, codes: torch.Tensor) -> torch.Tensor:
+        codes = torch.as_tensor(codes).reshape(-1)
+        if codes.numel() != self.n_tokens:
+            raise UniviewVLAError(f"a full view has {self.n_tokens} codes, got {codes.numel()}")
+        return codes
+
+
+class ViewGrammar:
+    """The allowed-token mask per generation step (a ``transformer.Constraint``).
+
+    Compact: ``K`` pairs of a position token (above the previous one, leaving room for
+    the pairs still to come) and a VQ token. Full: ``N`` VQ tokens. Then ``<act>`` and
+    1..``max_action_tokens`` FAST tokens and ``<eos>`` (or ``<eos>`` right away for the
+    world model). With ``full=None`` the grammar is the action part alone.
+    """
+
+    def __init__(self, layout: SequenceLayout, full: bool | None, then_actions: bool) -> None:
+        self.layout = layout
+        self.full = full
+        self.then_actions = then_actions
+        if full is None:
+            self.view_len = 0
+        else:
+            self.view_len = layout.n_tokens if full else 2 * layout.k
+        self.action_start = self.view_len + (1 if full is not None else 0)
+        self.max_len = self.action_start + (layout.max_action_tokens + 1 if then_actions else 0)
+        if full is not None and not then_actions:
+            self.max_len = self.view_len + 1
+
+    def __call__(self, step: int, tokens: torch.Tensor) -> torch.Tensor:
+        """``(B, V)`` mask of tokens allowed at ``step`` after ``tokens`` ``(B, step)``."""
+        lay, vocab = self.layout, self.layout.vocab
+        mask = torch.zeros(tokens.shape[0], vocab.size, dtype=torch.bool)
+        if step < self.view_len:
+            if self.full or step % 2 == 1:
+                start, stop = vocab.block("vq")
+                mask[:, start:stop] = True
+                return mask
+            pair = step // 2
+            lowest = torch.zeros(tokens.shape[0], dtype=torch.long)
+            if pair > 0:
+                lowest = tokens[:, step - 2] - vocab.pos_offset + 1
+            highest = lay.n_tokens - lay.k + pair
+            j = torch.arange(lay.n_tokens)[None]
+            mask[:, vocab.pos_offset : vocab.act_offset] = (j >= lowest[:, None]) & (j <= highest)
+            return mask
+        if step == self.view_len and self.full is not None:
+            mask[:, lay.act if self.then_actions else vocab.eos] = True
+            return mask
+        a = step - self.action_start
+        start, stop = vocab.block("act")
+        if a < lay.max_action_tokens:
+            mask[:, start:stop] = True
+        if a >= 1:
+            mask[:, vocab.eos] = True
+        return mask
