@@ -208,9 +208,9 @@ def _collect(args: argparse.Namespace) -> int:
             image_size=args.image_size,
             max_attempts=args.max_attempts,
         )
-        import av.logging
+        from occbench.video import quiet_libav
 
-        av.logging.set_libav_level(av.logging.ERROR)  # else libx264 prints its statistics
+        quiet_libav()
         summary = collect(config)
     except (CollectError, InitStateError, catalog.TaskNotFoundError) as exc:
         print(exc, file=sys.stderr)
@@ -229,6 +229,42 @@ def _collect(args: argparse.Namespace) -> int:
         print("interrupted: the episode in progress was dropped; continue with --resume")
         return 130
     return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    import os
+    import warnings
+    from pathlib import Path
+
+    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+    from occbench.replay import ReplayConfig, ReplayError, replay
+    from occbench.replay.report import format_report
+    from occbench.scene.cameras import CameraError
+    from occbench.scene.ring import parse_ring
+    from occbench.video import quiet_libav
+
+    quiet_libav()
+    try:
+        config = ReplayConfig(
+            source=Path(args.dataset),
+            out=Path(args.out),
+            cameras=tuple(c for c in args.cameras.split(",") if c),
+            ring=parse_ring(args.ring),
+            size=args.size,
+            workers=args.workers,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            verify=args.verify,
+            visibility=args.visibility,
+            resume=args.resume,
+        )
+        summary = replay(config)
+    except (ReplayError, CameraError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(format_report(summary, verbose=args.verify))
+    return 1 if summary.failed else 0
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -349,6 +385,34 @@ def build_parser() -> argparse.ArgumentParser:
         "3 per wanted episode for scripted)",
     )
     p.set_defaults(func=_collect)
+
+    p = sub.add_parser(
+        "replay", help="re-render a demonstration dataset from a ring of extra cameras"
+    )
+    p.add_argument("dataset", metavar="DATASET_DIR")
+    p.add_argument("--out", required=True, metavar="NEW_DATASET_DIR")
+    p.add_argument(
+        "--cameras",
+        default="ring",
+        help="cameras to add: ring (all of --ring) and/or names such as ring_060,overhead",
+    )
+    p.add_argument("--ring", default="libero", help="libero, calvin or degrees like 30,150,270")
+    p.add_argument("--size", type=int, default=None, help="image size of the added cameras")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", default=None, help="an existing Ray cluster (--backend ray)")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="fail episodes whose recorded images or success do not reproduce bit for bit",
+    )
+    p.add_argument(
+        "--visibility",
+        action="store_true",
+        help="add observation.visibility.<camera>: the critical object's visible fraction",
+    )
+    p.add_argument("--resume", action="store_true", help="finish an interrupted replay")
+    p.set_defaults(func=_replay)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

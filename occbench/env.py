@@ -49,6 +49,8 @@ class OccEnv(gymnasium.Env):
         render_mode: ``"rgb_array"`` makes ``render()`` return the agent view.
         robot_look: ``"simple"`` (the robot's collision meshes: fast on a CPU) or
             ``"mesh"`` (its detailed visual meshes).
+        model_xml: compile this stored model (from a recorded dataset) instead of
+            building one from the task; ``extra_cameras`` are injected into it.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -66,9 +68,12 @@ class OccEnv(gymnasium.Env):
         init_states: np.ndarray | None = None,
         render_mode: str | None = None,
         robot_look: str = "simple",
+        model_xml: str | None = None,
     ) -> None:
         self.problem = task if isinstance(task, Problem) else catalog.load(task)
-        self.scene = TabletopScene(self.problem, cameras=extra_cameras, layout_seed=layout_seed)
+        self.scene = TabletopScene(
+            self.problem, cameras=extra_cameras, layout_seed=layout_seed, model_xml=model_xml
+        )
         self.model: mujoco.MjModel = self.scene.sim.model._model
         self.data: mujoco.MjData = self.scene.sim.data._data
         self.image_size = image_size
@@ -197,11 +202,16 @@ class OccEnv(gymnasium.Env):
         self, cameras: Sequence[str], size: int | None = None
     ) -> dict[str, np.ndarray]:
         """Images of the named cameras at the current state."""
+        names = [CAMERA_ALIASES.get(c, c) for c in cameras]
+        images = self.renderer.render(self.data, names, size or self.image_size)
+        return {c: images[n] for c, n in zip(cameras, names, strict=True)}
+
+    @property
+    def renderer(self) -> CameraRenderer:
+        """The env's offscreen renderer (made on first use)."""
         if self._renderer is None:
             self._renderer = CameraRenderer(self.model, self.robot_look)
-        names = [CAMERA_ALIASES.get(c, c) for c in cameras]
-        images = self._renderer.render(self.data, names, size or self.image_size)
-        return {c: images[n] for c, n in zip(cameras, names, strict=True)}
+        return self._renderer
 
     def render(self) -> np.ndarray | None:
         """The agent view, when ``render_mode="rgb_array"``."""

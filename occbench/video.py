@@ -10,6 +10,13 @@ import numpy as np
 FPS = 20
 
 
+def quiet_libav() -> None:
+    """Keep FFmpeg's notes (libx264's statistics, muxer passes) off the terminal."""
+    import av.logging
+
+    av.logging.set_libav_level(av.logging.ERROR)
+
+
 def write_mp4(path: str | Path, frames: Sequence[np.ndarray], fps: int = FPS) -> Path:
     """Write RGB uint8 frames (all the same size) as an H.264 mp4 (PyAV), atomically."""
     import av

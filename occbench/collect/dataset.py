@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 
 from occbench.collect import journal, sidecar
 from occbench.collect.errors import DatasetRefused
@@ -258,12 +259,30 @@ def open_lerobot(root: str | Path, **options: Any) -> Any:
     return LeRobotDataset(repo_id(Path(root)), root=root, **options)
 
 
-def episode_states(dataset: Any, episode_index: int) -> np.ndarray:
-    """(T, S) float64 states of one episode, exactly as stored, from an opened LeRobotDataset."""
+def episode_columns(dataset: Any, episode_index: int, keys: list[str]) -> dict[str, np.ndarray]:
+    """One episode's stored columns, exactly (float64 stays float64), (T, ...) per key.
+
+    Read through the opened LeRobotDataset's arrow view: its ``__getitem__`` would turn
+    float64 features into float32 tensors.
+    """
     ep = dataset.meta.episodes[episode_index]
     lo, hi = int(ep["dataset_from_index"]), int(ep["dataset_to_index"])
     table = dataset.hf_dataset.with_format("arrow")[lo:hi]
     if table["episode_index"].to_pylist() != [episode_index] * (hi - lo):
         raise DatasetRefused(f"rows {lo}:{hi} of {dataset.root} are not episode {episode_index}")
-    column = table["observation.sim_state"].combine_chunks()
-    return np.asarray(column.flatten().to_numpy(), dtype=np.float64).reshape(hi - lo, -1)
+    out = {}
+    for key in keys:
+        feature = dataset.meta.features[key]
+        column = table[key].combine_chunks()
+        while pa.types.is_list(column.type) or pa.types.is_fixed_size_list(column.type):
+            column = column.flatten()
+        flat = np.asarray(column.to_numpy(zero_copy_only=False), dtype=feature["dtype"])
+        out[key] = flat.reshape(hi - lo, *feature["shape"])
+    return out
+
+
+def episode_states(dataset: Any, episode_index: int) -> np.ndarray:
+    """(T, S) float64 states of one episode, exactly as stored, from an opened LeRobotDataset."""
+    return episode_columns(dataset, episode_index, ["observation.sim_state"])[
+        "observation.sim_state"
+    ]

@@ -9,16 +9,16 @@ after the last action and compare the episode's success. No physics is stepped.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from occbench.collect import sidecar
 from occbench.collect.dataset import episode_states, open_lerobot
 from occbench.collect.errors import DatasetRefused
 from occbench.env import OccEnv
+from occbench.scene.cameras import CameraSpec
 
 
 @dataclass(frozen=True)
@@ -51,13 +51,39 @@ class ReplayReport:
         )
 
 
-def env_for(spec: sidecar.DatasetSpec) -> OccEnv:
-    """An env that renders what the dataset recorded."""
-    return OccEnv(spec.task_id, cameras=spec.cameras, image_size=spec.image_size, sim_state=True)
+def extra_cameras(root: Path) -> tuple[tuple[CameraSpec, ...], dict[str, int]]:
+    """The cameras a ring replay added to a dataset, and every camera's image size."""
+    path = Path(root) / sidecar.SIDECAR / "replay.json"
+    if not path.is_file():
+        return (), {}
+    info = json.loads(path.read_text())
+    specs = tuple(
+        CameraSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in c.items()})
+        for c in info.get("extra_cameras", [])
+    )
+    return specs, {k: int(v) for k, v in info.get("sizes", {}).items()}
 
 
-def verify_episode(env: OccEnv, dataset: Any, record: dict[str, Any]) -> ReplayReport:
-    """Replay one episode of an opened LeRobotDataset against its occbench record."""
+def env_for(spec: sidecar.DatasetSpec, extra: tuple[CameraSpec, ...] = ()) -> OccEnv:
+    """An env that renders what the dataset recorded (and the cameras a replay added)."""
+    return OccEnv(
+        spec.task_id,
+        cameras=spec.cameras,
+        image_size=spec.image_size,
+        sim_state=True,
+        extra_cameras=extra,
+    )
+
+
+def verify_episode(
+    env: OccEnv, dataset: Any, record: dict[str, Any], sizes: dict[str, int] | None = None
+) -> ReplayReport:
+    """Replay one episode of an opened LeRobotDataset against its occbench record.
+
+    ``sizes``: camera -> image size (default: the env's size for every recorded camera).
+    """
+    from occbench.replay.render import RenderPlan, render_episode
+
     index = int(record["episode_index"])
     if env.model_hash != record["model_hash"]:
         raise DatasetRefused(
@@ -65,25 +91,20 @@ def verify_episode(env: OccEnv, dataset: Any, record: dict[str, Any]) -> ReplayR
             f"this env is model {env.model_hash[:12]}"
         )
     states = episode_states(dataset, index)
-    cameras = tuple(record["frame_sha256"])
     if len(states) != record["length"]:
         raise DatasetRefused(
             f"episode {index}: {len(states)} states stored, the record says {record['length']}"
         )
-    images: list[tuple[int, str]] = []
-    flags: list[int] = []
-    for t, state in enumerate(states):
-        env.set_state(state)
-        rendered = env.render_cameras(cameras)
-        for cam in cameras:
-            if sidecar.image_sha256(rendered[cam]) != record["frame_sha256"][cam][t]:
-                images.append((t, cam))
-        if env.evaluate()["success"] != (record["frame_success"][t] == "1"):
-            flags.append(t)
-    env.set_state(np.asarray(record["final_state"], dtype=np.float64))
-    final = bool(env.evaluate()["success"])
+    sizes = sizes or {}
+    plan = RenderPlan({c: sizes.get(c, env.image_size) for c in record["frame_sha256"]})
+    out = render_episode(env, states, record, plan)
     return ReplayReport(
-        index, len(states), tuple(images), tuple(flags), bool(record["success"]), final
+        index,
+        len(states),
+        tuple(out.image_mismatches),
+        tuple(out.success_mismatches),
+        out.recorded_success,
+        out.replayed_success,
     )
 
 
@@ -91,11 +112,12 @@ def verify_dataset(root: str | Path, env: OccEnv | None = None) -> list[ReplayRe
     """Replay every episode of a dataset folder (an env is built when none is given)."""
     root = Path(root)
     spec = sidecar.read_spec(root)
+    extra, sizes = extra_cameras(root)
     dataset = open_lerobot(root)
     own = env is None
-    env = env or env_for(spec)
+    env = env or env_for(spec, extra)
     try:
-        return [verify_episode(env, dataset, r) for r in sidecar.read_episodes(root)]
+        return [verify_episode(env, dataset, r, sizes) for r in sidecar.read_episodes(root)]
     finally:
         if own:
             env.close()

@@ -76,22 +76,63 @@ class CameraSpec:
 
     def intrinsics(self, width: int, height: int) -> np.ndarray:
         """The 3x3 pinhole matrix for an image of this size (pixel centres at +0.5)."""
-        f = 0.5 * height / math.tan(math.radians(self.fovy) / 2.0)
-        return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+        return intrinsics(self.fovy, width, height)
 
     def extrinsics(self) -> np.ndarray:
         """The 4x4 world-to-camera transform in OpenCV convention (x right, y down, z forward)."""
-        r_cam_to_world = self.rotation @ np.diag([1.0, -1.0, -1.0])  # MuJoCo -> OpenCV axes
-        t = np.eye(4)
-        t[:3, :3] = r_cam_to_world.T
-        t[:3, 3] = -r_cam_to_world.T @ np.asarray(self.pos, dtype=float)
-        return t
+        return extrinsics(self.pos, self.rotation)
 
     def project(self, point: Vec3, width: int, height: int) -> tuple[float, float, float]:
         """Pixel (u, v) of a world point in the upright image, and its depth along the view."""
         p = self.extrinsics() @ np.append(np.asarray(point, dtype=float), 1.0)
         uvw = self.intrinsics(width, height) @ p[:3]
         return float(uvw[0] / uvw[2]), float(uvw[1] / uvw[2]), float(p[2])
+
+
+def intrinsics(fovy: float, width: int, height: int) -> np.ndarray:
+    """The 3x3 pinhole matrix of a MuJoCo camera with vertical field of view ``fovy`` (degrees)."""
+    f = 0.5 * height / math.tan(math.radians(fovy) / 2.0)
+    return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
+
+
+def extrinsics(pos: Vec3 | np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """World-to-camera 4x4 (OpenCV axes) of a MuJoCo camera at ``pos`` with camera-to-world
+    ``rotation`` (MuJoCo axes: looking along -z, +y up)."""
+    r_cam_to_world = np.asarray(rotation, dtype=float) @ np.diag([1.0, -1.0, -1.0])
+    t = np.eye(4)
+    t[:3, :3] = r_cam_to_world.T
+    t[:3, 3] = -r_cam_to_world.T @ np.asarray(pos, dtype=float)
+    return t
+
+
+def model_camera(model, data, name: str, width: int, height: int) -> dict:  # type: ignore[no-untyped-def]
+    """A compiled model's camera as plain JSON: intrinsics, and extrinsics when it is fixed.
+
+    A camera on the world body is fixed (its extrinsics are the same in every frame);
+    one on another body (the wrist camera) moves with it, so only its mount is given.
+    Needs ``data`` after ``mj_forward``.
+    """
+    import mujoco
+
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
+    if cam < 0:
+        raise CameraError(f"the model has no camera {name!r}")
+    body = int(model.cam_bodyid[cam])
+    out: dict = {
+        "camera": name,
+        "width": width,
+        "height": height,
+        "fovy": float(model.cam_fovy[cam]),
+        "intrinsics": intrinsics(float(model.cam_fovy[cam]), width, height).tolist(),
+        "convention": "OpenCV (x right, y down, z forward); pixel centres at +0.5",
+    }
+    if body == 0:
+        rot = np.asarray(data.cam_xmat[cam]).reshape(3, 3)
+        out["extrinsics"] = extrinsics(data.cam_xpos[cam], rot).tolist()
+    else:
+        out["extrinsics"] = None
+        out["mounted_on"] = model.body(body).name
+    return out
 
 
 def look_at(pos: Vec3, target: Vec3, up: Vec3 = (0.0, 0.0, 1.0)) -> Quat:

@@ -12,6 +12,7 @@ import math
 import re
 from collections.abc import Sequence
 from importlib import resources
+from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
@@ -135,6 +136,32 @@ def model_hash(xml: str, extra_cameras: Sequence[str] = ()) -> str:
     return hashlib.sha256(normal.encode()).hexdigest()
 
 
+def inject_cameras(xml: str, cameras: Sequence[CameraSpec]) -> str:
+    """A model's XML with fixed cameras added to its worldbody (names must be new)."""
+    root = ET.fromstring(xml)
+    world = root.find("worldbody")
+    if world is None:
+        raise SceneError("the model XML has no <worldbody>")
+    have = {c.get("name") for c in root.iter("camera")}
+    clash = sorted(have & {c.name for c in cameras})
+    if clash:
+        raise SceneError(f"the model already has cameras named {clash}")
+    for spec in cameras:
+        world.append(spec.mjcf())
+    return ET.tostring(root, encoding="unicode")
+
+
+def check_assets(xml: str) -> None:
+    """Refuse a model whose mesh or texture files are not on this machine, naming the first."""
+    for elem in ET.fromstring(xml).iter():
+        path = elem.get("file")
+        if path and elem.tag in ("mesh", "texture", "hfield", "skin") and not Path(path).exists():
+            raise SceneError(
+                f"model asset {path} ({elem.tag} {elem.get('name')!r}) is not on this machine: "
+                "install the library versions the data was recorded with"
+            )
+
+
 class TabletopScene(ManipulationEnv):
     """A BDDL problem realised as a robosuite manipulation environment.
 
@@ -144,6 +171,9 @@ class TabletopScene(ManipulationEnv):
         layout_seed: seed of the fixture layout; part of the model's identity.
         provider: force one object provider by name (default: the first that
             knows each category).
+        model_xml: compile this stored model (a recorded dataset's) instead of the one
+            built from the problem; ``cameras`` are injected into it and its asset paths
+            are moved to this install. It must hold the problem's objects, by name.
         **kwargs: passed to robosuite's ``ManipulationEnv``.
     """
 
@@ -154,9 +184,11 @@ class TabletopScene(ManipulationEnv):
         cameras: Sequence[CameraSpec] = (),
         layout_seed: int = 0,
         provider: str | None = None,
+        model_xml: str | None = None,
         **kwargs: Any,
     ) -> None:
         self.problem = problem
+        self._stored_xml = inject_cameras(model_xml, cameras) if model_xml else None
         self.camera_specs = (AGENTVIEW, *cameras)
         self.layout_seed = layout_seed
         self.placement_rng = np.random.default_rng(0)
@@ -254,9 +286,10 @@ class TabletopScene(ManipulationEnv):
         return region
 
     def _initialize_sim(self, xml_string: str | None = None) -> None:
-        xml = xml_string or self.model.get_xml()
-        for processor in self._xml_processors:
+        xml = xml_string or self._stored_xml or self.model.get_xml()
+        for processor in self._xml_processors:  # robosuite's moves asset paths to this install
             xml = processor(xml)
+        check_assets(xml)
         self.model_xml = xml
         self.model_hash = model_hash(xml, [c.name for c in self.camera_specs[1:]])
         super()._initialize_sim(xml)

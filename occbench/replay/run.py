@@ -1,0 +1,298 @@
+"""``occbench replay``: a demonstration dataset in, the same data seen from more cameras out.
+
+Episodes are independent: each is replayed by a worker (this process with one
+worker, spawned processes with several, or Ray actors), which writes the episode
+as a fragment under ``.<out>.parts/``. When all are done the fragments are joined
+into ``<out>`` in episode order, with occbench's sidecar: the records (with every
+camera's frame hashes), the cameras' intrinsics and extrinsics, and the replay's
+report. An interrupted replay resumes from its whole fragments; an episode that
+cannot be replayed is reported and left out, the others are still written; the
+input dataset is only ever read.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from occbench.collect import sidecar
+from occbench.collect.dataset import repo_id
+from occbench.replay.errors import ReplayError
+from occbench.replay.fragment import (
+    assemble,
+    fragment_dir,
+    output_features,
+    read_fragment_record,
+)
+from occbench.replay.render import RenderPlan
+from occbench.replay.source import Source
+from occbench.replay.worker import Job, ReplayWorker, init_process, run_in_process
+from occbench.scene.cameras import CameraSpec
+from occbench.scene.ring import ring
+
+REPLAY_FILE = "replay.json"
+SETTINGS_FILE = "settings.json"
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """One replay.
+
+    Attributes:
+        source: the demonstration dataset (written by ``occbench collect`` or a replay).
+        out: the new dataset's folder (must not exist).
+        cameras: cameras to add: ``ring`` (every camera of ``ring``) and/or camera names.
+            The recorded cameras are always kept (re-rendered and checked).
+        ring: the ring: ``libero``, ``calvin`` or azimuths in degrees.
+        size: image size of the added cameras (None: the recorded size).
+        workers: episodes replayed at once.
+        backend: ``local`` (processes on this machine) or ``ray``.
+        ray_address: an existing Ray cluster (None: ``RAY_ADDRESS`` or a local one).
+        verify: fail an episode whose recorded images or success flags do not reproduce.
+        visibility: add ``observation.visibility.<camera>`` (the critical object's
+            visible fraction) for every camera.
+        resume: finish an interrupted replay into the same ``out``.
+    """
+
+    source: Path
+    out: Path
+    cameras: tuple[str, ...] = ("ring",)
+    ring: str | tuple[float, ...] = "libero"
+    size: int | None = None
+    workers: int = 1
+    backend: str = "local"
+    ray_address: str | None = None
+    verify: bool = False
+    visibility: bool = False
+    resume: bool = False
+
+    def settings(self) -> dict[str, Any]:
+        """The settings the output depends on (a resume must repeat them)."""
+        d = asdict(self)
+        for key in ("out", "workers", "backend", "ray_address", "resume"):
+            d.pop(key)
+        d["source"] = str(Path(self.source).resolve())
+        return json.loads(json.dumps(d))
+
+
+@dataclass
+class ReplaySummary:
+    """What a replay did.
+
+    Attributes:
+        out: the new dataset (None when no episode could be written).
+        results: one result per input episode (``status``, ``frames``, ``reason``).
+    """
+
+    out: Path | None
+    results: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        """Episodes left out, with their reasons."""
+        return [r for r in self.results if r["status"] != "ok"]
+
+
+def plan_cameras(config: ReplayConfig, source: Source) -> tuple[tuple[CameraSpec, ...], RenderPlan]:
+    """The cameras to inject and the render plan (recorded cameras first, at their size)."""
+    spec = source.spec
+    ring_specs = ring(config.ring)
+    by_name = {c.name: c for c in ring_specs}
+    wanted: list[str] = []
+    for name in config.cameras:
+        wanted.extend(by_name if name == "ring" else [name])
+    already = set(spec.cameras) | set(source.replay_info.get("sizes", {}))
+    unknown = [c for c in wanted if c not in by_name and c not in already]
+    if unknown:
+        raise ReplayError(
+            f"unknown cameras {unknown}: name ring, a camera of the ring ({', '.join(by_name)}) "
+            f"or a recorded camera ({', '.join(spec.cameras)})"
+        )
+    earlier = [CameraSpec(**c) for c in source.replay_info.get("extra_cameras", [])]
+    inject = tuple(earlier) + tuple(
+        by_name[c] for c in dict.fromkeys(wanted) if c in by_name and c not in already
+    )
+    size = config.size or spec.image_size
+    sizes = {c: spec.image_size for c in spec.cameras}
+    sizes.update(source.replay_info.get("sizes", {}))
+    for cam in dict.fromkeys(wanted):
+        sizes.setdefault(cam, size)
+    visibility = tuple(sizes) if config.visibility else ()
+    return inject, RenderPlan(sizes, visibility)
+
+
+def parts_dir(out: Path) -> Path:
+    """Where an unfinished replay keeps its fragments."""
+    return out.with_name(f".{out.name}.parts")
+
+
+def _prepare(config: ReplayConfig, source: Source) -> Path:
+    out, parts = Path(config.out), parts_dir(Path(config.out))
+    if out.resolve() == source.root.resolve():
+        raise ReplayError("--out is the input dataset: a replay never writes into its input")
+    if out.exists():
+        raise ReplayError(f"{out} already exists; choose another --out")
+    settings = parts / SETTINGS_FILE
+    if parts.exists():
+        if not config.resume:
+            raise ReplayError(
+                f"an interrupted replay into {out} is at {parts}: pass --resume to finish it, "
+                "or delete that folder"
+            )
+        if settings.is_file() and json.loads(settings.read_text()) != config.settings():
+            raise ReplayError(f"--resume with other settings than the replay at {parts}")
+    parts.mkdir(parents=True, exist_ok=True)
+    sidecar.write_atomic(settings, json.dumps(config.settings(), indent=2) + "\n")
+    return parts
+
+
+def _local(job: Job, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
+    if workers <= 1:
+        worker = ReplayWorker(job)
+        try:
+            for index in todo:
+                yield worker.run(index)
+        finally:
+            worker.close()
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")  # a GL context does not survive a fork
+    with ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=init_process, initargs=(job,)
+    ) as pool:
+        futures = {pool.submit(run_in_process, i): i for i in todo}
+        for future in as_completed(futures):
+            try:
+                yield future.result()
+            except BrokenProcessPool as exc:
+                yield {
+                    "episode": futures[future],
+                    "status": "failed",
+                    "frames": 0,
+                    "reason": f"its worker died ({exc})",
+                }
+
+
+def _ray(job: Job, todo: list[int], workers: int, address: str | None) -> Iterator[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise ReplayError("--backend ray needs Ray: pip install 'occbench[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    actor_cls = ray.remote(num_cpus=1)(ReplayWorker)
+    actors = [actor_cls.remote(job) for _ in range(max(1, min(workers, len(todo))))]
+    pending, running = list(todo), {}
+    for actor in actors:
+        if pending:
+            i = pending.pop(0)
+            running[actor.run.remote(i)] = (actor, i)
+    while running:
+        (ref,), _ = ray.wait(list(running), num_returns=1)
+        actor, i = running.pop(ref)
+        try:
+            yield ray.get(ref)
+        except ray.exceptions.RayError as exc:
+            yield {
+                "episode": i,
+                "status": "failed",
+                "frames": 0,
+                "reason": f"its Ray worker failed ({type(exc).__name__})",
+            }
+            actor = actor_cls.remote(job)
+        if pending:
+            nxt = pending.pop(0)
+            running[actor.run.remote(nxt)] = (actor, nxt)
+    for actor in actors:
+        ray.kill(actor)
+
+
+def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
+    """Replay every episode of ``config.source`` into ``config.out`` (see the module doc)."""
+    if config.backend not in BACKENDS:
+        raise ReplayError(f"--backend must be one of {', '.join(BACKENDS)}, got {config.backend!r}")
+    source = Source(config.source)
+    inject, plan = plan_cameras(config, source)
+    parts = _prepare(config, source)
+    features = output_features(source.features, plan.sizes, plan.visibility)
+    job = Job(str(source.root), str(parts), inject, plan, features, config.verify)
+    indices = source.episode_indices
+    done = {i: read_fragment_record(fragment_dir(parts, i)) for i in indices}
+    results = {
+        i: {"episode": i, "status": "ok", "frames": r["length"], "resumed": True}
+        for i, r in done.items()
+        if r is not None
+    }
+    todo = [i for i in indices if done[i] is None]
+    if todo:
+        run = (
+            _ray(job, todo, config.workers, config.ray_address)
+            if config.backend == "ray"
+            else _local(job, todo, config.workers)
+        )
+        frames = 0
+        with tqdm(total=len(todo), desc="replay", unit="ep", disable=not progress) as bar:
+            for result in run:
+                results[result["episode"]] = result
+                frames += result["frames"]
+                bar.set_postfix(
+                    frames=frames, failed=sum(r["status"] != "ok" for r in results.values())
+                )
+                bar.update()
+    ordered = [results[i] for i in indices]
+    whole = [i for i in indices if results[i]["status"] == "ok"]
+    if not whole:
+        return ReplaySummary(None, ordered)
+    _finish(config, source, parts, whole, inject, plan, ordered)
+    return ReplaySummary(Path(config.out), ordered)
+
+
+def _finish(
+    config: ReplayConfig,
+    source: Source,
+    parts: Path,
+    whole: list[int],
+    inject: tuple[CameraSpec, ...],
+    plan: RenderPlan,
+    results: list[dict[str, Any]],
+) -> None:
+    """Join the fragments, write the sidecar, move the dataset into place, drop the parts."""
+    from occbench import versions
+
+    out = Path(config.out)
+    staging = out.with_name(f".{out.name}.assembling")
+    fragments = [fragment_dir(parts, i) for i in whole]
+    assemble(fragments, staging, repo_id(out))
+    records = [read_fragment_record(f) for f in fragments]
+    for new_index, record in enumerate(records):
+        assert record is not None
+        record["episode_index"] = new_index
+        sidecar.write_episode(staging, record)
+    spec = source.spec
+    sidecar.write_spec(
+        staging,
+        spec,
+        source.model_xml(spec.model_hash),
+        {"created_with": versions.manifest(), "replayed_from": str(source.root.resolve())},
+    )
+    info = {
+        "settings": config.settings(),
+        "extra_cameras": [asdict(c) for c in inject],
+        "sizes": plan.sizes,
+        "visibility": list(plan.visibility),
+        "cameras": records[0]["replay"]["cameras"] if records else {},
+        "episodes": results,
+    }
+    sidecar.write_atomic(staging / sidecar.SIDECAR / REPLAY_FILE, json.dumps(info, indent=2) + "\n")
+    staging.rename(out)
+    shutil.rmtree(parts, ignore_errors=True)
