@@ -1,0 +1,277 @@
+"""Any policy saved by LeRobot (``save_pretrained``), run as an occbench policy.
+
+The folder holds ``config.json``, ``model.safetensors`` and the policy's processor
+pipelines (``policy_preprocessor.json``, ``policy_postprocessor.json`` and their state
+files). The policy's input features name the observations it reads; each is mapped to
+one occbench gives (``observation.images.<camera>`` to that camera, ``observation.state``
+to the 8-D state, ``observation.sim_state`` to the MuJoCo state), and a policy that reads
+anything else is refused when it is built. Loading never reaches the network: the Hub is
+switched off while it runs and torchvision backbone weights are not fetched (the saved
+weights replace them). Inference is LeRobot's own: preprocessor, ``select_action`` (with
+its action queue), postprocessor; all three are reset at the start of each episode.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occbench.policies.base import Needs, TaskContext
+from occbench.policies.registry import PolicyError
+
+IMAGE_PREFIX = "observation.images."
+VECTOR_SOURCES = {"observation.state": "state", "observation.sim_state": "sim_state"}
+"""LeRobot feature names of occbench's non-image observations, and their ``obs`` keys."""
+STATE_SHAPE = (8,)
+ACTION_SHAPE = (7,)
+PROCESSOR_FILES = ("policy_preprocessor.json", "policy_postprocessor.json")
+
+
+def task_cameras() -> tuple[str, ...]:
+    """The cameras the runner's environment renders for every task."""
+    from occbench.env import CAMERA_ALIASES
+    from occbench.scene.cameras import AGENTVIEW
+
+    return (AGENTVIEW.name, *CAMERA_ALIASES)
+
+
+def provided_keys() -> tuple[str, ...]:
+    """The LeRobot feature names occbench can fill, in the order it lists them."""
+    return (*(IMAGE_PREFIX + c for c in task_cameras()), *VECTOR_SOURCES)
+
+
+def observation_sources(keys: list[str], where: Path) -> dict[str, str]:
+    """For each LeRobot input key, the occbench observation key that fills it.
+
+    Raises PolicyError naming every key occbench cannot fill.
+    """
+    cameras = set(task_cameras())
+    sources, missing = {}, []
+    for key in keys:
+        camera = key.removeprefix(IMAGE_PREFIX) if key.startswith(IMAGE_PREFIX) else None
+        if camera in cameras:
+            sources[key] = camera
+        elif key in VECTOR_SOURCES:
+            sources[key] = VECTOR_SOURCES[key]
+        else:
+            missing.append(key)
+    if missing:
+        raise PolicyError(
+            f"{where}: the policy needs inputs occbench tasks cannot provide: "
+            f"{', '.join(missing)} (occbench provides {', '.join(provided_keys())})"
+        )
+    return sources
+
+
+def image_size(shapes: dict[str, tuple[int, ...]], where: Path) -> int:
+    """The one square size of the policy's (3, H, W) image inputs (128 if it has none)."""
+    sizes = {tuple(s) for s in shapes.values()}
+    if not sizes:
+        return Needs().image_size
+    (shape, *others) = sizes
+    if others or len(shape) != 3 or shape[0] != 3 or shape[1] != shape[2]:
+        listed = ", ".join(f"{k} {tuple(s)}" for k, s in shapes.items())
+        raise PolicyError(
+            f"{where}: occbench renders every camera as one square RGB size, "
+            f"but the policy's images are {listed}"
+        )
+    return int(shape[1])
+
+
+@contextlib.contextmanager
+def hub_offline() -> Iterator[None]:
+    """huggingface_hub refuses every request while the block runs."""
+    from huggingface_hub import constants
+
+    previous = constants.HF_HUB_OFFLINE
+    constants.HF_HUB_OFFLINE = True
+    try:
+        yield
+    finally:
+        constants.HF_HUB_OFFLINE = previous
+
+
+def check_folder(path: Path) -> None:
+    """Refuse a folder that is not a policy saved with its processors."""
+    if not (path / "config.json").is_file() or not (path / "model.safetensors").is_file():
+        raise PolicyError(
+            f"{path}: not a saved LeRobot policy (needs config.json and model.safetensors "
+            "from policy.save_pretrained)"
+        )
+    absent = [name for name in PROCESSOR_FILES if not (path / name).is_file()]
+    if absent:
+        raise PolicyError(
+            f"{path}: no {', '.join(absent)}; save the processors beside the policy "
+            "(preprocessor.save_pretrained(path), postprocessor.save_pretrained(path))"
+        )
+
+
+class LeRobotPolicy:
+    """A policy saved by LeRobot (ACT, Diffusion, SmolVLA...), loaded offline from its folder."""
+
+    @dataclass(frozen=True)
+    class Config:
+        """Options of the LeRobot adapter.
+
+        Attributes:
+            path: the folder ``save_pretrained`` wrote (config, weights and processors).
+            device: torch device to run the policy on (``cpu``, ``cuda``, ``cuda:1``...).
+            instruction: language passed to the policy as ``task`` (default: the task's
+                BDDL ``:language``).
+            strict: refuse weights that do not match the model's parameters exactly.
+        """
+
+        path: Path | None = None
+        device: str = "cpu"
+        instruction: str | None = None
+        strict: bool = True
+
+    def __init__(self, config: Config | None = None) -> None:
+        self.config = config or self.Config()
+        if self.config.path is None:
+            raise PolicyError("the lerobot policy needs --policy-arg path=PRETRAINED_DIR")
+        self.path = Path(self.config.path)
+        check_folder(self.path)
+        self.device = _device(self.config.device)
+        with hub_offline():
+            config = _load_config(self.path, str(self.device))
+            self.preprocessor, self.postprocessor = _load_processors(config, self.path)
+            self.features = dict(config.input_features)
+            raw_keys = [_unrenamed(self.preprocessor).get(k, k) for k in self.features]
+            self.sources = observation_sources(raw_keys, self.path)
+            self.shapes = {
+                raw: tuple(ft.shape)
+                for raw, ft in zip(raw_keys, self.features.values(), strict=True)
+            }
+            _check_shapes(self.shapes, config.output_features, self.path)
+            images = {k: s for k, s in self.shapes.items() if k.startswith(IMAGE_PREFIX)}
+            sources = set(self.sources.values())
+            self.needs = Needs(
+                cameras=tuple(self.sources[k] for k in images),
+                image_size=image_size(images, self.path),
+                state="state" in sources,
+                sim_state="sim_state" in sources,
+            )
+            self.policy = _load_policy(config, self.path, self.config.strict)
+        self.instruction = self.config.instruction or ""
+
+    def reset(self, task: TaskContext) -> None:
+        """Empty LeRobot's action queue and the pipelines' state; take the task's language."""
+        self.instruction = self.config.instruction or task.problem.language
+        self.policy.reset()
+        self.preprocessor.reset()
+        self.postprocessor.reset()
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The next action of LeRobot's ``select_action``, unnormalised, as a (7,) array."""
+        import torch
+        from lerobot.policies.utils import prepare_observation_for_inference
+
+        from occbench.collect.dataset import ROBOT_TYPE
+
+        frame = {}
+        for key, source in self.sources.items():
+            value = np.array(observation[source])
+            if key.startswith(IMAGE_PREFIX):
+                frame[key] = value
+                continue
+            if value.shape != self.shapes[key]:
+                raise PolicyError(
+                    f"{key} has shape {value.shape} here but {self.shapes[key]} in the "
+                    "policy's training data (a policy trained on another task's model?)"
+                )
+            frame[key] = value.astype(np.float32)
+        with torch.inference_mode():
+            batch = prepare_observation_for_inference(
+                frame, self.device, self.instruction, ROBOT_TYPE
+            )
+            action = self.postprocessor(self.policy.select_action(self.preprocessor(batch)))
+        return action.reshape(-1).to("cpu", torch.float64).numpy()
+
+
+def _device(name: str) -> Any:
+    import torch
+
+    try:
+        device = torch.device(name)
+    except RuntimeError:
+        raise PolicyError(f"device {name!r} is not a torch device (cpu, cuda, cuda:0...)") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise PolicyError(f"device {name!r}: no CUDA GPU is available here; use device=cpu")
+    return device
+
+
+def _load_config(path: Path, device: str) -> Any:
+    """The saved policy config, set to run on ``device`` without fetching backbone weights."""
+    import lerobot.policies  # noqa: F401  (registers LeRobot's policy types)
+    from lerobot.configs.policies import PreTrainedConfig
+
+    try:
+        config = PreTrainedConfig.from_pretrained(path, local_files_only=True)
+    except ValueError as exc:  # an unknown or missing policy type
+        raise PolicyError(str(exc).splitlines()[0]) from None
+    config.device = device
+    if getattr(config, "pretrained_backbone_weights", None):
+        config.pretrained_backbone_weights = None  # model.safetensors holds the backbone
+    return config
+
+
+def _load_processors(config: Any, path: Path) -> tuple[Any, Any]:
+    """The saved pre- and postprocessor pipelines, the preprocessor moving data to the device."""
+    from lerobot.policies.factory import make_pre_post_processors
+
+    return make_pre_post_processors(
+        config,
+        pretrained_path=str(path),
+        preprocessor_overrides={"device_processor": {"device": config.device}},
+    )
+
+
+def _load_policy(config: Any, path: Path, strict: bool) -> Any:
+    """The policy with its saved weights, through its ``PreTrainedPolicy.from_pretrained``."""
+    from lerobot.policies.factory import get_policy_class
+
+    try:
+        return get_policy_class(config.type).from_pretrained(
+            path, config=config, local_files_only=True, strict=strict
+        )
+    except RuntimeError as exc:
+        if "state_dict" not in str(exc):
+            raise
+        raise PolicyError(
+            f"{path}: model.safetensors does not match a {config.type} model of this config "
+            f"({str(exc).splitlines()[0]}); pass strict=false to load it anyway"
+        ) from None
+
+
+def _unrenamed(preprocessor: Any) -> dict[str, str]:
+    """Policy feature name -> the name it is fed under, undoing the preprocessor's renames."""
+    from lerobot.processor import RenameObservationsProcessorStep
+
+    out = {}
+    for step in preprocessor.steps:
+        if isinstance(step, RenameObservationsProcessorStep):
+            out.update({new: old for old, new in step.rename_map.items()})
+    return out
+
+
+def _check_shapes(shapes: dict[str, tuple[int, ...]], outputs: dict[str, Any], where: Path) -> None:
+    """Refuse a state or action of another robot than occbench's Panda."""
+    state = shapes.get("observation.state")
+    if state is not None and state != STATE_SHAPE:
+        raise PolicyError(
+            f"{where}: the policy's observation.state has shape {state}; occbench's is "
+            f"{STATE_SHAPE} (eef position 3, axis-angle 3, finger joints 2)"
+        )
+    action = outputs.get("action")
+    if action is None or tuple(action.shape) != ACTION_SHAPE:
+        found = None if action is None else tuple(action.shape)
+        raise PolicyError(
+            f"{where}: the policy's action has shape {found}; occbench's is {ACTION_SHAPE} "
+            "(delta eef pose 6, gripper 1)"
+        )
