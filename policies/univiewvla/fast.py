@@ -55,7 +55,7 @@ class FASTConfig:
 
 
 def dct_matrix(n: int) -> np.ndarray:
-    """The orthonormal DCT-II matrix ``C`` (``n x n``): coefficients are ``C @ x``, inverse ``C.T``."""
+    """The orthonormal DCT-II matrix ``C`` (``n x n``): coefficients ``C @ x``, inverse ``C.T``."""
     k = np.arange(n)[:, None]
     t = np.arange(n)[None, :]
     c = np.sqrt(2.0 / n) * np.cos(np.pi * (2 * t + 1) * k / (2 * n))
@@ -78,7 +78,7 @@ class FASTTokenizer:
     # -- fitting ----------------------------------------------------------------------
 
     def fit(self, chunks: np.ndarray | Sequence[np.ndarray]) -> FASTTokenizer:
-        """Fit the normaliser, the coefficient alphabet and the BPE merges on ``(N, T, D)`` chunks."""
+        """Fit the normaliser, coefficient alphabet and BPE merges on ``(N, T, D)`` chunks."""
         data = self._check_chunks(np.asarray(chunks, dtype=np.float64))
         flat = data.reshape(-1, self.config.action_dim)
         low, high = flat.min(axis=0), flat.max(axis=0)
@@ -170,8 +170,9 @@ class FASTTokenizer:
         return list(ids)
 
     def decode(self, ids: Sequence[int], strict: bool = True) -> np.ndarray:
-        """The ``(T, D)`` chunk of BPE ids: exactly ``dequantize(quantize(x))`` for ``ids = encode(x)``.
+        """The ``(T, D)`` chunk of BPE ids.
 
+        For ``ids = encode(x)`` the result equals ``dequantize(quantize(x))`` exactly.
         With ``strict=False`` (for model output) a sequence with too many coefficients is
         truncated and one with too few is padded with zero coefficients instead of raising.
         """
@@ -196,7 +197,7 @@ class FASTTokenizer:
     # -- persistence ------------------------------------------------------------------
 
     def save(self, folder: str | Path) -> None:
-        """Write ``fast.json`` (config, normaliser, alphabet) and ``fast_bpe.json`` to ``folder``."""
+        """Write ``fast.json`` (config, normaliser, alphabet) and ``fast_bpe.json``."""
         bpe = self._require()
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)

@@ -144,7 +144,7 @@ class Vocabulary:
         return blocks[name]
 
     def unshift(self, ids: torch.Tensor, name: str) -> torch.Tensor:
-        """Indices within block ``name`` of vocabulary ids (the inverse of ``vq``/``pos``/``act``)."""
+        """Indices within block ``name`` of vocabulary ids (inverse of ``vq``, ``pos``, ``act``)."""
         start, stop = self.block(name)
         ids = torch.as_tensor(ids, dtype=torch.long)
         if ids.numel() and (ids.min() < start or ids.max() >= stop):

@@ -11,7 +11,8 @@ decoder gradients to the encoder. ``decode`` mirrors the encoder and resizes bac
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -44,14 +45,14 @@ class VQConfig:
     beta: float = 0.25
 
     @classmethod
-    def tiny(cls) -> VQConfig:
+    def tiny(cls, **overrides: Any) -> VQConfig:
         """Trains in seconds on a CPU: 256 x 32 codebook, 16 channels, one residual block."""
-        return cls(codebook_size=256, code_dim=32, channels=16, res_blocks=1)
+        return replace(cls(codebook_size=256, code_dim=32, channels=16, res_blocks=1), **overrides)
 
     @classmethod
-    def base(cls) -> VQConfig:
+    def base(cls, **overrides: Any) -> VQConfig:
         """The default size: 1024 x 64 codebook, 64 channels, two residual blocks."""
-        return cls()
+        return replace(cls(), **overrides)
 
     @property
     def tokens(self) -> int:
