@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -89,10 +90,14 @@ class ReplaySummary:
     Attributes:
         out: the new dataset (None when no episode could be written).
         results: one result per input episode (``status``, ``frames``, ``reason``).
+        replay_s: seconds until every episode was rendered and encoded.
+        assemble_s: seconds joining the fragments into the dataset.
     """
 
     out: Path | None
     results: list[dict[str, Any]] = field(default_factory=list)
+    replay_s: float = 0.0
+    assemble_s: float = 0.0
 
     @property
     def failed(self) -> list[dict[str, Any]]:
@@ -234,6 +239,7 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
         if r is not None
     }
     todo = [i for i in indices if done[i] is None]
+    started = time.perf_counter()
     if todo:
         run = (
             _ray(job, todo, config.workers, config.ray_address)
@@ -251,10 +257,13 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
                 bar.update()
     ordered = [results[i] for i in indices]
     whole = [i for i in indices if results[i]["status"] == "ok"]
+    replay_s = time.perf_counter() - started
     if not whole:
-        return ReplaySummary(None, ordered)
+        return ReplaySummary(None, ordered, replay_s)
     _finish(config, source, parts, whole, inject, plan, ordered)
-    return ReplaySummary(Path(config.out), ordered)
+    return ReplaySummary(
+        Path(config.out), ordered, replay_s, time.perf_counter() - started - replay_s
+    )
 
 
 def _finish(
