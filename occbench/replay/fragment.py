@@ -24,6 +24,7 @@ from occbench.replay.render import RenderedEpisode
 from occbench.replay.source import LEROBOT_INDEX_KEYS, SourceEpisode
 
 RECORD_FILE = "fragment.json"
+PREVIEW_FILE = "preview.png"
 
 
 def visibility_key(camera: str) -> str:
@@ -97,8 +98,25 @@ def write_fragment(
         ds.save_episode()
     finally:
         ds.finalize()
+    write_preview(folder / PREVIEW_FILE, rendered)
     sidecar.write_atomic(folder / RECORD_FILE, json.dumps(record) + "\n")
     return record
+
+
+def write_preview(path: Path, rendered: RenderedEpisode) -> Path:
+    """A contact sheet of the episode: first, middle and last frame, one column per camera."""
+    from occbench.viz import contact_sheet
+
+    n = rendered.frames
+    rows = []
+    for label, t in (("first", 0), ("middle", n // 2), ("last", n - 1)):
+        tiles = []
+        for cam, images in rendered.images.items():
+            seen = rendered.visibility.get(cam)
+            caption = cam if seen is None else f"{cam} {seen[t]:.2f}"
+            tiles.append((caption, images[t]))
+        rows.append((f"{label} frame ({t})", tiles))
+    return contact_sheet(rows, path)
 
 
 def assemble(fragments: list[Path], staging: Path, repo: str) -> None:

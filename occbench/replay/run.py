@@ -26,6 +26,7 @@ from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
 from occbench.replay.errors import ReplayError
 from occbench.replay.fragment import (
+    PREVIEW_FILE,
     assemble,
     fragment_dir,
     output_features,
@@ -303,5 +304,8 @@ def _finish(
         "episodes": results,
     }
     sidecar.write_atomic(staging / sidecar.SIDECAR / REPLAY_FILE, json.dumps(info, indent=2) + "\n")
+    preview = fragments[0] / PREVIEW_FILE
+    if preview.is_file():
+        shutil.copyfile(preview, staging / sidecar.SIDECAR / PREVIEW_FILE)
     staging.rename(out)
     shutil.rmtree(parts, ignore_errors=True)
