@@ -29,6 +29,7 @@ class _EpisodeWorker:
     def run(self, spec: EpisodeSpec) -> EpisodeRecord:
         from occbench.env import OccEnv
         from occbench.episode import run_episode
+        from occbench.scene import ring
 
         needs = self.policy.needs
         if self.task != spec.task:
@@ -39,6 +40,7 @@ class _EpisodeWorker:
                 cameras=needs.cameras,
                 image_size=needs.image_size,
                 sim_state=needs.sim_state,
+                extra_cameras=ring.named(needs.cameras),
             )
             self.task = spec.task
         frames: list | None = [] if self.video_dir else None

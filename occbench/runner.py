@@ -135,6 +135,7 @@ def _worker(
     from occbench.env import OccEnv
     from occbench.episode import run_episode
     from occbench.policies import registry
+    from occbench.scene import ring
 
     policy, _ = registry.build(settings.policy, settings.policy_args)
     needs = policy.needs
@@ -156,6 +157,7 @@ def _worker(
                 cameras=needs.cameras,
                 image_size=needs.image_size,
                 sim_state=needs.sim_state,
+                extra_cameras=ring.named(needs.cameras),
             )
             env_task = spec.task
         frames: list | None = [] if video_dir else None

@@ -70,6 +70,21 @@ def ring(
     return tuple(cams)
 
 
+def named(names: Sequence[str]) -> tuple[CameraSpec, ...]:
+    """The ring cameras among ``names`` (``ring_120``: azimuth 120; ``overhead``), in order.
+
+    Other names (``agentview``, ``wrist``) are skipped: they are part of every scene.
+    This is how a policy that reads a ring camera gets it added to the env it is scored in.
+    """
+    out = []
+    for name in names:
+        if name == "overhead":
+            out.extend(c for c in ring((), overhead=True))
+        elif name.startswith("ring_") and name[5:].isdigit():
+            out.extend(ring((float(name[5:]),), overhead=False))
+    return tuple(out)
+
+
 def parse_ring(text: str) -> str | tuple[float, ...]:
     """``"libero"``, ``"calvin"`` or ``"30,150,270"`` from a command line."""
     if text in PRESETS:
