@@ -99,6 +99,9 @@ def test_generation_follows_the_grammar_untrained():
         assert 1 <= len(p.action_ids) <= model.config.max_action_tokens
         assert p.probs.shape == (len(p.action_ids), model.fast.vocab_size)
         assert 0.0 < p.entropy <= np.log(model.fast.vocab_size) + 1e-6
+        single = model.act(ctx, p.view)  # the batched round equals one view at a time
+        assert single.action_ids == p.action_ids
+        assert single.entropy == pytest.approx(p.entropy, abs=1e-4)
     with pytest.raises(ViewError, match="not a candidate"):
         model.predict_view(ctx, "ring_240")
 

@@ -213,7 +213,7 @@ class UniviewVLA(nn.Module):
 
     # -- inference ------------------------------------------------------------------------
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def predict_view(self, context: Context, view: str, full: bool = False) -> ViewPrediction:
         """Generate ``view`` at ``t+1``: 16 compact tokens, or (``full``) all ``grid**2`` tokens."""
         self._check_view(view)
@@ -223,7 +223,7 @@ class UniviewVLA(nn.Module):
         codes, positions = self._view_tokens(gen.tokens[0], full)
         return ViewPrediction(view=view, codes=codes, positions=positions, generation=gen)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def action_distributions(
         self, context: Context, views: Sequence[str | None], full: bool = False
     ) -> dict[str | None, ActionPrediction]:
@@ -238,16 +238,15 @@ class UniviewVLA(nn.Module):
         grammar = ViewGrammar(self.layout, full=full if views[0] is not None else None,
                               then_actions=True)  # fmt: skip
         if len({len(p) for p in prompts}) == 1:
-            gens = [
-                (self._generate(prompts, grammar, grammar.max_len), r) for r in range(len(views))
-            ]
+            batched = self._generate(prompts, grammar, grammar.max_len)
+            gens = [(batched, r) for r in range(len(views))]
         else:
             gens = [(self._generate([p], grammar, grammar.max_len), 0) for p in prompts]
         return {
             v: self._prediction(v, g, r, grammar) for v, (g, r) in zip(views, gens, strict=True)
         }
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(
         self, context: Context, view: str | None = None, full: bool = False
     ) -> ActionPrediction:

@@ -48,40 +48,58 @@ class TransformerConfig:
 
 
 class KVCache:
-    """Keys and values of every layer for the tokens seen so far, ``(B, H, length, head_dim)``."""
+    """Keys and values of every layer for the tokens seen so far, ``(B, H, length, head_dim)``.
+
+    Storage is preallocated and grown by doubling, so a decoding step writes in place
+    instead of concatenating the whole history.
+    """
 
     def __init__(self, n_layers: int) -> None:
-        self.keys: list[torch.Tensor | None] = [None] * n_layers
-        self.values: list[torch.Tensor | None] = [None] * n_layers
+        self._keys: list[torch.Tensor | None] = [None] * n_layers
+        self._values: list[torch.Tensor | None] = [None] * n_layers
+        self._lengths = [0] * n_layers
 
     @property
     def length(self) -> int:
         """Number of cached positions."""
-        k = self.keys[0]
-        return 0 if k is None else k.shape[2]
+        return self._lengths[0]
+
+    def layer(self, layer: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The cached keys and values of ``layer`` (views, not copies)."""
+        n = self._lengths[layer]
+        return self._keys[layer][:, :, :n], self._values[layer][:, :, :n]
 
     def extend(
         self, layer: int, k: torch.Tensor, v: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Append new keys and values to ``layer`` and return the full ones."""
-        if self.keys[layer] is not None:
-            k = torch.cat([self.keys[layer], k], dim=2)
-            v = torch.cat([self.values[layer], v], dim=2)
-        self.keys[layer], self.values[layer] = k, v
-        return k, v
+        old, n = self._lengths[layer], self._lengths[layer] + k.shape[2]
+        buf = self._keys[layer]
+        if buf is None or buf.shape[2] < n:
+            cap = max(n, 2 * (buf.shape[2] if buf is not None else 0), 64)
+            shape = (*k.shape[:2], cap, k.shape[3])
+            new_k, new_v = k.new_empty(shape), v.new_empty(shape)
+            if buf is not None:
+                new_k[:, :, :old] = buf[:, :, :old]
+                new_v[:, :, :old] = self._values[layer][:, :, :old]
+            self._keys[layer], self._values[layer] = new_k, new_v
+        self._keys[layer][:, :, old:n] = k
+        self._values[layer][:, :, old:n] = v
+        self._lengths[layer] = n
+        return self.layer(layer)
 
 
 def _rope_table(cfg: TransformerConfig) -> tuple[torch.Tensor, torch.Tensor]:
     head = cfg.d_model // cfg.n_heads
     inv = 1.0 / cfg.rope_base ** (torch.arange(0, head, 2, dtype=torch.float64) / head)
     angles = torch.arange(cfg.max_len, dtype=torch.float64)[:, None] * inv[None]
+    angles = torch.cat([angles, angles], dim=-1)  # halves rotate together
     return angles.cos().float(), angles.sin().float()
 
 
 def _rotate(x: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
-    x1, x2 = x[..., 0::2], x[..., 1::2]
-    out = torch.stack([x1 * cos - x2 * sin, x1 * sin + x2 * cos], dim=-1)
-    return out.flatten(-2)
+    x1, x2 = x.chunk(2, dim=-1)
+    return x * cos + torch.cat([-x2, x1], dim=-1) * sin
 
 
 class _Block(nn.Module):
@@ -114,8 +132,9 @@ class _Block(nn.Module):
         k, v = cache.extend(layer, k, v)
         if past == 0:
             att = F.scaled_dot_product_attention(q, k, v, is_causal=n > 1)
-        elif n == 1:
-            att = F.scaled_dot_product_attention(q, k, v)
+        elif n == 1:  # one query: plain matmuls beat the fused kernel's overhead
+            scores = (q @ k.transpose(-1, -2)) * q.shape[-1] ** -0.5
+            att = scores.softmax(dim=-1) @ v
         else:
             rows = past + torch.arange(n, device=x.device)[:, None]
             mask = torch.arange(past + n, device=x.device)[None, :] <= rows
@@ -187,7 +206,7 @@ class Generation:
         return self.logits.softmax(dim=-1)
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def generate(
     model: CausalTransformer,
     prompt: torch.Tensor,
