@@ -267,6 +267,45 @@ def _replay(args: argparse.Namespace) -> int:
     return 1 if summary.failed else 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    import os
+    import warnings
+    from pathlib import Path
+
+    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+    from occbench.policies.univiewvla.errors import UniviewVLAError
+    from occbench.policies.univiewvla.train import TrainConfig, train
+
+    try:
+        config = TrainConfig(
+            policy=args.policy,
+            datasets=tuple(Path(d) for d in args.dataset),
+            stage=args.stage,
+            size=args.config,
+            out=Path(args.out),
+            init=Path(args.init) if args.init else None,
+            steps=args.steps,
+            batch_size=args.batch_size,
+            lr=args.lr,
+            device=args.device,
+            side_view=args.side_view,
+            seed=args.seed,
+            threads=args.threads,
+        )
+        result = train(config)
+    except UniviewVLAError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(
+            f"{args.policy} {args.stage}: {len(result.losses)} steps in {result.seconds:.0f} s "
+            f"({result.steps_per_s:.2f} steps/s), loss {result.losses[0]:.3f} -> "
+            f"{sum(result.losses[-10:]) / len(result.losses[-10:]):.3f}; wrote {result.out}"
+        )
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from occbench.demo import run_demo, run_score_demo
 
@@ -413,6 +452,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--resume", action="store_true", help="finish an interrupted replay")
     p.set_defaults(func=_replay)
+
+    p = sub.add_parser("train", help="train UniviewVLA or a baseline, one stage at a time")
+    p.add_argument("--policy", required=True, choices=("univiewvla", "two_camera", "three_camera"))
+    p.add_argument(
+        "--dataset", action="append", required=True, help="a ring-replayed dataset (repeatable)"
+    )
+    p.add_argument("--stage", required=True, choices=("tokenizer", "world", "action"))
+    p.add_argument("--config", default="tiny", choices=("tiny", "base"))
+    p.add_argument("--out", required=True, metavar="CKPT_DIR")
+    p.add_argument("--init", default=None, help="checkpoint to start from (default: --out)")
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.add_argument("--side-view", default="ring_120", help="three_camera's physical ring camera")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
+    p.set_defaults(func=_train)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

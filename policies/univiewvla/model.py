@@ -179,9 +179,13 @@ class UniviewVLA(nn.Module):
 
     # -- training -------------------------------------------------------------------------
 
-    def loss(self, batch: Batch) -> torch.Tensor:
-        """Mean next-token cross-entropy over the target tokens of ``batch``."""
-        logits, _ = self.transformer(batch.ids)
+    def loss(self, batch: Batch, transformer: nn.Module | None = None) -> torch.Tensor:
+        """Mean next-token cross-entropy over the target tokens of ``batch``.
+
+        ``transformer``: run this wrapper of the model's transformer instead (torch's
+        ``DistributedDataParallel`` around it, in multi-process training).
+        """
+        logits, _ = (transformer or self.transformer)(batch.ids)
         return F.cross_entropy(
             logits[:, :-1].reshape(-1, logits.shape[-1]),
             batch.labels[:, 1:].reshape(-1),

@@ -1,0 +1,400 @@
+"""``occbench train``: the three stages of one policy of the UniviewVLA family.
+
+* ``tokenizer``: train the VQ-VAE on every frame of every camera and fit the FAST
+  tokenizer on every action chunk; the vocabulary is fitted on the instructions.
+* ``world`` (the paper's Stage 1): from the two-frame history of the input cameras and
+  the view-prefixed instruction, predict the next frame's 625 VQ tokens of a ring view.
+* ``action`` (Stage 2): predict the 16 MITC tokens of the prompted ring view
+  (``univiewvla`` only), then the FAST tokens of the action chunk.
+
+Each stage reads the checkpoint in ``init`` (default: ``out`` itself) and writes the
+whole checkpoint to ``out`` (safetensors + JSON, ``checkpoint.py``), with
+``training.json`` (what was trained, on what, for how long, the losses) and
+``loss_<stage>.png``. Under ``torchrun`` (``WORLD_SIZE`` > 1) the model is wrapped in
+torch's ``DistributedDataParallel`` (gloo on CPU, NCCL on GPUs), each rank samples its
+own examples and rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from occbench.policies.univiewvla.checkpoint import load_checkpoint, save_checkpoint
+from occbench.policies.univiewvla.compression import compress
+from occbench.policies.univiewvla.data import (
+    Episode,
+    action_chunk,
+    all_chunks,
+    dataset_cameras,
+    encode_episodes,
+    load_episodes,
+)
+from occbench.policies.univiewvla.errors import UniviewVLAError
+from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
+from occbench.policies.univiewvla.model import (
+    VIEW_INPUTS,
+    UniviewVLA,
+    UniviewVLAConfig,
+)
+from occbench.policies.univiewvla.sequence import ActionExample, Context, WorldExample
+from occbench.policies.univiewvla.vocab import Vocabulary
+from occbench.policies.univiewvla.vq import VQVAE, VQConfig
+
+STAGES = ("tokenizer", "world", "action")
+SIZES = ("tiny", "base")
+DEFAULT_STEPS = {"tiny": {"tokenizer": 300, "world": 200, "action": 300},
+                 "base": {"tokenizer": 20000, "world": 50000, "action": 50000}}  # fmt: skip
+TRAINING_FILE = "training.json"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training stage.
+
+    Attributes:
+        policy: ``univiewvla``, ``two_camera`` or ``three_camera``.
+        datasets: ring-replayed occbench datasets to train on.
+        stage: ``tokenizer``, ``world`` or ``action``.
+        size: model size preset, ``tiny`` or ``base``.
+        out: the checkpoint folder written.
+        init: the checkpoint the stage starts from (None: ``out``; ignored by ``tokenizer``).
+        steps: optimiser steps (None: the preset's default for the stage).
+        batch_size: examples per step (per process).
+        lr: AdamW learning rate.
+        device: ``cpu`` or ``cuda``.
+        side_view: the physical third camera of ``three_camera``.
+        views: candidate ring views (None: every ring camera the datasets have).
+        seed: seed of initialisation and example sampling.
+        threads: torch CPU threads (0: torch's default).
+    """
+
+    policy: str
+    datasets: tuple[Path, ...]
+    stage: str
+    size: str = "tiny"
+    out: Path = Path("checkpoints/univiewvla")
+    init: Path | None = None
+    steps: int | None = None
+    batch_size: int = 4
+    lr: float = 3e-4
+    device: str = "cpu"
+    side_view: str = "ring_120"
+    views: tuple[str, ...] | None = None
+    seed: int = 0
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.policy not in VIEW_INPUTS:
+            raise UniviewVLAError(f"--policy must be one of {', '.join(VIEW_INPUTS)}")
+        if self.stage not in STAGES:
+            raise UniviewVLAError(f"--stage must be one of {', '.join(STAGES)}")
+        if self.size not in SIZES:
+            raise UniviewVLAError(f"--config must be one of {', '.join(SIZES)}")
+        if not self.datasets:
+            raise UniviewVLAError("no --dataset given")
+
+    @property
+    def n_steps(self) -> int:
+        """The steps this stage runs."""
+        return self.steps if self.steps is not None else DEFAULT_STEPS[self.size][self.stage]
+
+
+@dataclass
+class TrainResult:
+    """What a stage did.
+
+    Attributes:
+        out: the checkpoint folder (written by rank 0).
+        losses: the loss of every step (this rank's).
+        seconds: wall time of the optimisation.
+        steps_per_s: optimiser steps per second.
+        digest: sha256 of the trained weights (equal on every rank after DDP).
+    """
+
+    out: Path
+    losses: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    steps_per_s: float = 0.0
+    digest: str = ""
+
+
+# -- distributed ---------------------------------------------------------------------------
+
+
+def _distributed(device: str) -> tuple[int, int]:
+    """(rank, world size); joins the process group when launched by torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if device.startswith("cuda") else "gloo")
+    return dist.get_rank(), world
+
+
+def _wrap(module: nn.Module, world: int, device: str) -> nn.Module:
+    if world <= 1:
+        return module
+    from torch.nn.parallel import DistributedDataParallel
+
+    ids = [torch.device(device).index or 0] if device.startswith("cuda") else None
+    return DistributedDataParallel(module, device_ids=ids)
+
+
+class _VQLoss(nn.Module):
+    """The VQ-VAE's loss as a forward pass (what DistributedDataParallel wraps)."""
+
+    def __init__(self, vq: VQVAE) -> None:
+        super().__init__()
+        self.vq = vq
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.vq.loss(images)["loss"]
+
+
+def weights_digest(*modules: nn.Module) -> str:
+    """sha256 of the modules' weights, in state-dict order."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for m in modules:
+        for k, v in m.state_dict().items():
+            h.update(k.encode())
+            h.update(v.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+# -- examples ------------------------------------------------------------------------------
+
+
+def _context(ep: Episode, t: int, cameras: Sequence[str]) -> Context:
+    prev = max(t - 1, 0)
+    return Context(ep.instruction, {c: ep.codes[c][[prev, t]] for c in cameras})
+
+
+def world_examples(
+    episodes: Sequence[Episode], model: UniviewVLA, n: int, rng: np.random.Generator
+) -> list[WorldExample]:
+    """``n`` random Stage-1 examples: a frame, a ring view, that view's next frame."""
+    cams, views = model.config.input_cameras, model.config.aux_views
+    out = []
+    for _ in range(n):
+        ep = episodes[rng.integers(len(episodes))]
+        t = int(rng.integers(max(len(ep) - 1, 1)))
+        view = views[rng.integers(len(views))]
+        nxt = min(t + 1, len(ep) - 1)
+        out.append(WorldExample(_context(ep, t, cams), view, ep.codes[view][nxt]))
+    return out
+
+
+def action_examples(
+    episodes: Sequence[Episode],
+    model: UniviewVLA,
+    embedding: torch.Tensor,
+    n: int,
+    rng: np.random.Generator,
+) -> list[ActionExample]:
+    """``n`` random Stage-2 examples: the chunk's FAST ids (and a view's MITC tokens)."""
+    cfg = model.config
+    out = []
+    for _ in range(n):
+        ep = episodes[rng.integers(len(episodes))]
+        t = int(rng.integers(len(ep)))
+        ids = model.fast.encode(action_chunk(ep.actions, t, model.fast.config.horizon))
+        ctx = _context(ep, t, cfg.input_cameras)
+        if not cfg.generated_aux:
+            out.append(ActionExample(ctx, ids))
+            continue
+        view = cfg.aux_views[rng.integers(len(cfg.aux_views))]
+        nxt = min(t + 1, len(ep) - 1)
+        compact = compress(ep.codes[view][t], ep.codes[view][nxt], embedding, cfg.compact_k)
+        out.append(ActionExample(ctx, ids, view=view, compact=compact))
+    return out
+
+
+# -- stages --------------------------------------------------------------------------------
+
+
+def _views(config: TrainConfig) -> tuple[str, ...]:
+    if config.views is not None:
+        return tuple(config.views)
+    common = set.intersection(*(set(dataset_cameras(d)) for d in config.datasets))
+    ring = [v for v in sorted(common) if v.startswith("ring_")] + ["overhead"] * (
+        "overhead" in common
+    )
+    views = tuple(ring)
+    if not views:
+        raise UniviewVLAError(
+            "the datasets have no ring cameras: run `occbench replay DATASET --cameras ring` first"
+        )
+    return views
+
+
+def _model_config(config: TrainConfig, views: tuple[str, ...], grid: int) -> UniviewVLAConfig:
+    preset = UniviewVLAConfig.tiny if config.size == "tiny" else UniviewVLAConfig.base
+    return preset(view_inputs=config.policy, side_view=config.side_view, aux_views=views, grid=grid)
+
+
+def _optimise(
+    name: str,
+    steps: int,
+    params: list[nn.Parameter],
+    step_loss: Callable[[int], torch.Tensor],
+    lr: float,
+    show: bool,
+) -> tuple[list[float], float]:
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=0.01)
+    warm = max(1, steps // 20)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps))
+    )
+    losses: list[float] = []
+    started = time.perf_counter()
+    with tqdm(total=steps, desc=f"train {name}", unit="step", disable=not show) as bar:
+        for s in range(steps):
+            loss = step_loss(s)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, 1.0)
+            opt.step()
+            sched.step()
+            losses.append(float(loss.detach()))
+            bar.set_postfix(loss=f"{losses[-1]:.3f}", refresh=False)
+            bar.update()
+    return losses, time.perf_counter() - started
+
+
+def train(config: TrainConfig, progress: bool = True) -> TrainResult:
+    """Run one stage (see the module doc); returns what it did."""
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    rank, world = _distributed(config.device)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng([config.seed, rank])
+    show = progress and rank == 0
+    out = Path(config.out)
+    views = _views(config)
+    if config.stage == "tokenizer":
+        model, vq = None, None
+    else:
+        init = Path(config.init or out)
+        ckpt = load_checkpoint(init, config.device)
+        if ckpt.vq is None:
+            raise UniviewVLAError(f"{init} has no VQ tokenizer: run --stage tokenizer first")
+        model, vq = ckpt.model, ckpt.vq
+    side = (config.side_view,) if config.policy == "three_camera" else ()
+    cameras = tuple(dict.fromkeys(("agentview", "wrist", *side, *views)))
+    episodes = load_episodes(config.datasets, cameras, progress=show)
+    device = config.device
+
+    if config.stage == "tokenizer":
+        vq_config = (VQConfig.tiny if config.size == "tiny" else VQConfig.base)()
+        vq = VQVAE(vq_config).to(device)
+        frames = np.concatenate([f for e in episodes for f in e.frames.values()])
+        net = _wrap(_VQLoss(vq), world, device)
+
+        def vq_step(_: int) -> torch.Tensor:
+            pick = rng.integers(len(frames), size=max(config.batch_size, 16))
+            return net(torch.from_numpy(frames[pick]).to(device))
+
+        losses, seconds = _optimise("tokenizer", config.n_steps, list(vq.parameters()),
+                                    vq_step, 1e-3, show)  # fmt: skip
+        fast = FASTTokenizer(FASTConfig(vocab_size=256 if config.size == "tiny" else 1024))
+        fast.fit(all_chunks(episodes, fast.config.horizon))
+        vocab = Vocabulary.fit(
+            {e.instruction for e in episodes}, views,
+            vq_config.codebook_size, vq_config.tokens, fast.vocab_size,
+        )  # fmt: skip
+        model = UniviewVLA(_model_config(config, views, vq_config.grid), vocab, fast).to(device)
+    else:
+        assert model is not None and vq is not None
+        if model.config.view_inputs != config.policy or config.stage == "world":
+            if config.stage == "action" and model.config.view_inputs != config.policy:
+                raise UniviewVLAError(
+                    f"{config.init or out} holds a {model.config.view_inputs} model; "
+                    f"train --stage world for {config.policy} first"
+                )
+            if config.stage == "world" and model.config.view_inputs != config.policy:
+                model = UniviewVLA(
+                    _model_config(config, tuple(model.config.aux_views), vq.config.grid),
+                    model.vocab,
+                    model.fast,
+                ).to(device)
+        encode_episodes(episodes, vq, progress=show)
+        embedding = vq.embedding.detach().cpu()
+        model.train()
+        net = _wrap(model.transformer, world, device)
+
+        def model_step(_: int) -> torch.Tensor:
+            if config.stage == "world":
+                batch = model.world_batch(world_examples(episodes, model, config.batch_size, rng))
+            else:
+                examples = action_examples(episodes, model, embedding, config.batch_size, rng)
+                batch = model.action_batch(examples)
+            batch = type(batch)(batch.ids.to(device), batch.labels.to(device))
+            return model.loss(batch, net)
+
+        losses, seconds = _optimise(config.stage, config.n_steps,
+                                    list(model.transformer.parameters()), model_step,
+                                    config.lr, show)  # fmt: skip
+        model.eval()
+    result = TrainResult(out, losses, seconds, len(losses) / max(seconds, 1e-9),
+                         weights_digest(model.transformer, vq))  # fmt: skip
+    if rank == 0:
+        _write(config, result, model, vq, episodes, views, world)
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+    return result
+
+
+def _write(
+    config: TrainConfig,
+    result: TrainResult,
+    model: UniviewVLA,
+    vq: VQVAE,
+    episodes: Sequence[Episode],
+    views: tuple[str, ...],
+    world: int,
+) -> None:
+    from occbench.policies.univiewvla.plots import loss_curve
+
+    out = Path(config.out)
+    init = Path(config.init or out)
+    previous: dict[str, Any] = {}
+    if config.stage != "tokenizer" and (init / TRAINING_FILE).is_file():
+        previous = json.loads((init / TRAINING_FILE).read_text())
+    save_checkpoint(out, model, vq)
+    stages = dict(previous.get("stages", {}))
+    stages[config.stage] = {
+        "steps": len(result.losses),
+        "seconds": round(result.seconds, 2),
+        "steps_per_s": round(result.steps_per_s, 3),
+        "first_loss": result.losses[0] if result.losses else None,
+        "final_loss": float(np.mean(result.losses[-10:])) if result.losses else None,
+        "processes": world,
+        "settings": json.loads(json.dumps(asdict(config), default=str)),
+    }
+    info = {
+        "policy": config.policy,
+        "views": list(views),
+        "datasets": [str(d) for d in config.datasets],
+        "episodes": len(episodes),
+        "frames": int(sum(len(e) for e in episodes)),
+        "stages": stages,
+    }
+    (out / TRAINING_FILE).write_text(json.dumps(info, indent=2) + "\n")
+    loss_curve(result.losses, out / f"loss_{config.stage}.png", f"{config.policy}: {config.stage}")
