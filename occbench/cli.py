@@ -159,19 +159,22 @@ def _score(args: argparse.Namespace) -> int:
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from occbench import leaderboard
 
-    if args.action == "add":
-        if not args.run_dir:
-            print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        try:
-            path = leaderboard.add(args.run_dir, args.name)
-        except leaderboard.SubmissionError as exc:
-            print(exc, file=sys.stderr)
-            return EXIT_BAD_INPUT
-        print(f"added {path}")
-    md, page = leaderboard.build()
+    root = Path(args.root) if args.root else None
+    try:
+        if args.action == "add":
+            if not args.run_dir:
+                print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            path = leaderboard.add(args.run_dir, args.name, root, args.episodes)
+            print(f"added {path}")
+        md, page = leaderboard.build(root)
+    except leaderboard.SubmissionError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
     print(f"wrote {md} and {page}")
     return 0
 
@@ -375,6 +378,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=("add", "build"))
     p.add_argument("run_dir", nargs="?", default=None)
     p.add_argument("--name", default=None, help="row label (default: the policy name)")
+    p.add_argument(
+        "--root", default=None, help="another board's folder (default: the official leaderboard/)"
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="episodes per task of a new board under --root (the official board's is 50)",
+    )
     p.set_defaults(func=_leaderboard)
 
     p = sub.add_parser("collect", help="record teleoperated demonstrations into a LeRobot dataset")

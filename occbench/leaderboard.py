@@ -20,6 +20,7 @@ from occbench.rollout import WARMUP_STEPS
 from occbench.runner import RUN_FILE, read_records
 
 PROTOCOL_EPISODES = 50
+BOARD_FILE = "board.json"
 
 
 class SubmissionError(ValueError):
@@ -31,7 +32,31 @@ def leaderboard_root() -> Path:
     return Path(__file__).resolve().parent.parent / "leaderboard"
 
 
-def validate(run_dir: str | Path, suite: str = "occlusion") -> dict[str, Any]:
+def board_episodes(root: Path | None = None, episodes: int | None = None) -> int:
+    """Episodes per task of a board: the official one's 50, or what its ``board.json`` says.
+
+    A board other than the official one (an experiment's) may be made with another
+    count (``episodes``); it is recorded at the first ``add`` and holds from then on.
+    """
+    root = root or leaderboard_root()
+    path = root / BOARD_FILE
+    if path.is_file():
+        fixed = int(json.loads(path.read_text())["episodes"])
+        if episodes is not None and episodes != fixed:
+            raise SubmissionError(f"{root} is a board of {fixed} episodes per task, not {episodes}")
+        return fixed
+    if episodes is not None and episodes != PROTOCOL_EPISODES:
+        if root.resolve() == leaderboard_root().resolve():
+            raise SubmissionError(f"the official board's protocol is {PROTOCOL_EPISODES} episodes")
+        root.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"episodes": episodes}) + "\n")
+        return episodes
+    return PROTOCOL_EPISODES
+
+
+def validate(
+    run_dir: str | Path, suite: str = "occlusion", episodes: int = PROTOCOL_EPISODES
+) -> dict[str, Any]:
     """The run's summary if it may enter the leaderboard; SubmissionError otherwise."""
     run_dir = Path(run_dir)
     try:
@@ -46,10 +71,9 @@ def validate(run_dir: str | Path, suite: str = "occlusion") -> dict[str, Any]:
         )
     manifest = summary["manifest"]
     protocol = manifest.get("protocol", {})
-    if settings["episodes"] != PROTOCOL_EPISODES:
+    if settings["episodes"] != episodes:
         raise SubmissionError(
-            f"{run_dir}: {settings['episodes']} episodes per task; "
-            f"the protocol is {PROTOCOL_EPISODES}"
+            f"{run_dir}: {settings['episodes']} episodes per task; the protocol is {episodes}"
         )
     if protocol.get("warmup_steps") != WARMUP_STEPS:
         raise SubmissionError(
@@ -70,8 +94,8 @@ def validate(run_dir: str | Path, suite: str = "occlusion") -> dict[str, Any]:
                 f"the suite's is {info.max_steps}"
             )
         done = {r.episode for r in records if r.task == task}
-        if done != set(range(PROTOCOL_EPISODES)):
-            missing = sorted(set(range(PROTOCOL_EPISODES)) - done)
+        if done != set(range(episodes)):
+            missing = sorted(set(range(episodes)) - done)
             raise SubmissionError(
                 f"{run_dir}: {task} is incomplete: episodes {missing[:5]}... missing; "
                 f"finish it with `occbench score ... --resume --out {run_dir}`"
@@ -79,10 +103,15 @@ def validate(run_dir: str | Path, suite: str = "occlusion") -> dict[str, Any]:
     return summary
 
 
-def add(run_dir: str | Path, name: str | None = None, root: Path | None = None) -> Path:
-    """Validate a run and store its summary as a submission."""
-    summary = validate(run_dir)
+def add(
+    run_dir: str | Path,
+    name: str | None = None,
+    root: Path | None = None,
+    episodes: int | None = None,
+) -> Path:
+    """Validate a run and store its summary as a submission (``episodes``: see board_episodes)."""
     root = root or leaderboard_root()
+    summary = validate(run_dir, episodes=board_episodes(root, episodes))
     sub = root / "submissions"
     sub.mkdir(parents=True, exist_ok=True)
     label = name or summary["policy"]
@@ -104,12 +133,14 @@ def _cell(task: dict[str, Any]) -> str:
     return f"{100 * task['success_rate']:.1f} [{100 * lo:.0f}-{100 * hi:.0f}]"
 
 
-def markdown(subs: list[dict[str, Any]], tasks: list[str]) -> str:
+def markdown(
+    subs: list[dict[str, Any]], tasks: list[str], episodes: int = PROTOCOL_EPISODES
+) -> str:
     """The leaderboard table in Markdown, with each row's manifest below it."""
     lines = [
         "# occbench leaderboard: occlusion suite",
         "",
-        f"Success rate (%) over {PROTOCOL_EPISODES} fixed init states per task, with 95% Wilson "
+        f"Success rate (%) over {episodes} fixed init states per task, with 95% Wilson "
         "intervals. Built by `occbench leaderboard build`; add a run with "
         "`occbench leaderboard add RUN_DIR`.",
         "",
@@ -129,7 +160,9 @@ def markdown(subs: list[dict[str, Any]], tasks: list[str]) -> str:
     return "\n".join(lines)
 
 
-def html_page(subs: list[dict[str, Any]], tasks: list[str]) -> str:
+def html_page(
+    subs: list[dict[str, Any]], tasks: list[str], episodes: int = PROTOCOL_EPISODES
+) -> str:
     """The same table as a standalone HTML page."""
     esc = html.escape
     head = "".join(f"<th>{esc(t)}</th>" for t in tasks)
@@ -149,7 +182,7 @@ def html_page(subs: list[dict[str, Any]], tasks: list[str]) -> str:
         "td:first-child{text-align:left}"
         "pre{text-align:left;font-size:11px}</style></head><body>"
         "<h1>occbench leaderboard: occlusion suite</h1>"
-        f"<p>Success rate (%) over {PROTOCOL_EPISODES} "
+        f"<p>Success rate (%) over {episodes} "
         "fixed init states per task, 95% Wilson intervals in brackets.</p>"
         f"<table><tr><th>Policy</th>{head}<th>Avg.</th></tr>{''.join(rows)}</table></body></html>\n"
     )
@@ -161,6 +194,7 @@ def build(root: Path | None = None, suite: str = "occlusion") -> tuple[Path, Pat
     tasks = list(catalog.task_files(suite))
     subs = submissions(root)
     md, page = root / "README.md", root / "index.html"
-    md.write_text(markdown(subs, tasks) + "\n")
-    page.write_text(html_page(subs, tasks))
+    episodes = board_episodes(root)
+    md.write_text(markdown(subs, tasks, episodes) + "\n")
+    page.write_text(html_page(subs, tasks, episodes))
     return md, page
