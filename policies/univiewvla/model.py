@@ -66,7 +66,7 @@ class UniviewVLAConfig:
     n_layers: int = 8
     n_heads: int = 8
     mlp_ratio: int = 4
-    max_len: int = 4096
+    max_len: int = 5120
     dropout: float = 0.0
     view_inputs: str = "univiewvla"
     side_view: str = "ring_120"
