@@ -10,7 +10,7 @@ from __future__ import annotations
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import mujoco
@@ -47,10 +47,21 @@ class EpisodeRecord:
     error: str | None = None
     clipped_actions: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    """Keys the policy adds (its ``episode_extra()``), written at the top level of the line."""
 
     def as_json(self) -> dict[str, Any]:
-        """The record as a JSON object."""
-        return asdict(self)
+        """The record as a JSON object; the policy's own keys (``extra``) sit at the top level."""
+        d = asdict(self)
+        extra = d.pop("extra")
+        return {**d, **{k: v for k, v in extra.items() if k not in d}}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> EpisodeRecord:
+        """Back from ``as_json`` (keys that are not fields return to ``extra``)."""
+        names = {f.name for f in fields(cls)} - {"extra"}
+        extra = dict(data.get("extra", {}))
+        extra.update({k: v for k, v in data.items() if k not in names and k != "extra"})
+        return cls(**{k: v for k, v in data.items() if k in names}, extra=extra)
 
 
 class StepTimeout(Exception):

@@ -89,7 +89,7 @@ def read_records(out: Path) -> list[EpisodeRecord]:
     if path.is_file():
         for line in path.read_text().splitlines():
             try:
-                records.append(EpisodeRecord(**json.loads(line)))
+                records.append(EpisodeRecord.from_json(json.loads(line)))
             except (json.JSONDecodeError, TypeError):
                 continue
     return records

@@ -221,3 +221,14 @@ def test_scoring_the_three_policies(checkpoints, tmp_path):
             assert record.extra["aux_tokens_per_view"] == 16
         else:
             assert record.extra == {}
+
+
+def test_policy_keys_sit_at_the_top_of_the_episode_line():
+    from occbench.episode import EpisodeRecord
+
+    rec = EpisodeRecord(
+        "t", 0, 0, 0, False, 5, 0.1, {}, extra={"views": [], "aux_tokens_per_view": 16}
+    )
+    line = rec.as_json()
+    assert line["aux_tokens_per_view"] == 16 and "extra" not in line
+    assert EpisodeRecord.from_json(line) == rec

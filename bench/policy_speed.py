@@ -1,0 +1,106 @@
+"""UniviewVLA family speed on the CPU: compact against full views, and policy steps/s.
+
+    .venv/bin/python bench/policy_speed.py --checkpoints out/experiment/ckpt \\
+        --dataset out/experiment/ring/scene2_bowl [--repeats 5] [--threads 1]
+
+1. Per-view generation latency of one trained UniviewVLA model: the 16 compact
+   (MITC) tokens of a view against its full 625 tokens (``predict_view``), same model,
+   same context, interleaved, medians (the paper: 6-7 s -> 0.2-0.3 s; goal >= 20x).
+2. Aux-token budget per step for the five LIBERO ring views (3125 -> 80).
+3. Policy steps/s (``act`` per env step: planning every ``execute`` steps, view
+   selection every 30) for two_camera, three_camera and univiewvla (auto and full),
+   on real frames of a dataset episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import occbench  # noqa: F401  (GL backend before mujoco)
+
+
+def _frames(dataset: Path, cameras: list[str], steps: int) -> list[dict[str, np.ndarray]]:
+    from occbench.policies.univiewvla.data import load_episodes
+
+    (ep, *_) = load_episodes([dataset], cameras, progress=False)
+    return [{c: ep.frames[c][min(t, len(ep) - 1)] for c in cameras} for t in range(steps)]
+
+
+def bench_views(ckpt: Path, frames: list[dict], repeats: int) -> dict[str, float]:
+    from occbench.policies.registry import build
+
+    policy, _ = build("univiewvla", {"checkpoint": str(ckpt)})
+    model = policy.model
+    policy.reset(_context())
+    ctx = policy.context(frames[0])
+    view = model.config.aux_views[0]
+    compact, full = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.predict_view(ctx, view, full=False)
+        compact.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        model.predict_view(ctx, view, full=True)
+        full.append(time.perf_counter() - t0)
+    n_views = len(model.config.aux_views)
+    return {
+        "view_latency_compact_s": float(np.median(compact)),
+        "view_latency_full_s": float(np.median(full)),
+        "speedup_compact_vs_full": float(np.median(full) / np.median(compact)),
+        "aux_tokens_per_step_full": n_views * model.config.grid**2,
+        "aux_tokens_per_step_compact": n_views * model.config.compact_k,
+    }
+
+
+def _context():
+    from occbench import catalog
+    from occbench.policies.base import TaskContext
+
+    return TaskContext("scene2_bowl", catalog.load("scene2_bowl"))
+
+
+def bench_policy(name: str, args: dict, frames: list[dict]) -> float:
+    from occbench.policies.registry import build
+
+    policy, _ = build(name, args)
+    policy.reset(_context())
+    policy.act(frames[0])  # first plan (and selection round) outside the clock: warm caches
+    policy.reset(_context())
+    t0 = time.perf_counter()
+    for obs in frames:
+        policy.act({c: obs[c] for c in policy.needs.cameras})
+    return len(frames) / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--checkpoints", type=Path, default=Path("out/experiment/ckpt"))
+    parser.add_argument("--dataset", type=Path, default=Path("out/experiment/ring/scene2_bowl"))
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=90, help="policy steps per policy timed")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    frames = _frames(args.dataset, ["agentview", "wrist", "ring_120"], args.steps)
+    uv = args.checkpoints / "univiewvla"
+    result: dict[str, object] = {"threads": args.threads, "steps": args.steps}
+    result.update(bench_views(uv, frames, args.repeats))
+    rates = {}
+    for name in ("two_camera", "three_camera"):
+        rates[name] = bench_policy(name, {"checkpoint": str(args.checkpoints / name)}, frames)
+    rates["univiewvla"] = bench_policy("univiewvla", {"checkpoint": str(uv)}, frames)
+    rates["univiewvla_full"] = bench_policy(
+        "univiewvla", {"checkpoint": str(uv), "views": "full"}, frames[:30]
+    )
+    result["policy_steps_per_s"] = rates
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
