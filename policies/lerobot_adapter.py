@@ -42,7 +42,8 @@ def task_cameras() -> tuple[str, ...]:
 
 def provided_keys() -> tuple[str, ...]:
     """The LeRobot feature names occbench can fill, in the order it lists them."""
-    return (*(IMAGE_PREFIX + c for c in task_cameras()), *VECTOR_SOURCES)
+    ring = (IMAGE_PREFIX + "ring_<degrees>", IMAGE_PREFIX + "overhead")
+    return (*(IMAGE_PREFIX + c for c in task_cameras()), *ring, *VECTOR_SOURCES)
 
 
 def observation_sources(keys: list[str], where: Path) -> dict[str, str]:
@@ -50,11 +51,13 @@ def observation_sources(keys: list[str], where: Path) -> dict[str, str]:
 
     Raises PolicyError naming every key occbench cannot fill.
     """
+    from occbench.scene.ring import named
+
     cameras = set(task_cameras())
     sources, missing = {}, []
     for key in keys:
         camera = key.removeprefix(IMAGE_PREFIX) if key.startswith(IMAGE_PREFIX) else None
-        if camera in cameras:
+        if camera in cameras or (camera and named((camera,))):  # ring cameras are added on demand
             sources[key] = camera
         elif key in VECTOR_SOURCES:
             sources[key] = VECTOR_SOURCES[key]

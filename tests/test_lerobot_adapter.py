@@ -131,6 +131,7 @@ def test_score_runs_the_saved_policy_on_the_task(act_dir, tmp_path, monkeypatch)
             ),
             "the policy needs inputs occbench tasks cannot provide: observation.images.top "
             "(occbench provides observation.images.agentview, observation.images.wrist, "
+            "observation.images.ring_<degrees>, observation.images.overhead, "
             "observation.state, observation.sim_state)",
         ),
         (
