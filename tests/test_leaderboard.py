@@ -13,11 +13,11 @@ from occbench.scoring import write_outputs
 TASKS = tuple(catalog.task_files("occlusion"))
 
 
-def fake_run(path, *, wins=25, drop=None, tamper=None):
+def fake_run(path, *, wins=25, drop=None, tamper=None, episodes=50):
     """A run folder as `occbench score` writes it, with made-up outcomes."""
     path.mkdir()
     settings = RunSettings(
-        policy="fake", tasks=TASKS, episodes=50, max_steps=resolve_max_steps(TASKS)
+        policy="fake", tasks=TASKS, episodes=episodes, max_steps=resolve_max_steps(TASKS)
     )
     info = manifest(settings)
     if tamper:
@@ -25,7 +25,7 @@ def fake_run(path, *, wins=25, drop=None, tamper=None):
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
     records = []
     for task in TASKS:
-        for i in range(50):
+        for i in range(episodes):
             if drop == (task, i):
                 continue
             r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {})
@@ -69,3 +69,20 @@ def test_incomplete_run_is_refused(tmp_path):
 def test_not_a_run_is_refused(tmp_path):
     with pytest.raises(leaderboard.SubmissionError, match="not a finished occbench run"):
         leaderboard.validate(tmp_path)
+
+
+def test_an_experiment_board_keeps_its_own_episode_count(tmp_path):
+    root = tmp_path / "board"
+    leaderboard.add(fake_run(tmp_path / "a", wins=2, episodes=5), root=root, episodes=5)
+    assert json.loads((root / "board.json").read_text()) == {"episodes": 5}
+    with pytest.raises(leaderboard.SubmissionError, match="a board of 5 episodes per task, not 50"):
+        leaderboard.add(fake_run(tmp_path / "b"), root=root, episodes=50)
+    with pytest.raises(
+        leaderboard.SubmissionError, match="50 episodes per task; the protocol is 5"
+    ):
+        leaderboard.add(fake_run(tmp_path / "c"), root=root)
+    md, _ = leaderboard.build(root)
+    assert "over 5 fixed init states per task" in md.read_text()
+    assert "| fake | 40.0 [" in md.read_text()
+    with pytest.raises(leaderboard.SubmissionError, match="official board's protocol is 50"):
+        leaderboard.board_episodes(leaderboard.leaderboard_root(), 5)
