@@ -41,6 +41,7 @@ test-slow: system-deps setup
 
 bench: system-deps setup
 	$(BIN)/python bench/env_speed.py
+	$(BIN)/python bench/replay_speed.py
 
 lint: setup
 	$(BIN)/ruff check occbench collectors policies tests bench
