@@ -54,3 +54,15 @@ def test_missing_files_raise(tmp_path):
     (tmp_path / "model.safetensors").write_bytes(b"")
     with pytest.raises(CheckpointError, match="not a readable safetensors file"):
         load_checkpoint(tmp_path)
+
+
+def test_a_univiewvla_checkpoint_without_the_saliency_head_says_so(tmp_path):
+    from safetensors.torch import load_file, save_file
+
+    save_checkpoint(tmp_path, _model())
+    state = load_file(str(tmp_path / "model.safetensors"))
+    assert state["spatial.weight"].shape == (25, 64) and state["saliency.weight"].shape == (25, 64)
+    old = {k: v for k, v in state.items() if not k.startswith(("spatial.", "saliency."))}
+    save_file(old, str(tmp_path / "model.safetensors"))
+    with pytest.raises(CheckpointError, match="saved before compact views"):
+        load_checkpoint(tmp_path)

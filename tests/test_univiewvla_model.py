@@ -6,6 +6,7 @@ from occbench.policies.univiewvla.compression import compress
 from occbench.policies.univiewvla.errors import ViewError
 from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
 from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
+from occbench.policies.univiewvla.saliency import top_positions
 from occbench.policies.univiewvla.sequence import IGNORE, ActionExample, Context, WorldExample
 from occbench.policies.univiewvla.vocab import Vocabulary
 
@@ -43,7 +44,9 @@ def test_sequence_layout_of_both_stages():
     v, lay = model.vocab, model.layout
     ctx = _context(0)
     target = torch.arange(25) % CODES
-    ids, start = lay.world(WorldExample(ctx, "ring_060", target))
+    row = lay.world(WorldExample(ctx, "ring_060", target))
+    ids, start = row.ids, row.start
+    assert row.spatial is None and row.positions is None and row.saliency_at == -1
     words = v.encode_text("predict 60deg view and put the black bowl on the left plate")
     assert ids[: 2 + len(words)] == [v.bos, *words, v.special("<sep>")]
     p = 2 + len(words)
@@ -56,25 +59,35 @@ def test_sequence_layout_of_both_stages():
 
     comp = compress(ctx.frames["agentview"][1], target, torch.randn(CODES, 4), k=K)
     fast_ids = [3, 1, 4]
-    ids2, start2 = lay.action(ActionExample(ctx, fast_ids, "ring_060", comp))
+    row2 = lay.action(ActionExample(ctx, fast_ids, "ring_060", comp))
+    ids2, start2 = row2.ids, row2.start
     assert ids2[:start2] == ids[:start]
-    pairs = ids2[start2 : start2 + 2 * K]
-    assert v.unshift(torch.tensor(pairs[0::2]), "pos").tolist() == comp.positions.tolist()
-    assert v.unshift(torch.tensor(pairs[1::2]), "vq").tolist() == comp.codes.tolist()
-    assert ids2[start2 + 2 * K :] == [v.special("<act>"), *v.act(torch.tensor(fast_ids)).tolist(),
-                                      v.eos]  # fmt: skip
-    batch = lay.collate([(ids, start), (ids2, start2)])
+    # <view> c_j1 .. c_jK <act> a.. <eos>: K code tokens, no position tokens
+    assert v.unshift(torch.tensor(ids2[start2 : start2 + K]), "vq").tolist() == comp.codes.tolist()
+    assert ids2[start2 + K :] == [v.special("<act>"), *v.act(torch.tensor(fast_ids)).tolist(),
+                                  v.eos]  # fmt: skip
+    assert len(ids2) == start2 + K + 1 + len(fast_ids) + 1
+    # <view> carries j1, code s carries j(s+1), the last code and the rest none
+    pos = comp.positions.tolist()
+    assert len(row2.spatial) == len(ids2)
+    assert row2.spatial[start2 - 1 : start2 + K - 1] == pos
+    assert set(row2.spatial[: start2 - 1]) == {-1} and set(row2.spatial[start2 + K - 1 :]) == {-1}
+    assert row2.positions == pos and row2.saliency_at == start2 - 2
+    batch = lay.collate([row, row2])
     assert batch.ids.shape == (2, len(ids))
     assert (batch.labels[1, len(ids2) :] == IGNORE).all() and (batch.ids[1, len(ids2) :] == 0).all()
     assert batch.labels[0, start - 1] == IGNORE and batch.labels[0, start] == ids[start]
+    assert (batch.spatial[0] == -1).all() and batch.spatial[1, : len(ids2)].tolist() == row2.spatial
+    assert batch.saliency_at.tolist() == [-1, start2 - 2]
+    assert batch.saliency[0].sum() == 0 and batch.saliency[1].nonzero()[:, 0].tolist() == pos
 
 
 def test_baselines_differ_only_in_inputs():
     two, three = _model("two_camera"), _model("three_camera")
     ctx = _context(1)
     ex = ActionExample(ctx, [5, 6])
-    ids2, s2 = two.layout.action(ex)
-    ids3, s3 = three.layout.action(ex)
+    (ids2, s2), (ids3, s3) = ((m.layout.action(ex).ids, m.layout.action(ex).start)
+                              for m in (two, three))  # fmt: skip
     img = two.vocab.special("<img>")
     assert ids2.count(img) == 4 and ids3.count(img) == 6
     assert ids2[s2 - 1] == two.vocab.special("<act>") and len(ids3) - len(ids2) == 2 * 26
@@ -83,6 +96,11 @@ def test_baselines_differ_only_in_inputs():
         two.action_batch([ActionExample(ctx, [5], "ring_060", None)])
     pred = two.act(ctx)
     assert pred.view is None and pred.compact is None and pred.chunk.shape == (10, 7)
+    # only univiewvla has the spatial embedding and saliency head: baseline keys unchanged
+    extra = {"spatial.weight", "saliency.weight", "saliency.bias"}
+    keys = set(_model().transformer.state_dict())
+    assert extra <= keys and set(two.transformer.state_dict()) == keys - extra
+    assert set(three.transformer.state_dict()) == keys - extra
 
 
 def test_generation_follows_the_grammar_untrained():
@@ -91,11 +109,16 @@ def test_generation_follows_the_grammar_untrained():
     view = model.predict_view(ctx, "overhead")
     pos = view.positions.tolist()
     assert len(pos) == K and pos == sorted(set(pos)) and 0 <= pos[0] and pos[-1] < 25
+    assert pos == top_positions(model.saliency(ctx, "overhead")[None], K)[0].tolist()
     assert ((view.codes >= 0) & (view.codes < CODES)).all()
+    assert view.generation.tokens.shape == (1, K)  # K generated tokens, no position tokens
+    start, stop = model.vocab.block("vq")
+    assert ((view.generation.tokens >= start) & (view.generation.tokens < stop)).all()
     full = model.predict_view(ctx, "overhead", full=True)
     assert full.codes.shape == (25,) and full.generation.tokens[0, 25] == model.vocab.eos
     preds = model.action_distributions(ctx, list(VIEWS))
     for p in preds.values():
+        assert p.compact.codes.shape == (K,) and p.compact.positions.shape == (K,)
         assert 1 <= len(p.action_ids) <= model.config.max_action_tokens
         assert p.probs.shape == (len(p.action_ids), model.fast.vocab_size)
         assert 0.0 < p.entropy <= np.log(model.fast.vocab_size) + 1e-6
@@ -136,3 +159,53 @@ def test_tiny_model_overfits_and_reproduces_its_targets():
         assert np.array_equal(pred.chunk, fast.decode(ids))
         assert pred.entropy < 0.5
         assert model.predict_view(ctx, view, full=True).codes.tolist() == nxt.tolist()
+
+
+def test_compact_grammar_is_k_codes_then_actions():
+    model = _model(seed=4)
+    v, grammar = model.vocab, model.layout.view_constraint(full=False)
+    assert grammar.view_len == K and grammar.action_start == K + 1
+    assert grammar.max_len == K + 1 + model.config.max_action_tokens + 1
+    tokens = torch.zeros(2, 0, dtype=torch.long)
+    vq, act = v.block("vq"), v.block("act")
+    for step in range(K):
+        allowed = grammar(step, tokens).nonzero()[:, 1].unique().tolist()
+        assert allowed == list(range(*vq))
+    assert grammar(K, tokens).nonzero()[:, 1].unique().tolist() == [v.special("<act>")]
+    assert grammar(K + 1, tokens).nonzero()[:, 1].unique().tolist() == list(range(*act))
+    assert v.eos in grammar(K + 2, tokens).nonzero()[:, 1].tolist()
+    gen = model.action_distributions(_context(5), ["ring_060"])["ring_060"]
+    assert gen.compact.codes.shape == (K,) and len(gen.action_ids) >= 1
+
+
+def test_generation_uses_the_saliency_heads_top_k_as_spatial_inputs():
+    model = _model(seed=5).eval()
+    chosen = [3, 7, 11, 20]
+    with torch.no_grad():
+        model.transformer.saliency.weight.zero_()
+        model.transformer.saliency.bias.fill_(-1.0)
+        model.transformer.saliency.bias[chosen[::-1]] = torch.tensor([4.0, 3.0, 2.0, 1.0])
+        model.transformer.spatial.weight.mul_(100.0)  # positions matter to the codes
+    ctx = _context(6)
+    view = model.predict_view(ctx, "ring_060")
+    assert view.positions.tolist() == chosen
+    # the generated codes' logits are those of one forward over <view> c1..cK with
+    # spatial ids j1..jK on <view>, c1..c(K-1)
+    prompt = model.layout.view_prompt(ctx, "ring_060")
+    seq = torch.tensor([prompt + model.vocab.vq(view.codes).tolist()])
+    spatial = torch.full_like(seq, -1)
+    spatial[0, len(prompt) - 1 : len(prompt) - 1 + K] = torch.tensor(chosen)
+    with torch.no_grad():
+        logits, _ = model.transformer(seq, spatial=spatial)
+    expected = logits[0, len(prompt) - 1 : len(prompt) - 1 + K]
+    got = view.generation.logits[0]
+    start, stop = model.vocab.block("vq")
+    torch.testing.assert_close(got[:, start:stop], expected[:, start:stop], atol=1e-4, rtol=1e-4)
+    assert (got[:, :start] == float("-inf")).all() and (got[:, stop:] == float("-inf")).all()
+    # without the spatial ids the codes' logits differ: they do condition on the positions
+    with torch.no_grad():
+        plain, _ = model.transformer(seq)
+    assert not torch.allclose(plain[0, len(prompt) - 1 : len(prompt) - 1 + K], expected)
+    # a batched round lets each view pick its own positions
+    preds = model.action_distributions(ctx, list(VIEWS))
+    assert all(p.compact.positions.tolist() == chosen for p in preds.values())

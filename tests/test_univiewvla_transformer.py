@@ -80,3 +80,61 @@ def test_constraint_eos_and_sampling(model):
 def test_too_long_raises(model):
     with pytest.raises(UniviewVLAError, match="max_len=256"):
         model(torch.zeros(1, 257, dtype=torch.long))
+
+
+@pytest.fixture(scope="module")
+def spatial_model() -> CausalTransformer:
+    torch.manual_seed(0)
+    cfg = TransformerConfig(vocab_size=97, max_len=256, n_spatial=25)
+    return CausalTransformer(cfg).eval()
+
+
+def _spatial_ids(shape, seed):
+    g = torch.Generator().manual_seed(seed)
+    ids = torch.randint(-1, 25, shape, generator=g)
+    return ids.masked_fill(torch.rand(shape, generator=g) < 0.5, -1)
+
+
+def test_cached_logits_equal_full_forward_with_spatial_inputs(spatial_model):
+    ids = torch.randint(0, 97, (3, 50), generator=torch.Generator().manual_seed(4))
+    spatial = _spatial_ids((3, 50), 5)
+    at = torch.tensor([10, 29, 0])
+    with torch.no_grad():
+        full, _, sal = spatial_model(ids, spatial=spatial, saliency_at=at)
+        plain, _ = spatial_model(ids)
+        parts, cache = [], None
+        for lo, hi in ((0, 30), *((i, i + 1) for i in range(30, 50))):
+            logits, cache = spatial_model(ids[:, lo:hi], cache, spatial=spatial[:, lo:hi])
+            parts.append(logits)
+        _, _, sal_prefix = spatial_model(ids[:, :30], spatial=spatial[:, :30], saliency_at=at)
+    torch.testing.assert_close(torch.cat(parts, dim=1), full, atol=1e-5, rtol=1e-5)
+    assert not torch.allclose(plain, full)  # the spatial ids reach the logits
+    assert sal.shape == (3, 25)
+    torch.testing.assert_close(sal_prefix, sal, atol=1e-5, rtol=1e-5)  # causal: index < 30
+    # all -1 spatial ids are exactly no spatial input
+    with torch.no_grad():
+        none, _ = spatial_model(ids, spatial=torch.full_like(ids, -1))
+    assert torch.equal(none, plain)
+
+
+def test_generation_with_a_prefilled_cache_and_spatial_ids(spatial_model):
+    prompt = torch.randint(0, 97, (2, 12), generator=torch.Generator().manual_seed(6))
+    spatial = _spatial_ids((2, 12 + 8), 7)
+    with torch.no_grad():
+        _, cache = spatial_model(prompt[:, :-1], spatial=spatial[:, :11])
+    gen = generate(spatial_model, prompt[:, -1:], 8, cache=cache, spatial=spatial[:, 11:])
+    seq = torch.cat([prompt, gen.tokens], dim=1)
+    with torch.no_grad():
+        full, _ = spatial_model(seq, spatial=spatial)
+    expected = full[:, 11:-1]
+    torch.testing.assert_close(gen.logits, expected, atol=1e-5, rtol=1e-5)
+    assert torch.equal(gen.tokens, expected.argmax(-1))
+    with pytest.raises(UniviewVLAError, match="spatial ids must be"):
+        generate(spatial_model, prompt, 8, spatial=spatial[:, :15])
+
+
+def test_spatial_inputs_need_a_spatial_model(model):
+    ids = torch.zeros(1, 4, dtype=torch.long)
+    assert not hasattr(model, "spatial") and not hasattr(model, "saliency")
+    with pytest.raises(UniviewVLAError, match="n_spatial=0"):
+        model(ids, spatial=torch.zeros_like(ids))

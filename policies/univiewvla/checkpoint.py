@@ -28,6 +28,7 @@ from occbench.policies.univiewvla.vocab import Vocabulary
 from occbench.policies.univiewvla.vq import VQVAE, VQConfig
 
 FORMAT = 1
+_SPATIAL = {"spatial.weight", "saliency.weight", "saliency.bias"}
 
 
 @dataclass(frozen=True)
@@ -99,6 +100,12 @@ def _load_into(module: torch.nn.Module, path: Path, device: str) -> None:
     except (OSError, SafetensorError) as exc:
         raise CheckpointError(f"{path} is not a readable safetensors file: {exc}") from exc
     missing, unexpected = module.load_state_dict(state, strict=False)
+    if missing and not unexpected and set(missing) <= _SPATIAL:
+        raise CheckpointError(
+            f"{path} has no spatial embedding or saliency head: it was saved before compact "
+            "views took their positions from the saliency head; train its world and action "
+            "stages again"
+        )
     if missing or unexpected:
         raise CheckpointError(
             f"{path} does not match the config: missing {sorted(missing)[:5]}, "

@@ -5,6 +5,11 @@ token layouts are in ``sequence``. The three policy families differ only in
 ``view_inputs``: ``two_camera`` (agentview + wrist), ``three_camera`` (plus a physical
 side view) and ``univiewvla`` (agentview + wrist, plus a generated auxiliary view whose
 compact MITC tokens precede the action tokens). All three train both stages.
+
+A compact view is ``K`` generated tokens: the saliency head picks its ``K`` positions
+from the prefix (prefilled without ``<view>``), then ``<view>`` and each code are fed
+with the spatial embedding of the next code's position (``sequence``, ``saliency``).
+Only ``univiewvla`` models have the spatial embedding and saliency head.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from torch import nn
 from occbench.policies.univiewvla.compression import CompactTokens
 from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
 from occbench.policies.univiewvla.fast import FASTTokenizer
+from occbench.policies.univiewvla.saliency import saliency_loss, top_positions
 from occbench.policies.univiewvla.selection import mean_entropy
 from occbench.policies.univiewvla.sequence import (
     IGNORE,
@@ -34,6 +40,7 @@ from occbench.policies.univiewvla.sequence import (
 from occbench.policies.univiewvla.transformer import (
     CausalTransformer,
     Generation,
+    KVCache,
     TransformerConfig,
     generate,
 )
@@ -117,8 +124,9 @@ class ViewPrediction:
     Attributes:
         view: the camera.
         codes: ``(K,)`` compact codes, or ``(grid**2,)`` full codes.
-        positions: ``(K,)`` spatial indices of compact codes; ``arange(grid**2)`` when full.
-        generation: the raw generation (tokens, logits, cache).
+        positions: ``(K,)`` spatial indices of compact codes (the saliency head's top K,
+            ascending); ``arange(grid**2)`` when full.
+        generation: the raw generation (tokens, logits, cache) after ``<view>``.
     """
 
     view: str
@@ -171,6 +179,7 @@ class UniviewVLA(nn.Module):
                 mlp_ratio=config.mlp_ratio,
                 max_len=config.max_len,
                 dropout=config.dropout,
+                n_spatial=config.grid**2 if config.generated_aux else 0,
             )
         )
         self.layout = SequenceLayout(
@@ -180,15 +189,31 @@ class UniviewVLA(nn.Module):
     # -- training -------------------------------------------------------------------------
 
     def loss(self, batch: Batch, transformer: nn.Module | None = None) -> torch.Tensor:
-        """Mean next-token cross-entropy over the target tokens of ``batch``.
+        """Mean next-token cross-entropy over the target tokens of ``batch``, plus (for
+        ``univiewvla``) the saliency loss over its rows with a compact view.
 
         ``transformer``: run this wrapper of the model's transformer instead (torch's
-        ``DistributedDataParallel`` around it, in multi-process training).
+        ``DistributedDataParallel`` around it, in multi-process training). A
+        ``univiewvla`` forward always runs the spatial embedding and saliency head (with
+        ``-1`` ids where a batch has none) so every parameter is in every step's graph.
         """
-        logits, _ = (transformer or self.transformer)(batch.ids)
+        net = transformer or self.transformer
+        if not self.config.generated_aux:
+            logits, _ = net(batch.ids)
+            return self._token_loss(logits, batch.labels)
+        b, length = batch.ids.shape
+        none = torch.full((b,), -1, dtype=torch.long, device=batch.ids.device)
+        spatial = batch.spatial if batch.spatial is not None else none[:, None].expand(b, length)
+        at = batch.saliency_at if batch.saliency_at is not None else none
+        logits, _, positions = net(batch.ids, spatial=spatial, saliency_at=at)
+        targets = batch.saliency if batch.saliency is not None else torch.zeros_like(positions)
+        return self._token_loss(logits, batch.labels) + saliency_loss(positions, targets, at >= 0)
+
+    @staticmethod
+    def _token_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
         return F.cross_entropy(
             logits[:, :-1].reshape(-1, logits.shape[-1]),
-            batch.labels[:, 1:].reshape(-1),
+            labels[:, 1:].reshape(-1),
             ignore_index=IGNORE,
         )
 
@@ -219,12 +244,15 @@ class UniviewVLA(nn.Module):
 
     @torch.inference_mode()
     def predict_view(self, context: Context, view: str, full: bool = False) -> ViewPrediction:
-        """Generate ``view`` at ``t+1``: 16 compact tokens, or (``full``) all ``grid**2`` tokens."""
+        """Generate ``view`` at ``t+1``: ``K`` compact tokens (at the saliency head's top-K
+        positions), or (``full``) all ``grid**2`` tokens and ``<eos>``."""
         self._check_view(view)
         grammar = self.layout.view_constraint(full=full, then_actions=not full)
         steps = grammar.view_len + (1 if full else 0)
-        gen = self._generate([self.layout.view_prompt(context, view)], grammar, steps)
-        codes, positions = self._view_tokens(gen.tokens[0], full)
+        gen, chosen = self._generate([self.layout.view_prompt(context, view)], grammar, steps)
+        codes, positions = self._view_tokens(
+            gen.tokens[0], full, None if chosen is None else chosen[0]
+        )
         return ViewPrediction(view=view, codes=codes, positions=positions, generation=gen)
 
     @torch.inference_mode()
@@ -251,6 +279,15 @@ class UniviewVLA(nn.Module):
         }
 
     @torch.inference_mode()
+    def saliency(self, context: Context, view: str) -> torch.Tensor:
+        """``(grid**2,)`` the saliency head's position logits for ``view`` (compact mode)."""
+        if not self.config.generated_aux:
+            raise ViewError(f"{self.config.view_inputs} has no generated view")
+        self._check_view(view)
+        _, _, logits = self._prefill(self._ids([self.layout.prefix(context, view)]))
+        return logits[0]
+
+    @torch.inference_mode()
     def act(
         self, context: Context, view: str | None = None, full: bool = False
     ) -> ActionPrediction:
@@ -275,28 +312,62 @@ class UniviewVLA(nn.Module):
         self._check_view(view)
         return self.layout.view_prompt(context, view)
 
-    def _generate(self, prompts: list[list[int]], grammar: ViewGrammar, steps: int) -> Generation:
+    def _ids(self, prompts: list[list[int]]) -> torch.Tensor:
         device = self.transformer.embed.weight.device
-        ids = torch.tensor(prompts, dtype=torch.long, device=device)
+        return torch.tensor(prompts, dtype=torch.long, device=device)
+
+    def _prefill(self, prefix: torch.Tensor) -> tuple[torch.Tensor, KVCache, torch.Tensor]:
+        """Prefill ``prefix`` (the prompt without ``<view>``) and read the saliency head
+        at its last token (in eval mode)."""
         was_training = self.training
         self.eval()
         try:
-            return generate(self.transformer, ids, steps, constraint=grammar,
-                            eos_id=self.vocab.eos, pad_id=self.vocab.pad)  # fmt: skip
+            at = torch.full((prefix.shape[0],), prefix.shape[1] - 1, device=prefix.device)
+            return self.transformer(prefix, last_only=True, saliency_at=at)
         finally:
             self.train(was_training)
 
-    def _view_tokens(self, tokens: torch.Tensor, full: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    def _generate(
+        self, prompts: list[list[int]], grammar: ViewGrammar, steps: int
+    ) -> tuple[Generation, torch.Tensor | None]:
+        """Generate after ``prompts`` (ending in ``<view>`` or ``<act>``); with a compact
+        view also the ``(B, K)`` positions the saliency head chose (else ``None``)."""
+        ids = self._ids(prompts)
+        kw = dict(constraint=grammar, eos_id=self.vocab.eos, pad_id=self.vocab.pad)
+        was_training = self.training
+        self.eval()
+        try:
+            if grammar.full is not False:
+                return generate(self.transformer, ids, steps, **kw), None
+            _, cache, logits = self._prefill(ids[:, :-1])
+            positions = top_positions(logits, self.config.compact_k)
+            # <view> carries j1, code s carries j(s+1), the last code and what follows none
+            spatial = torch.full((ids.shape[0], 1 + steps), -1, device=ids.device)
+            spatial[:, : positions.shape[1]] = positions
+            gen = generate(self.transformer, ids[:, -1:], steps, cache=cache, spatial=spatial,
+                           **kw)  # fmt: skip
+            return gen, positions
+        finally:
+            self.train(was_training)
+
+    def _view_tokens(
+        self, tokens: torch.Tensor, full: bool, positions: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         v = self.vocab
         if full:
             codes = v.unshift(tokens[: v.n_positions], "vq")
             return codes, torch.arange(v.n_positions)
-        pairs = tokens[: 2 * self.config.compact_k].reshape(-1, 2)
-        return v.unshift(pairs[:, 1], "vq"), v.unshift(pairs[:, 0], "pos")
+        codes = v.unshift(tokens[: self.config.compact_k].cpu(), "vq")
+        return codes, positions.cpu()
 
     def _prediction(
-        self, view: str | None, gen: Generation, row: int, grammar: ViewGrammar
+        self,
+        view: str | None,
+        generated: tuple[Generation, torch.Tensor | None],
+        row: int,
+        grammar: ViewGrammar,
     ) -> ActionPrediction:
+        gen, positions = generated
         tokens = gen.tokens[row].cpu()
         stop = int(gen.lengths[row])
         ended = stop <= tokens.shape[0] and int(tokens[stop - 1]) == self.vocab.eos
@@ -308,8 +379,9 @@ class UniviewVLA(nn.Module):
         probs = logits.softmax(-1)
         compact = None
         if view is not None:
-            codes, positions = self._view_tokens(tokens, grammar.full)
-            compact = CompactTokens(codes=codes, positions=positions)
+            chosen = None if positions is None else positions[row]
+            codes, where = self._view_tokens(tokens, grammar.full, chosen)
+            compact = CompactTokens(codes=codes, positions=where)
         return ActionPrediction(
             view=view,
             chunk=self.fast.decode(fast_ids, strict=False),

@@ -9,9 +9,14 @@ is predicted, else the bare instruction. Then:
 
 * Stage 1 (world):  ``<view> c(v, t+1)_1 .. c(v, t+1)_N <eos>``
 * Stage 2 (action), generated auxiliary view (``univiewvla``):
-  ``<view> (<pos_j1> c_j1) .. (<pos_jK> c_jK) <act> a_1 .. a_Na <eos>`` with the K MITC
-  tokens in ascending spatial order ``j1 < .. < jK``; with ``full=True`` the view block
-  is the N full tokens instead (latency comparison).
+  ``<view> c_j1 .. c_jK <act> a_1 .. a_Na <eos>``: the K MITC codes in ascending
+  spatial order ``j1 < .. < jK``, with no position tokens. Their positions travel as
+  spatial input ids (``Row.spatial``): the token before each code gets the spatial
+  embedding of that code's position (``<view>`` gets ``j1``, ``c_js`` gets ``j(s+1)``,
+  ``c_jK`` none), so the hidden state predicting ``c_js`` knows ``js``. The positions
+  themselves are the saliency head's targets, read at the last prefix token (just
+  before ``<view>``; see ``saliency``). With ``full=True`` the view block is the N full
+  tokens instead (latency comparison), without spatial ids or saliency target.
 * Stage 2 (action), no generated view (``two_camera``, ``three_camera``):
   ``<act> a_1 .. a_Na <eos>``.
 
@@ -29,6 +34,7 @@ import torch
 from occbench.policies.univiewvla.compression import CompactTokens
 from occbench.policies.univiewvla.errors import UniviewVLAError
 from occbench.policies.univiewvla.prompts import task_prompt
+from occbench.policies.univiewvla.saliency import saliency_targets
 from occbench.policies.univiewvla.vocab import Vocabulary
 
 IGNORE = -100
@@ -82,11 +88,52 @@ class ActionExample:
 
 
 @dataclass(frozen=True)
+class Row:
+    """One sequence before padding.
+
+    Attributes:
+        ids: the token ids.
+        start: index of the first target token.
+        spatial: per token, the grid position whose spatial embedding its input gets
+            (``-1``: none); ``None`` when no token gets one.
+        positions: the K positions the saliency head is trained to pick (compact
+            views only), read at ``saliency_at``; ``None`` without a target.
+        saliency_at: index of the last prefix token, just before ``<view>``
+            (``-1`` without a saliency target).
+    """
+
+    ids: list[int]
+    start: int
+    spatial: list[int] | None = None
+    positions: list[int] | None = None
+    saliency_at: int = -1
+
+
+@dataclass(frozen=True)
 class Batch:
-    """Right-padded sequences: ``ids`` and ``labels`` ``(B, L)``, ``labels`` -100 off-target."""
+    """Right-padded rows.
+
+    Attributes:
+        ids: ``(B, L)`` token ids (``<pad>`` after each row).
+        labels: ``(B, L)`` target ids, ``-100`` off-target.
+        spatial: ``(B, L)`` spatial input ids (``-1``: none), or ``None`` when no row has any.
+        saliency_at: ``(B,)`` index of each row's saliency hidden state (``-1``: none),
+            or ``None`` when no row has a saliency target.
+        saliency: ``(B, grid**2)`` multi-hot saliency targets (zeros where
+            ``saliency_at`` is ``-1``), or ``None`` with ``saliency_at``.
+    """
 
     ids: torch.Tensor
     labels: torch.Tensor
+    spatial: torch.Tensor | None = None
+    saliency_at: torch.Tensor | None = None
+    saliency: torch.Tensor | None = None
+
+    def to(self, device: torch.device | str) -> Batch:
+        """The batch with every tensor on ``device``."""
+        move = lambda t: None if t is None else t.to(device)  # noqa: E731
+        return Batch(*(move(t) for t in (self.ids, self.labels, self.spatial,
+                                         self.saliency_at, self.saliency)))  # fmt: skip
 
 
 class SequenceLayout:
@@ -139,47 +186,64 @@ class SequenceLayout:
 
     # -- training sequences -------------------------------------------------------------
 
-    def world(self, example: WorldExample) -> tuple[list[int], int]:
-        """Stage-1 ids and the index of their first target token."""
+    def world(self, example: WorldExample) -> Row:
+        """The Stage-1 row (no spatial ids, no saliency target)."""
         head = self.view_prompt(example.context, example.view)
         body = [*self.vocab.vq(self._full(example.target)).tolist(), self.vocab.eos]
-        return head + body, len(head)
+        return Row(head + body, len(head))
 
-    def action(self, example: ActionExample) -> tuple[list[int], int]:
-        """Stage-2 ids and the index of their first target token."""
+    def action(self, example: ActionExample) -> Row:
+        """The Stage-2 row; a compact view brings its spatial ids and saliency target."""
         v = self.vocab
         acts = [*v.act(torch.as_tensor(list(example.actions), dtype=torch.long)).tolist(), v.eos]
         if not example.actions:
             raise UniviewVLAError("an action example needs at least one FAST token")
         if example.view is None:
             head = self.action_prompt(example.context)
-            return head + acts, len(head)
+            return Row(head + acts, len(head))
         head = self.view_prompt(example.context, example.view)
         if example.full is not None:
             aux = v.vq(self._full(example.full)).tolist()
-        elif example.compact is not None:
-            aux = self.compact_ids(example.compact)
-        else:
+            return Row(head + aux + [self.act] + acts, len(head))
+        if example.compact is None:
             raise UniviewVLAError(f"view {example.view!r} is prompted but no view tokens given")
-        return head + aux + [self.act] + acts, len(head)
+        codes, positions = self.compact_ids(example.compact)
+        ids = head + codes + [self.act] + acts
+        # the input before code s (``<view>`` for s = 1) carries the position of code s
+        spatial = [-1] * (len(head) - 1) + positions + [-1] * (len(ids) - len(head) - self.k + 1)
+        return Row(ids, len(head), spatial=spatial, positions=positions,
+                   saliency_at=len(head) - 2)  # fmt: skip
 
-    def compact_ids(self, compact: CompactTokens) -> list[int]:
-        """``<pos_j> c_j`` pairs of MITC tokens (must be ``k`` ascending positions)."""
+    def compact_ids(self, compact: CompactTokens) -> tuple[list[int], list[int]]:
+        """The vocabulary ids of MITC codes and their positions (``k``, strictly ascending)."""
         pos = torch.as_tensor(compact.positions).reshape(-1)
         if pos.numel() != self.k or (pos.numel() > 1 and bool((pos.diff() <= 0).any())):
             raise UniviewVLAError(f"compact tokens must be {self.k} strictly ascending positions")
-        pairs = torch.stack([self.vocab.pos(pos), self.vocab.vq(compact.codes.reshape(-1))], 1)
-        return pairs.reshape(-1).tolist()
+        if pos.min() < 0 or pos.max() >= self.n_tokens:
+            raise UniviewVLAError(f"compact positions must lie in [0, {self.n_tokens})")
+        return self.vocab.vq(compact.codes.reshape(-1)).tolist(), pos.tolist()
 
-    def collate(self, sequences: Sequence[tuple[list[int], int]]) -> Batch:
-        """Right-pad sequences and mark target tokens (from each start index on) in labels."""
-        longest = max(len(ids) for ids, _ in sequences)
-        ids = torch.full((len(sequences), longest), self.vocab.pad, dtype=torch.long)
+    def collate(self, rows: Sequence[Row]) -> Batch:
+        """Right-pad rows, mark target tokens (from each start index on) in labels, and
+        gather spatial ids and saliency targets when any row has them."""
+        longest = max(len(r.ids) for r in rows)
+        ids = torch.full((len(rows), longest), self.vocab.pad, dtype=torch.long)
         labels = torch.full_like(ids, IGNORE)
-        for row, (seq, start) in enumerate(sequences):
-            ids[row, : len(seq)] = torch.as_tensor(seq)
-            labels[row, start : len(seq)] = torch.as_tensor(seq[start:])
-        return Batch(ids=ids, labels=labels)
+        spatial = at = targets = None
+        if any(r.spatial is not None for r in rows):
+            spatial = torch.full_like(ids, -1)
+        if any(r.positions is not None for r in rows):
+            at = torch.full((len(rows),), -1, dtype=torch.long)
+            targets = torch.zeros(len(rows), self.n_tokens)
+        for i, r in enumerate(rows):
+            ids[i, : len(r.ids)] = torch.as_tensor(r.ids)
+            labels[i, r.start : len(r.ids)] = torch.as_tensor(r.ids[r.start :])
+            if r.spatial is not None:
+                spatial[i, : len(r.spatial)] = torch.as_tensor(r.spatial)
+            if r.positions is not None:
+                at[i] = r.saliency_at
+                targets[i] = saliency_targets(torch.tensor([r.positions]), self.n_tokens)[0]
+        return Batch(ids=ids, labels=labels, spatial=spatial, saliency_at=at, saliency=targets)
 
     # -- generation grammar -------------------------------------------------------------
 
@@ -197,8 +261,8 @@ class SequenceLayout:
 class ViewGrammar:
     """The allowed-token mask per generation step (a ``transformer.Constraint``).
 
-    Compact: ``K`` pairs of a position token (above the previous one, leaving room for
-    the pairs still to come) and a VQ token. Full: ``N`` VQ tokens. Then ``<act>`` and
+    Compact: ``K`` VQ tokens (their positions come from the saliency head, as spatial
+    inputs, not as tokens). Full: ``N`` VQ tokens. Then ``<act>`` and
     1..``max_action_tokens`` FAST tokens and ``<eos>`` (or ``<eos>`` right away for the
     world model). With ``full=None`` the grammar is the action part alone.
     """
@@ -210,7 +274,7 @@ class ViewGrammar:
         if full is None:
             self.view_len = 0
         else:
-            self.view_len = layout.n_tokens if full else 2 * layout.k
+            self.view_len = layout.n_tokens if full else layout.k
         self.action_start = self.view_len + (1 if full is not None else 0)
         self.max_len = self.action_start + (layout.max_action_tokens + 1 if then_actions else 0)
         if full is not None and not then_actions:
@@ -221,17 +285,8 @@ class ViewGrammar:
         lay, vocab = self.layout, self.layout.vocab
         mask = torch.zeros(tokens.shape[0], vocab.size, dtype=torch.bool)
         if step < self.view_len:
-            if self.full or step % 2 == 1:
-                start, stop = vocab.block("vq")
-                mask[:, start:stop] = True
-                return mask
-            pair = step // 2
-            lowest = torch.zeros(tokens.shape[0], dtype=torch.long)
-            if pair > 0:
-                lowest = tokens[:, step - 2] - vocab.pos_offset + 1
-            highest = lay.n_tokens - lay.k + pair
-            j = torch.arange(lay.n_tokens)[None]
-            mask[:, vocab.pos_offset : vocab.act_offset] = (j >= lowest[:, None]) & (j <= highest)
+            start, stop = vocab.block("vq")
+            mask[:, start:stop] = True
             return mask
         if step == self.view_len and self.full is not None:
             mask[:, lay.act if self.then_actions else vocab.eos] = True

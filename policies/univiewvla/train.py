@@ -343,7 +343,7 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
             else:
                 examples = action_examples(episodes, model, embedding, config.batch_size, rng)
                 batch = model.action_batch(examples)
-            batch = type(batch)(batch.ids.to(device), batch.labels.to(device))
+            batch = batch.to(device)
             return model.loss(batch, net)
 
         losses, seconds = _optimise(config.stage, config.n_steps,

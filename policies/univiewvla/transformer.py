@@ -4,6 +4,12 @@ Pre-norm blocks (RMSNorm -> attention, RMSNorm -> GELU MLP), rotary position
 embeddings (RoPE) on queries and keys, untied input and output embeddings. ``forward``
 takes an optional ``KVCache`` and returns it extended, so a prompt can be prefilled once
 and tokens then fed one at a time; the cached logits equal the full-sequence ones.
+
+With ``n_spatial > 0`` the transformer also has a learned spatial embedding (one
+``d_model`` vector per grid position, added to the input embedding of the tokens given a
+spatial id) and a saliency head (logits over the grid positions from one chosen hidden
+state): a compact view's codes are conditioned on their positions without spending
+tokens on them (see ``sequence``).
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ class TransformerConfig:
         max_len: longest sequence (prompt plus generated tokens) the RoPE table covers.
         rope_base: RoPE frequency base.
         dropout: dropout on attention output and MLP (0 for exact cache equality in train mode).
+        n_spatial: grid positions of the spatial input embedding and the saliency head
+            (0: neither, and no such parameters in the state dict).
     """
 
     vocab_size: int
@@ -45,6 +53,7 @@ class TransformerConfig:
     max_len: int = 4096
     rope_base: float = 10000.0
     dropout: float = 0.0
+    n_spatial: int = 0
 
 
 class KVCache:
@@ -144,7 +153,12 @@ class _Block(nn.Module):
 
 
 class CausalTransformer(nn.Module):
-    """Token ids ``(B, L)`` to next-token logits ``(B, L, vocab_size)``, with a KV cache."""
+    """Token ids ``(B, L)`` to next-token logits ``(B, L, vocab_size)``, with a KV cache.
+
+    With ``config.n_spatial`` it also holds ``spatial`` (the ``(n_spatial, d_model)``
+    input embedding of grid positions) and ``saliency`` (hidden state -> ``n_spatial``
+    position logits).
+    """
 
     def __init__(self, config: TransformerConfig) -> None:
         super().__init__()
@@ -159,14 +173,28 @@ class CausalTransformer(nn.Module):
         self.register_buffer("rope_cos", cos, persistent=False)
         self.register_buffer("rope_sin", sin, persistent=False)
         nn.init.normal_(self.embed.weight, std=0.02)
+        if config.n_spatial:
+            self.spatial = nn.Embedding(config.n_spatial, config.d_model)
+            self.saliency = nn.Linear(config.d_model, config.n_spatial)
+            nn.init.normal_(self.spatial.weight, std=0.02)
 
     def forward(
-        self, ids: torch.Tensor, cache: KVCache | None = None, last_only: bool = False
-    ) -> tuple[torch.Tensor, KVCache]:
+        self,
+        ids: torch.Tensor,
+        cache: KVCache | None = None,
+        last_only: bool = False,
+        *,
+        spatial: torch.Tensor | None = None,
+        saliency_at: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, KVCache] | tuple[torch.Tensor, KVCache, torch.Tensor]:
         """Logits for every position of ``ids`` after the ``cache``'s tokens, and the cache.
 
         With ``last_only`` the logits are those of the last position only, ``(B, 1, V)``
-        (a prefill needs no more).
+        (a prefill needs no more). ``spatial`` ``(B, L)``: the grid position whose
+        spatial embedding is added to each token's input embedding (``-1``: none).
+        ``saliency_at`` ``(B,)``: an index into ``ids`` per row (``-1``: none, logits
+        of index 0 returned); when given, the position logits ``(B, n_spatial)`` of
+        those hidden states are returned third.
         """
         cache = cache if cache is not None else KVCache(self.config.n_layers)
         start, n = cache.length, ids.shape[1]
@@ -177,11 +205,26 @@ class CausalTransformer(nn.Module):
             )
         cos, sin = self.rope_cos[start : start + n], self.rope_sin[start : start + n]
         x = self.embed(ids)
+        if spatial is not None:
+            self._require_spatial()
+            x = x + self.spatial(spatial.clamp(min=0)) * (spatial >= 0).unsqueeze(-1)
         for i, block in enumerate(self.blocks):
             x = block(x, (cos, sin), cache, i, start)
+        saliency = None
+        if saliency_at is not None:
+            self._require_spatial()
+            rows = torch.arange(x.shape[0], device=x.device)
+            saliency = self.saliency(self.norm(x[rows, saliency_at.clamp(min=0)]))
         if last_only:
             x = x[:, -1:]
-        return self.head(self.norm(x)), cache
+        logits = self.head(self.norm(x))
+        return (logits, cache) if saliency is None else (logits, cache, saliency)
+
+    def _require_spatial(self) -> None:
+        if not self.config.n_spatial:
+            raise UniviewVLAError(
+                "this transformer has no spatial embedding or saliency head (n_spatial=0)"
+            )
 
 
 @dataclass(frozen=True)
@@ -217,13 +260,24 @@ def generate(
     pad_id: int = 0,
     temperature: float = 0.0,
     generator: torch.Generator | None = None,
+    cache: KVCache | None = None,
+    spatial: torch.Tensor | None = None,
 ) -> Generation:
     """Greedy (``temperature=0``) or sampled continuation of ``prompt`` ``(B, L)`` with the cache.
 
     Rows stop at ``eos_id``; the loop ends when every row has stopped or after
-    ``max_new_tokens``.
+    ``max_new_tokens``. ``cache``: tokens already prefilled before ``prompt``.
+    ``spatial`` ``(B, L + max_new_tokens)``: the spatial input ids of the prompt tokens,
+    then of each generated token as it is fed back (``-1``: none).
     """
-    logits, cache = model(prompt, last_only=True)
+    n = prompt.shape[1]
+    if spatial is not None and spatial.shape != (prompt.shape[0], n + max_new_tokens):
+        raise UniviewVLAError(
+            f"spatial ids must be (B, L + max_new_tokens) = "
+            f"{(prompt.shape[0], n + max_new_tokens)}, got {tuple(spatial.shape)}"
+        )
+    logits, cache = model(prompt, cache, last_only=True,
+                          spatial=None if spatial is None else spatial[:, :n])  # fmt: skip
     last = logits[:, -1]
     b, v = last.shape
     tokens = torch.full((b, 0), pad_id, dtype=torch.long, device=prompt.device)
@@ -250,7 +304,8 @@ def generate(
             done |= ended
         if bool(done.all()) or step == max_new_tokens - 1:
             break
-        logits, cache = model(nxt[:, None], cache)
+        fed = None if spatial is None else spatial[:, n + step : n + step + 1]
+        logits, cache = model(nxt[:, None], cache, spatial=fed)
         last = logits[:, -1]
     stacked = torch.stack(kept, dim=1) if kept else torch.zeros(b, 0, v)
     return Generation(tokens=tokens, logits=stacked, lengths=lengths, cache=cache)

@@ -8,8 +8,10 @@ Specials: ``<pad> <bos> <eos> <sep>`` (end of prompt), ``<img>`` (an input camer
 follows), ``<view>`` (a generated auxiliary view follows), ``<act>`` (FAST action tokens
 follow) and ``<full>`` (reserved). Text is a word-level tokenizer (HuggingFace
 ``tokenizers`` WordLevel: lower-cased, split on whitespace and punctuation) fitted on
-the prompts; unknown words map to its ``<unk>``. Position tokens ``<pos_j>`` name the
-spatial index ``j`` of a compressed (MITC) token, which follows its position token.
+the prompts; unknown words map to its ``<unk>``. Position tokens ``<pos_j>`` (spatial
+index ``j``) are never generated: a compact view's positions are spatial input
+embeddings and saliency-head outputs (``sequence``, ``saliency``). The block stays so
+that saved vocabularies and the embedding shapes of saved checkpoints keep their ids.
 """
 
 from __future__ import annotations
