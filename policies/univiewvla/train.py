@@ -302,12 +302,16 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
     if config.stage == "tokenizer":
         vq_config = (VQConfig.tiny if config.size == "tiny" else VQConfig.base)()
         vq = VQVAE(vq_config).to(device)
-        frames = np.concatenate([f for e in episodes for f in e.frames.values()])
+        videos = [f for e in episodes for f in e.frames.values()]  # no copy: sampled in place
+        sizes = np.array([len(v) for v in videos])
         net = _wrap(_VQLoss(vq), world, device)
 
         def vq_step(_: int) -> torch.Tensor:
-            pick = rng.integers(len(frames), size=max(config.batch_size, 16))
-            return net(torch.from_numpy(frames[pick]).to(device))
+            flat = rng.integers(sizes.sum(), size=max(config.batch_size, 16))
+            which = np.searchsorted(np.cumsum(sizes), flat, side="right")
+            at = flat - (np.cumsum(sizes) - sizes)[which]
+            images = np.stack([videos[w][t] for w, t in zip(which, at, strict=True)])
+            return net(torch.from_numpy(images).to(device))
 
         losses, seconds = _optimise("tokenizer", config.n_steps, list(vq.parameters()),
                                     vq_step, 1e-3, show)  # fmt: skip
@@ -333,6 +337,8 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
                     model.fast,
                 ).to(device)
         encode_episodes(episodes, vq, progress=show)
+        for ep in episodes:
+            ep.frames.clear()  # the stages read codes only
         embedding = vq.embedding.detach().cpu()
         model.train()
         net = _wrap(model.transformer, world, device)
