@@ -96,7 +96,9 @@ def bench_scaling(src: Path, work: Path) -> dict[str, float]:
         dst = work / f"w{workers}"
         shutil.rmtree(dst, ignore_errors=True)
         t0 = time.perf_counter()
-        summary = replay(ReplayConfig(src, dst, workers=workers), progress=False)
+        # one encoder thread per worker in both runs: the same work per worker
+        config = ReplayConfig(src, dst, workers=workers, encoder_threads=1)
+        summary = replay(config, progress=False)
         total = time.perf_counter() - t0
         assert not summary.failed, summary.failed
         n = len(summary.results)
@@ -105,8 +107,12 @@ def bench_scaling(src: Path, work: Path) -> dict[str, float]:
         out[f"join_s_{workers}w"] = summary.assemble_s
         frames = sum(r["frames"] for r in summary.results)
         out[f"frames_{workers}w"] = frames
+        # steady state: each worker's seconds per episode, process start excluded
+        per_episode = float(np.mean([r["seconds"] for r in summary.results]))
+        out[f"steady_episodes_per_s_{workers}w"] = workers / per_episode
     out["scaling_replay_phase"] = out["episodes_per_s_2w"] / out["episodes_per_s_1w"]
     out["scaling_end_to_end"] = out["end_to_end_s_1w"] / out["end_to_end_s_2w"]
+    out["scaling_steady"] = out["steady_episodes_per_s_2w"] / out["steady_episodes_per_s_1w"]
     return out
 
 

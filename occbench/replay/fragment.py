@@ -70,8 +70,13 @@ def write_fragment(
     episode: SourceEpisode,
     rendered: RenderedEpisode,
     record: dict[str, Any],
+    encoder_threads: int | None = None,
 ) -> dict[str, Any]:
-    """Encode one replayed episode as a one-episode LeRobot dataset; its record, marked whole."""
+    """Encode one replayed episode as a one-episode LeRobot dataset; its record, marked whole.
+
+    ``encoder_threads``: threads per video encoder (None: the codec's default, which
+    takes every core; 1 when several workers share the cores).
+    """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     shutil.rmtree(folder, ignore_errors=True)
@@ -85,6 +90,7 @@ def write_fragment(
         rgb_encoder=_encoder(),
         streaming_encoding=True,
         encoder_queue_maxsize=len(episode) + 1,
+        encoder_threads=encoder_threads,
     )
     try:
         for t in range(len(episode)):

@@ -61,6 +61,8 @@ class ReplayConfig:
         visibility: add ``observation.visibility.<camera>`` (the critical object's
             visible fraction) for every camera.
         resume: finish an interrupted replay into the same ``out``.
+        encoder_threads: threads per video encoder (None: 1 with several workers, which
+            then run episodes in parallel; the codec's default, every core, with one).
     """
 
     source: Path
@@ -74,11 +76,12 @@ class ReplayConfig:
     verify: bool = False
     visibility: bool = False
     resume: bool = False
+    encoder_threads: int | None = None
 
     def settings(self) -> dict[str, Any]:
         """The settings the output depends on (a resume must repeat them)."""
         d = asdict(self)
-        for key in ("out", "workers", "backend", "ray_address", "resume"):
+        for key in ("out", "workers", "backend", "ray_address", "resume", "encoder_threads"):
             d.pop(key)
         d["source"] = str(Path(self.source).resolve())
         return json.loads(json.dumps(d))
@@ -231,7 +234,8 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
     inject, plan = plan_cameras(config, source)
     parts = _prepare(config, source)
     features = output_features(source.features, plan.sizes, plan.visibility)
-    job = Job(str(source.root), str(parts), inject, plan, features, config.verify)
+    threads = config.encoder_threads or (1 if config.workers > 1 else None)
+    job = Job(str(source.root), str(parts), inject, plan, features, config.verify, threads)
     indices = source.episode_indices
     done = {i: read_fragment_record(fragment_dir(parts, i)) for i in indices}
     results = {

@@ -33,6 +33,7 @@ class Job:
         plan: cameras and sizes to render, visibility cameras.
         features: the output dataset's features.
         verify: a mismatch with the record fails the episode.
+        encoder_threads: threads per video encoder (None: the codec's default).
     """
 
     source: str
@@ -41,6 +42,7 @@ class Job:
     plan: RenderPlan
     features: dict[str, dict[str, Any]]
     verify: bool
+    encoder_threads: int | None = None
 
 
 class ReplayWorker:
@@ -122,7 +124,14 @@ class ReplayWorker:
             spec = self.source.spec
             folder = fragment_dir(Path(self.job.parts), index)
             write_fragment(
-                folder, spec.fps, self.job.features, spec.instruction, episode, rendered, record
+                folder,
+                spec.fps,
+                self.job.features,
+                spec.instruction,
+                episode,
+                rendered,
+                record,
+                self.job.encoder_threads,
             )
             result["status"] = "ok"
         except (EpisodeError, ReplayError) as exc:
