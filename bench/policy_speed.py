@@ -5,7 +5,9 @@
 
 1. Per-view generation latency of one trained UniviewVLA model: the 16 compact
    (MITC) tokens of a view against its full 625 tokens (``predict_view``), same model,
-   same context, interleaved, medians (the paper: 6-7 s -> 0.2-0.3 s; goal >= 20x).
+   same context, interleaved, medians (the paper: 6-7 s -> 0.2-0.3 s; goal >= 20x),
+   both with the shared image context already prefilled (the marginal cost of one more
+   candidate view) and end to end (one view, context prefill included).
 2. Aux-token budget per step for the five LIBERO ring views (3125 -> 80).
 3. Policy steps/s (``act`` per env step: planning every ``execute`` steps, view
    selection every 30) for two_camera, three_camera and univiewvla (auto and full),
@@ -33,6 +35,16 @@ def _frames(dataset: Path, cameras: list[str], steps: int) -> list[dict[str, np.
 
 
 def bench_views(ckpt: Path, frames: list[dict], repeats: int) -> dict[str, float]:
+    """Per-view latency of compact (K codes) against full (grid**2 codes) views, two ways.
+
+    * ``marginal``: the image context already prefilled (``encode_context`` once, passed
+      as ``cache=``): what one more candidate view costs a selection round (its prompt
+      words, ``<view>`` and the generated codes).
+    * ``end_to_end``: one view alone, the context prefill included (``predict_view``
+      without a cache).
+
+    Compact and full calls are interleaved; medians over ``repeats``.
+    """
     from occbench.policies.registry import build
 
     policy, _ = build("univiewvla", {"checkpoint": str(ckpt)})
@@ -40,19 +52,32 @@ def bench_views(ckpt: Path, frames: list[dict], repeats: int) -> dict[str, float
     policy.reset(_context())
     ctx = policy.context(frames[0])
     view = model.config.aux_views[0]
-    compact, full = [], []
+    times: dict[str, list[float]] = {}
+
+    def clock(name: str, call) -> None:
+        t0 = time.perf_counter()
+        call()
+        times.setdefault(name, []).append(time.perf_counter() - t0)
+
+    model.predict_view(ctx, view)  # warm-up outside the clock
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        model.predict_view(ctx, view, full=False)
-        compact.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        model.predict_view(ctx, view, full=True)
-        full.append(time.perf_counter() - t0)
+        clock("context_prefill", lambda: model.encode_context(ctx))
+        shared = model.encode_context(ctx)
+        for full in (False, True):
+            kind = "full" if full else "compact"
+            clock(f"marginal_{kind}", lambda f=full, c=shared: model.predict_view(ctx, view, f, c))
+            clock(f"end_to_end_{kind}", lambda f=full: model.predict_view(ctx, view, f))
+    med = {k: float(np.median(v)) for k, v in times.items()}
     n_views = len(model.config.aux_views)
     return {
-        "view_latency_compact_s": float(np.median(compact)),
-        "view_latency_full_s": float(np.median(full)),
-        "speedup_compact_vs_full": float(np.median(full) / np.median(compact)),
+        "context_tokens": shared.length,
+        "context_prefill_s": med["context_prefill"],
+        "view_latency_marginal_compact_s": med["marginal_compact"],
+        "view_latency_marginal_full_s": med["marginal_full"],
+        "speedup_marginal_compact_vs_full": med["marginal_full"] / med["marginal_compact"],
+        "view_latency_end_to_end_compact_s": med["end_to_end_compact"],
+        "view_latency_end_to_end_full_s": med["end_to_end_full"],
+        "speedup_end_to_end_compact_vs_full": med["end_to_end_full"] / med["end_to_end_compact"],
         "aux_tokens_per_step_full": n_views * model.config.grid**2,
         "aux_tokens_per_step_compact": n_views * model.config.compact_k,
     }

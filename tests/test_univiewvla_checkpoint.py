@@ -66,3 +66,12 @@ def test_a_univiewvla_checkpoint_without_the_saliency_head_says_so(tmp_path):
     save_file(old, str(tmp_path / "model.safetensors"))
     with pytest.raises(CheckpointError, match="saved before compact views"):
         load_checkpoint(tmp_path)
+
+
+def test_a_prompt_first_checkpoint_is_refused_with_retrain(tmp_path):
+    save_checkpoint(tmp_path, _model())
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["format"] == 2
+    (tmp_path / "config.json").write_text(json.dumps({**config, "format": 1}))
+    with pytest.raises(CheckpointError, match="prompt before the image context.*retrain"):
+        load_checkpoint(tmp_path)

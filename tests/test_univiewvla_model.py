@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from occbench.policies.univiewvla.compression import compress
-from occbench.policies.univiewvla.errors import ViewError
+from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
 from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
 from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
 from occbench.policies.univiewvla.saliency import top_positions
@@ -48,12 +48,16 @@ def test_sequence_layout_of_both_stages():
     ids, start = row.ids, row.start
     assert row.spatial is None and row.positions is None and row.saliency_at == -1
     words = v.encode_text("predict 60deg view and put the black bowl on the left plate")
-    assert ids[: 2 + len(words)] == [v.bos, *words, v.special("<sep>")]
-    p = 2 + len(words)
+    # the image context first, the view-prefixed prompt after it
+    assert ids[0] == v.bos
+    p = 1
     for frame, cam in ((0, "agentview"), (0, "wrist"), (1, "agentview"), (1, "wrist")):
         assert ids[p] == v.special("<img>")
         assert ids[p + 1 : p + 26] == v.vq(ctx.frames[cam][frame]).tolist()
         p += 26
+    assert ids[: p + 1] == lay.context_ids(ctx) and ids[p] == v.special("<sep>")
+    assert ids[p + 1 : p + 1 + len(words)] == words
+    p += 1 + len(words)
     assert ids[p] == v.special("<view>") and start == p + 1
     assert ids[start:] == [*v.vq(target).tolist(), v.eos]
 
@@ -91,6 +95,11 @@ def test_baselines_differ_only_in_inputs():
     img = two.vocab.special("<img>")
     assert ids2.count(img) == 4 and ids3.count(img) == 6
     assert ids2[s2 - 1] == two.vocab.special("<act>") and len(ids3) - len(ids2) == 2 * 26
+    # <bos> images <sep> instruction <act>: the bare instruction follows the images
+    words = two.vocab.encode_text(ctx.instruction)
+    assert ids2[s2 - 2 - len(words) : s2] == [two.vocab.special("<sep>"), *words,
+                                              two.vocab.special("<act>")]  # fmt: skip
+    assert ids2[: s2 - 1 - len(words)] == two.layout.context_ids(ctx)
     assert three.config.input_cameras == ("agentview", "wrist", "ring_120")
     with pytest.raises(ViewError, match="no generated view"):
         two.action_batch([ActionExample(ctx, [5], "ring_060", None)])
@@ -209,3 +218,86 @@ def test_generation_uses_the_saliency_heads_top_k_as_spatial_inputs():
     # a batched round lets each view pick its own positions
     preds = model.action_distributions(ctx, list(VIEWS))
     assert all(p.compact.positions.tolist() == chosen for p in preds.values())
+
+
+def _uncached_action_probs(model, ctx, view, pred, full=False) -> torch.Tensor:
+    """The action distributions of one uncached forward over the whole generated sequence."""
+    v, lay = model.vocab, model.layout
+    prompt = lay.action_prompt(ctx) if view is None else lay.view_prompt(ctx, view)
+    body = [] if view is None else [*v.vq(pred.compact.codes).tolist(), v.special("<act>")]
+    seq = torch.tensor([prompt + body + v.act(torch.tensor(pred.action_ids)).tolist()])
+    spatial = None
+    if view is not None and not full:
+        spatial = torch.full_like(seq, -1)
+        spatial[0, len(prompt) - 1 : len(prompt) - 1 + K] = pred.compact.positions
+    with torch.no_grad():
+        logits = model.transformer(seq, spatial=spatial)[0][0]
+    first = len(prompt) - 1 + len(body)  # the hidden state that predicts the first action
+    start, stop = v.block("act")
+    return logits[first : first + len(pred.action_ids), start:stop].softmax(-1)
+
+
+def test_a_shared_context_cache_gives_the_uncached_sequence():
+    model = _model(seed=7).eval()
+    ctx = _context(8)
+    shared = model.encode_context(ctx)
+    assert shared.length == len(model.layout.context_ids(ctx)) == 1 + 4 * 26 + 1
+    for full in (False, True):
+        # views: the generated tokens' logits are those of one uncached forward
+        view = model.predict_view(ctx, "ring_060", full=full, cache=shared)
+        fresh = model.predict_view(ctx, "ring_060", full=full)
+        assert torch.equal(view.generation.tokens, fresh.generation.tokens)
+        prompt = model.layout.view_prompt(ctx, "ring_060")
+        seq = torch.tensor([prompt + model.vocab.vq(view.codes).tolist()])
+        n = view.codes.numel()
+        spatial = None
+        if not full:
+            assert view.positions.tolist() == top_positions(
+                model.saliency(ctx, "ring_060")[None], K)[0].tolist()  # fmt: skip
+            spatial = torch.full_like(seq, -1)
+            spatial[0, len(prompt) - 1 : len(prompt) - 1 + K] = view.positions
+        with torch.no_grad():
+            logits = model.transformer(seq, spatial=spatial)[0][0, len(prompt) - 1 :]
+        start, stop = model.vocab.block("vq")
+        torch.testing.assert_close(view.generation.logits[0, :n, start:stop],
+                                   logits[:n, start:stop], atol=1e-5, rtol=1e-5)  # fmt: skip
+        # actions after the view: the same distributions as the uncached sequence
+        pred = model.action_distributions(ctx, ["overhead"], full=full, cache=shared)["overhead"]
+        torch.testing.assert_close(pred.probs, _uncached_action_probs(model, ctx, "overhead",
+                                   pred, full), atol=1e-5, rtol=1e-5)  # fmt: skip
+    # the shared cache is copied, never extended: it still holds the context alone
+    assert shared.length == 1 + 4 * 26 + 1
+    two = _model("two_camera", seed=7).eval()
+    pred = two.action_distributions(ctx, [None], cache=two.encode_context(ctx))[None]
+    torch.testing.assert_close(pred.probs, _uncached_action_probs(two, ctx, None, pred),
+                               atol=1e-5, rtol=1e-5)  # fmt: skip
+    with pytest.raises(UniviewVLAError, match="another context"):
+        model.predict_view(_context(9), "ring_060", cache=shared)
+
+
+def test_views_with_prompts_of_different_lengths_equal_one_at_a_time(monkeypatch):
+    from occbench.policies.univiewvla import sequence
+
+    views = ("ring_060", "ring_120", "overhead")
+    fast = _fast()
+    cfg = UniviewVLAConfig.tiny(grid=GRID, compact_k=K, aux_views=views, max_len=512)
+    vocab = Vocabulary.fit(INSTRUCTIONS, views, CODES, GRID * GRID, fast.vocab_size)
+    torch.manual_seed(8)
+    model = UniviewVLA(cfg, vocab, fast).eval()
+    real = sequence.task_prompt
+    longer = lambda view, text: real(view, text) + (" from above" if view == "overhead" else "")  # noqa: E731
+    monkeypatch.setattr(sequence, "task_prompt", longer)
+    ctx = _context(10)
+    lengths = [len(model.layout.suffix(ctx, v)) for v in views]
+    assert lengths[0] == lengths[1] and lengths[2] == lengths[0] + 2
+    for full in (False, True):
+        preds = model.action_distributions(ctx, list(views), full=full)
+        assert list(preds) == list(views)
+        for view, pred in preds.items():
+            alone = model.act(ctx, view, full=full)
+            assert alone.action_ids == pred.action_ids
+            assert alone.compact.codes.tolist() == pred.compact.codes.tolist()
+            assert alone.compact.positions.tolist() == pred.compact.positions.tolist()
+            torch.testing.assert_close(alone.probs, pred.probs, atol=1e-5, rtol=1e-5)
+            torch.testing.assert_close(pred.probs, _uncached_action_probs(model, ctx, view,
+                                       pred, full), atol=1e-5, rtol=1e-5)  # fmt: skip

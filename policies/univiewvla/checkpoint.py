@@ -27,7 +27,9 @@ from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
 from occbench.policies.univiewvla.vocab import Vocabulary
 from occbench.policies.univiewvla.vq import VQVAE, VQConfig
 
-FORMAT = 1
+FORMAT = 2
+"""Format 2: image context first, then the prompt words (``sequence``); format 1 put the
+prompt first, and its weights are meaningless under the new order."""
 _SPATIAL = {"spatial.weight", "saliency.weight", "saliency.bias"}
 
 
@@ -71,6 +73,13 @@ def load_checkpoint(folder: str | Path, device: str = "cpu") -> Checkpoint:
                 f"{folder / name} is missing; is {folder} a UniviewVLA checkpoint?"
             )
     config = json.loads((folder / "config.json").read_text())
+    if config.get("format") == 1:
+        raise CheckpointError(
+            f"{folder} is a format-1 checkpoint, trained with the prompt before the image "
+            f"context; this code reads format {FORMAT} (image context first, then the "
+            "prompt) and the old weights would give garbage: retrain its world and action "
+            "stages (occbench train --stage world, then --stage action)"
+        )
     if config.get("format") != FORMAT:
         raise CheckpointError(
             f"{folder / 'config.json'} has format {config.get('format')!r}; "

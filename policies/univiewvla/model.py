@@ -10,6 +10,13 @@ A compact view is ``K`` generated tokens: the saliency head picks its ``K`` posi
 from the prefix (prefilled without ``<view>``), then ``<view>`` and each code are fed
 with the spatial embedding of the next code's position (``sequence``, ``saliency``).
 Only ``univiewvla`` models have the spatial embedding and saliency head.
+
+A policy query prefills its image context once (``encode_context``: ``<bos>`` .. ``<sep>``,
+some 2.5k tokens); each candidate view then prefills only its prompt words and
+``<view>`` on a copy of that KV cache (views whose prompts have the same length share
+one batch), so one more view costs its ~10 prompt tokens and its generated tokens, not
+the whole prompt. ``predict_view`` and ``action_distributions`` take the cache as
+``cache=`` (shared across calls) or encode the context themselves when it is omitted.
 """
 
 from __future__ import annotations
@@ -157,6 +164,25 @@ class ActionPrediction:
     compact: CompactTokens | None
 
 
+@dataclass(frozen=True)
+class ContextCache:
+    """The image context of one policy query, prefilled once (``UniviewVLA.encode_context``).
+
+    Attributes:
+        context: the context it encodes (a cache is only used with this same object).
+        cache: the one-row KV cache after ``<bos>`` .. ``<sep>``; never extended in place
+            (each use extends a copy).
+    """
+
+    context: Context
+    cache: KVCache
+
+    @property
+    def length(self) -> int:
+        """Tokens prefilled."""
+        return self.cache.length
+
+
 class UniviewVLA(nn.Module):
     """World model and policy over one vocabulary; see ``sequence`` for the layouts."""
 
@@ -243,13 +269,36 @@ class UniviewVLA(nn.Module):
     # -- inference ------------------------------------------------------------------------
 
     @torch.inference_mode()
-    def predict_view(self, context: Context, view: str, full: bool = False) -> ViewPrediction:
+    def encode_context(self, context: Context) -> ContextCache:
+        """Prefill the image context shared by every prompted view of ``context``."""
+        ids = self._ids([self.layout.context_ids(context)])
+        was_training = self.training
+        self.eval()
+        try:
+            _, cache = self.transformer(ids, last_only=True)[:2]
+        finally:
+            self.train(was_training)
+        return ContextCache(context=context, cache=cache)
+
+    @torch.inference_mode()
+    def predict_view(
+        self,
+        context: Context,
+        view: str,
+        full: bool = False,
+        cache: ContextCache | None = None,
+    ) -> ViewPrediction:
         """Generate ``view`` at ``t+1``: ``K`` compact tokens (at the saliency head's top-K
-        positions), or (``full``) all ``grid**2`` tokens and ``<eos>``."""
+        positions), or (``full``) all ``grid**2`` tokens and ``<eos>``.
+
+        ``cache``: ``encode_context(context)``, already prefilled (the marginal cost of
+        one more view); without it the context is prefilled first (end-to-end latency).
+        """
         self._check_view(view)
+        shared = self._shared(context, cache)
         grammar = self.layout.view_constraint(full=full, then_actions=not full)
         steps = grammar.view_len + (1 if full else 0)
-        gen, chosen = self._generate([self.layout.view_prompt(context, view)], grammar, steps)
+        gen, chosen = self._generate(shared, [self.layout.suffix(context, view)], grammar, steps)
         codes, positions = self._view_tokens(
             gen.tokens[0], full, None if chosen is None else chosen[0]
         )
@@ -257,26 +306,32 @@ class UniviewVLA(nn.Module):
 
     @torch.inference_mode()
     def action_distributions(
-        self, context: Context, views: Sequence[str | None], full: bool = False
+        self,
+        context: Context,
+        views: Sequence[str | None],
+        full: bool = False,
+        cache: ContextCache | None = None,
     ) -> dict[str | None, ActionPrediction]:
         """Per prompted view: generate its view tokens and the action chunk (greedy).
 
-        Views are generated as one batch when their prompts have the same length. For
-        models without a generated view pass ``views=[None]``.
+        The context is prefilled once (or taken from ``cache``); views whose prompts have
+        the same length are generated as one batch on copies of it, the others in their
+        own batches. For models without a generated view pass ``views=[None]``.
         """
         if not views:
             raise ViewError("no views to generate; pass the candidate views (or [None])")
-        prompts = [self._prompt(context, v) for v in views]
+        suffixes = [self._suffix(context, v) for v in views]
+        shared = self._shared(context, cache)
         grammar = ViewGrammar(self.layout, full=full if views[0] is not None else None,
                               then_actions=True)  # fmt: skip
-        if len({len(p) for p in prompts}) == 1:
-            batched = self._generate(prompts, grammar, grammar.max_len)
-            gens = [(batched, r) for r in range(len(views))]
-        else:
-            gens = [(self._generate([p], grammar, grammar.max_len), 0) for p in prompts]
-        return {
-            v: self._prediction(v, g, r, grammar) for v, (g, r) in zip(views, gens, strict=True)
-        }
+        groups: dict[int, list[int]] = {}
+        for i, s in enumerate(suffixes):
+            groups.setdefault(len(s), []).append(i)
+        gens: dict[int, tuple[tuple[Generation, torch.Tensor | None], int]] = {}
+        for rows in groups.values():
+            batched = self._generate(shared, [suffixes[i] for i in rows], grammar, grammar.max_len)
+            gens.update({i: (batched, r) for r, i in enumerate(rows)})
+        return {v: self._prediction(v, *gens[i], grammar) for i, v in enumerate(views)}
 
     @torch.inference_mode()
     def saliency(self, context: Context, view: str) -> torch.Tensor:
@@ -302,44 +357,58 @@ class UniviewVLA(nn.Module):
         if view not in self.config.aux_views:
             raise ViewError(f"view {view!r} is not a candidate; one of {self.config.aux_views}")
 
-    def _prompt(self, context: Context, view: str | None) -> list[int]:
-        if view is None:
-            if self.config.generated_aux:
-                raise ViewError("univiewvla needs a prompted auxiliary view, got None")
-            return self.layout.action_prompt(context)
-        if not self.config.generated_aux:
+    def _suffix(self, context: Context, view: str | None) -> list[int]:
+        """The prompt after the shared context: words and ``<view>`` (or ``<act>``)."""
+        if view is None and self.config.generated_aux:
+            raise ViewError("univiewvla needs a prompted auxiliary view, got None")
+        if view is not None and not self.config.generated_aux:
             raise ViewError(f"{self.config.view_inputs} has no generated view; got {view!r}")
-        self._check_view(view)
-        return self.layout.view_prompt(context, view)
+        if view is not None:
+            self._check_view(view)
+        return self.layout.suffix(context, view)
+
+    def _shared(self, context: Context, cache: ContextCache | None) -> ContextCache:
+        if cache is None:
+            return self.encode_context(context)
+        if cache.context is not context:
+            raise UniviewVLAError(
+                "the context cache was encoded from another context; pass "
+                "cache=model.encode_context(context) for this one"
+            )
+        return cache
 
     def _ids(self, prompts: list[list[int]]) -> torch.Tensor:
         device = self.transformer.embed.weight.device
         return torch.tensor(prompts, dtype=torch.long, device=device)
 
-    def _prefill(self, prefix: torch.Tensor) -> tuple[torch.Tensor, KVCache, torch.Tensor]:
-        """Prefill ``prefix`` (the prompt without ``<view>``) and read the saliency head
-        at its last token (in eval mode)."""
+    def _prefill(
+        self, prefix: torch.Tensor, cache: KVCache | None = None
+    ) -> tuple[torch.Tensor, KVCache, torch.Tensor]:
+        """Prefill ``prefix`` (the prompt without ``<view>``, after ``cache``'s tokens) and
+        read the saliency head at its last token (in eval mode)."""
         was_training = self.training
         self.eval()
         try:
             at = torch.full((prefix.shape[0],), prefix.shape[1] - 1, device=prefix.device)
-            return self.transformer(prefix, last_only=True, saliency_at=at)
+            return self.transformer(prefix, cache, last_only=True, saliency_at=at)
         finally:
             self.train(was_training)
 
     def _generate(
-        self, prompts: list[list[int]], grammar: ViewGrammar, steps: int
+        self, shared: ContextCache, suffixes: list[list[int]], grammar: ViewGrammar, steps: int
     ) -> tuple[Generation, torch.Tensor | None]:
-        """Generate after ``prompts`` (ending in ``<view>`` or ``<act>``); with a compact
-        view also the ``(B, K)`` positions the saliency head chose (else ``None``)."""
-        ids = self._ids(prompts)
+        """Generate after the shared context and ``suffixes`` (one length, each ending in
+        ``<view>`` or ``<act>``), each row on its own copy of the context's cache; with a
+        compact view also the ``(B, K)`` positions the saliency head chose (else ``None``)."""
+        ids = self._ids(suffixes)
+        cache = shared.cache.repeat(ids.shape[0], reserve=ids.shape[1] + steps)
         kw = dict(constraint=grammar, eos_id=self.vocab.eos, pad_id=self.vocab.pad)
         was_training = self.training
         self.eval()
         try:
             if grammar.full is not False:
-                return generate(self.transformer, ids, steps, **kw), None
-            _, cache, logits = self._prefill(ids[:, :-1])
+                return generate(self.transformer, ids, steps, cache=cache, **kw), None
+            _, cache, logits = self._prefill(ids[:, :-1], cache)
             positions = top_positions(logits, self.config.compact_k)
             # <view> carries j1, code s carries j(s+1), the last code and what follows none
             spatial = torch.full((ids.shape[0], 1 + steps), -1, device=ids.device)

@@ -2,10 +2,13 @@
 
 Every sequence starts with the same prefix (``N = grid**2`` VQ tokens per frame)::
 
-    <bos> prompt words <sep>  [<img> c(cam, t-1)] per input cam  [<img> c(cam, t)] per input cam
+    <bos> [<img> c(cam, t-1)] per input cam  [<img> c(cam, t)] per input cam <sep> prompt words
 
-where the prompt is ``predict {view} view and {instruction}`` when an auxiliary view
-is predicted, else the bare instruction. Then:
+The image context (``<bos>`` .. ``<sep>``, ``context_ids``) comes first and does not
+depend on the prompt, so one prefill of it serves every candidate view of a policy query
+(``UniviewVLA.encode_context``); only the prompt words, ``predict {view} view and
+{instruction}`` when an auxiliary view is predicted, else the bare instruction, differ
+per view. Then:
 
 * Stage 1 (world):  ``<view> c(v, t+1)_1 .. c(v, t+1)_N <eos>``
 * Stage 2 (action), generated auxiliary view (``univiewvla``):
@@ -156,10 +159,11 @@ class SequenceLayout:
 
     # -- prompts ------------------------------------------------------------------------
 
-    def prefix(self, context: Context, view: str | None) -> list[int]:
-        """``<bos> prompt <sep>`` then each input camera's frames ``t-1`` and ``t``."""
+    def context_ids(self, context: Context) -> list[int]:
+        """``<bos>``, each input camera's frames ``t-1`` then ``t``, ``<sep>``: the part of
+        the prefix that every prompted view shares."""
         v = self.vocab
-        ids = [v.bos, *v.encode_text(task_prompt(view, context.instruction)), self.sep]
+        ids = [v.bos]
         for cam in self.cameras:
             if cam not in context.frames:
                 raise UniviewVLAError(
@@ -174,15 +178,28 @@ class SequenceLayout:
         for frame in range(2):
             for cam in self.cameras:
                 ids += [self.img, *v.vq(context.frames[cam][frame]).tolist()]
-        return ids
+        return [*ids, self.sep]
+
+    def words(self, context: Context, view: str | None) -> list[int]:
+        """The prompt words after the context: view-prefixed, or the bare instruction."""
+        return self.vocab.encode_text(task_prompt(view, context.instruction))
+
+    def prefix(self, context: Context, view: str | None) -> list[int]:
+        """The context, then the prompt words (everything before ``<view>``/``<act>``)."""
+        return [*self.context_ids(context), *self.words(context, view)]
+
+    def suffix(self, context: Context, view: str | None) -> list[int]:
+        """What follows the shared context in a prompt: the words and ``<view>`` (or
+        ``<act>`` when ``view`` is ``None``)."""
+        return [*self.words(context, view), self.act if view is None else self.view]
 
     def view_prompt(self, context: Context, view: str) -> list[int]:
         """The prompt a generated view continues: the prefix and ``<view>``."""
-        return [*self.prefix(context, view), self.view]
+        return [*self.context_ids(context), *self.suffix(context, view)]
 
     def action_prompt(self, context: Context) -> list[int]:
         """The prompt action tokens continue when there is no generated view."""
-        return [*self.prefix(context, None), self.act]
+        return [*self.context_ids(context), *self.suffix(context, None)]
 
     # -- training sequences -------------------------------------------------------------
 

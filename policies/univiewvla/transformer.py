@@ -73,6 +73,27 @@ class KVCache:
         """Number of cached positions."""
         return self._lengths[0]
 
+    @property
+    def batch(self) -> int:
+        """Rows cached (0 while empty)."""
+        return 0 if self._keys[0] is None else self._keys[0].shape[0]
+
+    def repeat(self, batch: int, reserve: int = 0) -> KVCache:
+        """A copy of this one-row cache for ``batch`` rows, with room for ``reserve`` more
+        positions; extending the copy leaves this cache as it is (a shared prefix)."""
+        if self.batch != 1:
+            raise UniviewVLAError(
+                f"only a one-row cache can be repeated, this one has {self.batch}"
+            )
+        out = KVCache(len(self._keys))
+        for i, n in enumerate(self._lengths):
+            for src, dst in ((self._keys, out._keys), (self._values, out._values)):
+                k = src[i]
+                dst[i] = k.new_empty((batch, k.shape[1], n + reserve, k.shape[3]))
+                dst[i][:, :, :n] = k[:, :, :n]
+        out._lengths = list(self._lengths)
+        return out
+
     def layer(self, layer: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The cached keys and values of ``layer`` (views, not copies)."""
         n = self._lengths[layer]
