@@ -295,6 +295,7 @@ def _train(args: argparse.Namespace) -> int:
             side_view=args.side_view,
             seed=args.seed,
             threads=args.threads,
+            codes_cache=Path(args.codes_cache) if args.codes_cache else None,
         )
         result = train(config)
     except UniviewVLAError as exc:
@@ -481,6 +482,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--side-view", default="ring_120", help="three_camera's physical ring camera")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
+    p.add_argument(
+        "--codes-cache", default=None, help="keep every frame's VQ codes here for later stages"
+    )
     p.set_defaults(func=_train)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")

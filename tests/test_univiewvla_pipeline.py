@@ -232,3 +232,23 @@ def test_policy_keys_sit_at_the_top_of_the_episode_line():
     line = rec.as_json()
     assert line["aux_tokens_per_view"] == 16 and "extra" not in line
     assert EpisodeRecord.from_json(line) == rec
+
+
+def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path):
+    cache = tmp_path / "codes"
+    runs = [
+        _train(
+            "two_camera",
+            ring_data,
+            "action",
+            tmp_path / f"r{i}",
+            2,
+            init=checkpoints["two_camera"],
+            codes_cache=cache,
+        )  # fmt: skip
+        for i in range(2)
+    ]
+    assert len(list(cache.glob("codes-*.safetensors"))) == 1  # written once, then read
+    plain = _train("two_camera", ring_data, "action", tmp_path / "plain", 2,
+                   init=checkpoints["two_camera"])  # fmt: skip
+    assert runs[0].digest == runs[1].digest == plain.digest

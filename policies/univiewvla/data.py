@@ -142,3 +142,55 @@ def action_chunk(actions: np.ndarray, t: int, horizon: int) -> np.ndarray:
 def all_chunks(episodes: Sequence[Episode], horizon: int) -> np.ndarray:
     """Every chunk of every episode, ``(N, horizon, 7)`` (what FAST is fitted on)."""
     return np.stack([action_chunk(e.actions, t, horizon) for e in episodes for t in range(len(e))])
+
+
+def codes_key(roots: Sequence[str | Path], cameras: Sequence[str], vq_digest: str) -> str:
+    """What a codes cache is valid for: the datasets (as written), the cameras, the VQ weights."""
+    import hashlib
+
+    h = hashlib.sha256(vq_digest.encode())
+    for root in roots:
+        root = Path(root).resolve()
+        h.update(str(root).encode())
+        h.update((root / "meta" / "info.json").read_bytes())
+    h.update(",".join(cameras).encode())
+    return h.hexdigest()[:16]
+
+
+def save_codes(episodes: Sequence[Episode], path: Path) -> Path:
+    """Every episode's codes and actions (safetensors) and its instruction (JSON), atomically."""
+    import json
+
+    from safetensors.torch import save_file
+
+    from occbench.collect.sidecar import write_atomic
+
+    tensors: dict[str, torch.Tensor] = {}
+    meta = []
+    for i, ep in enumerate(episodes):
+        tensors[f"{i}/actions"] = torch.from_numpy(np.ascontiguousarray(ep.actions))
+        for cam, codes in ep.codes.items():
+            tensors[f"{i}/codes/{cam}"] = codes.contiguous()
+        meta.append({"instruction": ep.instruction, "source": ep.source, "cameras": list(ep.codes)})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    save_file(tensors, str(tmp))
+    tmp.replace(path)
+    write_atomic(path.with_suffix(".json"), json.dumps(meta))
+    return path
+
+
+def load_codes(path: Path) -> list[Episode]:
+    """Episodes back from ``save_codes`` (codes and actions; no frames)."""
+    import json
+
+    from safetensors.torch import load_file
+
+    meta = json.loads(path.with_suffix(".json").read_text())
+    tensors = load_file(str(path))
+    out = []
+    for i, m in enumerate(meta):
+        codes = {c: tensors[f"{i}/codes/{c}"] for c in m["cameras"]}
+        actions = tensors[f"{i}/actions"].numpy()
+        out.append(Episode(m["instruction"], actions, {}, codes, m["source"]))
+    return out

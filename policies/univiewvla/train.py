@@ -36,9 +36,12 @@ from occbench.policies.univiewvla.data import (
     Episode,
     action_chunk,
     all_chunks,
+    codes_key,
     dataset_cameras,
     encode_episodes,
+    load_codes,
     load_episodes,
+    save_codes,
 )
 from occbench.policies.univiewvla.errors import UniviewVLAError
 from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
@@ -77,6 +80,8 @@ class TrainConfig:
         views: candidate ring views (None: every ring camera the datasets have).
         seed: seed of initialisation and example sampling.
         threads: torch CPU threads (0: torch's default).
+        codes_cache: a folder keeping every frame's VQ codes per (datasets, cameras, VQ
+            weights), so later stages skip decoding and encoding (None: no cache).
     """
 
     policy: str
@@ -93,6 +98,7 @@ class TrainConfig:
     views: tuple[str, ...] | None = None
     seed: int = 0
     threads: int = 0
+    codes_cache: Path | None = None
 
     def __post_init__(self) -> None:
         if self.policy not in VIEW_INPUTS:
@@ -296,8 +302,15 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
         model, vq = ckpt.model, ckpt.vq
     side = (config.side_view,) if config.policy == "three_camera" else ()
     cameras = tuple(dict.fromkeys(("agentview", "wrist", *side, *views)))
-    episodes = load_episodes(config.datasets, cameras, progress=show)
     device = config.device
+    cached = None
+    if config.codes_cache is not None and vq is not None:
+        key = codes_key(config.datasets, cameras, weights_digest(vq))
+        cached = Path(config.codes_cache) / f"codes-{key}.safetensors"
+    if cached is not None and cached.is_file():
+        episodes = load_codes(cached)
+    else:
+        episodes = load_episodes(config.datasets, cameras, progress=show)
 
     if config.stage == "tokenizer":
         vq_config = (VQConfig.tiny if config.size == "tiny" else VQConfig.base)()
@@ -322,6 +335,11 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
             vq_config.codebook_size, vq_config.tokens, fast.vocab_size,
         )  # fmt: skip
         model = UniviewVLA(_model_config(config, views, vq_config.grid), vocab, fast).to(device)
+        if config.codes_cache is not None and rank == 0:  # the next stages start from codes
+            vq.eval()
+            encode_episodes(episodes, vq, progress=show)
+            key = codes_key(config.datasets, cameras, weights_digest(vq))
+            save_codes(episodes, Path(config.codes_cache) / f"codes-{key}.safetensors")
     else:
         assert model is not None and vq is not None
         if model.config.view_inputs != config.policy or config.stage == "world":
@@ -336,9 +354,12 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
                     model.vocab,
                     model.fast,
                 ).to(device)
-        encode_episodes(episodes, vq, progress=show)
-        for ep in episodes:
-            ep.frames.clear()  # the stages read codes only
+        if not all(ep.codes for ep in episodes):
+            encode_episodes(episodes, vq, progress=show)
+            for ep in episodes:
+                ep.frames.clear()  # the stages read codes only
+            if cached is not None and rank == 0:
+                save_codes(episodes, cached)
         embedding = vq.embedding.detach().cpu()
         model.train()
         net = _wrap(model.transformer, world, device)
