@@ -301,7 +301,7 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
             raise UniviewVLAError(f"{init} has no VQ tokenizer: run --stage tokenizer first")
         model, vq = ckpt.model, ckpt.vq
     side = (config.side_view,) if config.policy == "three_camera" else ()
-    cameras = tuple(dict.fromkeys(("agentview", "wrist", *side, *views)))
+    cameras = tuple(dict.fromkeys(("agentview", "wrist", *views, *side)))
     device = config.device
     cached = None
     if config.codes_cache is not None and vq is not None:
