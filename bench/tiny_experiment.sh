@@ -39,17 +39,17 @@ done
 if [ ! -f "$OUT/ckpt/tokenizer/vq.safetensors" ]; then
   stamp "train tokenizer"
   $OCC train --policy univiewvla "${datasets[@]}" --stage tokenizer --steps "$TOK_STEPS" \
-    --threads "$THREADS" --out "$OUT/ckpt/tokenizer"
+    --threads "$THREADS" --codes-cache "$OUT/codes" --out "$OUT/ckpt/tokenizer"
 fi
 for policy in two_camera three_camera univiewvla; do
   ck="$OUT/ckpt/$policy"
   if ! grep -q '"action"' "$ck/training.json" 2>/dev/null; then
     stamp "train $policy world"
     $OCC train --policy "$policy" "${datasets[@]}" --stage world --init "$OUT/ckpt/tokenizer" \
-      --steps "$WORLD_STEPS" --threads "$THREADS" --out "$ck"
+      --steps "$WORLD_STEPS" --threads "$THREADS" --codes-cache "$OUT/codes" --out "$ck"
     stamp "train $policy action"
     $OCC train --policy "$policy" "${datasets[@]}" --stage action --steps "$ACTION_STEPS" \
-      --threads "$THREADS" --out "$ck"
+      --threads "$THREADS" --codes-cache "$OUT/codes" --out "$ck"
   fi
   if [ ! -f "$OUT/score/$policy/summary.json" ]; then
     stamp "score $policy"
