@@ -8,7 +8,7 @@ the same ``run_episode`` as the local pool, so records are identical. Ray connec
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -60,52 +60,69 @@ class RayPool:
     def __init__(
         self, settings: Any, workers: int, video_dir: Path | None, address: str | None = None
     ) -> None:
-        try:
-            import ray
-        except ImportError:
-            from occbench.runner import RunError
+        from occbench.runner import RunError
 
-            raise RunError("--backend ray needs Ray: pip install 'occbench[ray]'") from None
-        if not ray.is_initialized():
-            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+        ray = connect(address, RunError)
         self.ray = ray
         self.settings, self.n = settings, max(1, workers)
         self.video_dir = str(video_dir) if video_dir else None
 
     def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord]:
         """Records as episodes end."""
-        ray = self.ray
-        actor_cls = ray.remote(num_cpus=1)(_EpisodeWorker)
-        actors = [
-            actor_cls.remote(self.settings, self.video_dir) for _ in range(min(self.n, len(specs)))
-        ]
-        pending = list(specs)
-        running: dict[Any, tuple[Any, EpisodeSpec]] = {}
-        for actor in actors:
-            if pending:
-                spec = pending.pop(0)
-                running[actor.run.remote(spec)] = (actor, spec)
-        while running:
-            (ref,), _ = ray.wait(list(running), num_returns=1)
-            actor, spec = running.pop(ref)
-            try:
-                record = ray.get(ref)
-            except ray.exceptions.RayError as exc:
-                record = EpisodeRecord(
-                    spec.task,
-                    spec.episode,
-                    spec.init_index,
-                    spec.seed,
-                    False,
-                    0,
-                    0.0,
-                    {},
-                    f"ray worker failed: {type(exc).__name__}",
-                )
-                actor = actor_cls.remote(self.settings, self.video_dir)
-            yield record
-            if pending:
-                nxt = pending.pop(0)
-                running[actor.run.remote(nxt)] = (actor, nxt)
-        for actor in actors:
-            ray.kill(actor)
+
+        def failed(spec: EpisodeSpec, exc: Exception) -> EpisodeRecord:
+            why = f"ray worker failed: {type(exc).__name__}"
+            return EpisodeRecord(
+                spec.task, spec.episode, spec.init_index, spec.seed, False, 0, 0.0, {}, why
+            )
+
+        worker = (_EpisodeWorker, (self.settings, self.video_dir))
+        yield from run_on_actors(self.ray, worker, specs, self.n, failed)
+
+
+def connect(address: str | None, error: type[Exception]) -> Any:
+    """The ``ray`` module, connected to ``address`` (or ``RAY_ADDRESS``, or a local cluster)."""
+    try:
+        import ray
+    except ImportError:
+        raise error("--backend ray needs Ray: pip install 'occbench[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    return ray
+
+
+def run_on_actors(
+    ray: Any,
+    worker: tuple[type, tuple[Any, ...]],
+    items: list[Any],
+    n: int,
+    failed: Callable[[Any, Exception], Any],
+) -> Iterator[Any]:
+    """``worker_class(*args).run(item)`` for every item on ``n`` Ray actors, results as they end.
+
+    An actor that dies costs its item (``failed(item, error)`` is yielded for it) and is
+    replaced; the others go on.
+    """
+    cls, args = worker
+    actor_cls = ray.remote(num_cpus=1)(cls)
+    actors = [actor_cls.remote(*args) for _ in range(max(1, min(n, len(items))))]
+    pending = list(items)
+    running: dict[Any, tuple[Any, Any]] = {}
+    for actor in actors:
+        if pending:
+            item = pending.pop(0)
+            running[actor.run.remote(item)] = (actor, item)
+    while running:
+        (ref,), _ = ray.wait(list(running), num_returns=1)
+        actor, item = running.pop(ref)
+        try:
+            yield ray.get(ref)
+        except ray.exceptions.RayError as exc:
+            yield failed(item, exc)
+            actor = actor_cls.remote(*args)
+            actors.append(actor)
+        if pending:
+            nxt = pending.pop(0)
+            running[actor.run.remote(nxt)] = (actor, nxt)
+    for actor in actors:
+        ray.kill(actor)

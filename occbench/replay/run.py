@@ -193,37 +193,14 @@ def _local(job: Job, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
 
 
 def _ray(job: Job, todo: list[int], workers: int, address: str | None) -> Iterator[dict[str, Any]]:
-    try:
-        import ray
-    except ImportError:
-        raise ReplayError("--backend ray needs Ray: pip install 'occbench[ray]'") from None
-    if not ray.is_initialized():
-        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
-    actor_cls = ray.remote(num_cpus=1)(ReplayWorker)
-    actors = [actor_cls.remote(job) for _ in range(max(1, min(workers, len(todo))))]
-    pending, running = list(todo), {}
-    for actor in actors:
-        if pending:
-            i = pending.pop(0)
-            running[actor.run.remote(i)] = (actor, i)
-    while running:
-        (ref,), _ = ray.wait(list(running), num_returns=1)
-        actor, i = running.pop(ref)
-        try:
-            yield ray.get(ref)
-        except ray.exceptions.RayError as exc:
-            yield {
-                "episode": i,
-                "status": "failed",
-                "frames": 0,
-                "reason": f"its Ray worker failed ({type(exc).__name__})",
-            }
-            actor = actor_cls.remote(job)
-        if pending:
-            nxt = pending.pop(0)
-            running[actor.run.remote(nxt)] = (actor, nxt)
-    for actor in actors:
-        ray.kill(actor)
+    from occbench.ray_backend import connect, run_on_actors
+
+    def failed(index: int, exc: Exception) -> dict[str, Any]:
+        why = f"its Ray worker failed ({type(exc).__name__})"
+        return {"episode": index, "status": "failed", "frames": 0, "reason": why}
+
+    ray = connect(address, ReplayError)
+    yield from run_on_actors(ray, (ReplayWorker, (job,)), todo, workers, failed)
 
 
 def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
