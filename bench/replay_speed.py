@@ -51,15 +51,13 @@ def bench_frames(src: Path, size: int, rounds: int) -> dict[str, float]:
     from occbench.replay.render import RenderPlan, render_episode
     from occbench.replay.run import ReplayConfig, plan_cameras
     from occbench.replay.source import Source
-    from occbench.replay.worker import ReplayWorker
+    from occbench.replay.worker import Job, ReplayWorker
 
     source = Source(src)
     inject, _ = plan_cameras(ReplayConfig(src, src.with_name("unused")), source)
     plan = RenderPlan({c: size for c in RING})
-    from occbench.replay.worker import Job
-
     worker = ReplayWorker(Job(str(src), "", inject, plan, {}, False))
-    env = worker._env()
+    env = worker.open_env()
     episode = source.episode(0)
     states = episode.states
     raw_renderer = mujoco.Renderer(env.model, height=size, width=size)

@@ -20,3 +20,15 @@ def quiet_robosuite() -> None:
     logger = logging.getLogger(ROBOSUITE_LOGGER)
     if _errors_only not in logger.filters:
         logger.addFilter(_errors_only)
+
+
+def quiet_datasets() -> None:
+    """No progress bars from Hugging Face ``datasets`` (LeRobot's storage), and no note about it.
+
+    Read when ``datasets`` is imported: call this before.
+    """
+    import os
+    import warnings
+
+    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
+    warnings.filterwarnings("ignore", message="Cannot enable progress bars")

@@ -180,13 +180,11 @@ def _leaderboard(args: argparse.Namespace) -> int:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    import os
-    import warnings
     from pathlib import Path
 
-    # the terminal is the operator's: no progress bars (read when `datasets` is imported)
-    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
-    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+    from occbench._logging import quiet_datasets
+
+    quiet_datasets()  # the terminal is the operator's: no progress bars
 
     from occbench import catalog
     from occbench.collect import CollectConfig, CollectError, collect
@@ -235,12 +233,11 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    import os
-    import warnings
     from pathlib import Path
 
-    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
-    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+    from occbench._logging import quiet_datasets
+
+    quiet_datasets()
     from occbench.replay import ReplayConfig, ReplayError, replay
     from occbench.replay.report import format_report
     from occbench.scene.cameras import CameraError
@@ -272,11 +269,11 @@ def _replay(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     import os
-    import warnings
     from pathlib import Path
 
-    os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
-    warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+    from occbench._logging import quiet_datasets
+
+    quiet_datasets()
     from occbench.policies.univiewvla.errors import UniviewVLAError
     from occbench.policies.univiewvla.train import TrainConfig, train
 

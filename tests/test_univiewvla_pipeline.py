@@ -234,21 +234,21 @@ def test_policy_keys_sit_at_the_top_of_the_episode_line():
     assert EpisodeRecord.from_json(line) == rec
 
 
-def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path):
+def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path, monkeypatch):
+    from occbench.policies.univiewvla import train as train_module
+
     cache = tmp_path / "codes"
-    runs = [
-        _train(
-            "two_camera",
-            ring_data,
-            "action",
-            tmp_path / f"r{i}",
-            2,
-            init=checkpoints["two_camera"],
-            codes_cache=cache,
-        )  # fmt: skip
-        for i in range(2)
-    ]
-    assert len(list(cache.glob("codes-*.safetensors"))) == 1  # written once, then read
+    init = checkpoints["two_camera"]
+    first = _train("two_camera", ring_data, "action", tmp_path / "r0", 2, init, codes_cache=cache)
+    assert len(list(cache.glob("codes-*.safetensors"))) == 1
+
+    def no_decoding(*args, **kwargs):
+        raise AssertionError("a cached stage decoded the videos again")
+
+    monkeypatch.setattr(train_module, "load_episodes", no_decoding)
+    again = _train("two_camera", ring_data, "action", tmp_path / "r1", 2, init, codes_cache=cache)
+    monkeypatch.undo()
+    runs = [first, again]
     plain = _train("two_camera", ring_data, "action", tmp_path / "plain", 2,
                    init=checkpoints["two_camera"])  # fmt: skip
     assert runs[0].digest == runs[1].digest == plain.digest

@@ -67,7 +67,8 @@ def repo_id(root: Path) -> str:
     return f"occbench/{Path(root).name}"
 
 
-def _encoder() -> Any:
+def rgb_encoder() -> Any:
+    """LeRobot's video encoder settings for occbench datasets (h264)."""
     from lerobot.configs import RGBEncoderConfig
 
     return RGBEncoderConfig(vcodec=VIDEO_CODEC)
@@ -124,7 +125,7 @@ class DemoDataset:
                 root=staging,
                 robot_type=ROBOT_TYPE,
                 use_videos=True,
-                rgb_encoder=_encoder(),
+                rgb_encoder=rgb_encoder(),
             )
             ds.finalize()
             sidecar.write_spec(staging, spec, model_xml, {"created_with": versions.manifest()})
@@ -210,7 +211,7 @@ class DemoDataset:
                 ds = LeRobotDataset.resume(
                     repo_id(self.root),
                     root=self.root,
-                    rgb_encoder=_encoder(),
+                    rgb_encoder=rgb_encoder(),
                     streaming_encoding=self.streaming,
                     encoder_queue_maxsize=len(ep) + 1,
                 )

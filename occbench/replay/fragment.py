@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from occbench.collect import sidecar
-from occbench.collect.dataset import ROBOT_TYPE, _encoder, image_key
+from occbench.collect.dataset import ROBOT_TYPE, image_key, rgb_encoder
 from occbench.replay.render import RenderedEpisode
 from occbench.replay.source import LEROBOT_INDEX_KEYS, SourceEpisode
 
@@ -87,7 +87,7 @@ def write_fragment(
         root=folder,
         robot_type=ROBOT_TYPE,
         use_videos=True,
-        rgb_encoder=_encoder(),
+        rgb_encoder=rgb_encoder(),
         streaming_encoding=True,
         encoder_queue_maxsize=len(episode) + 1,
         encoder_threads=encoder_threads,

@@ -64,11 +64,7 @@ class RenderedEpisode:
     @property
     def ok(self) -> bool:
         """Every recorded image, every flag and the episode's success reproduced."""
-        return (
-            not self.image_mismatches
-            and not self.success_mismatches
-            and self.recorded_success == self.replayed_success
-        )
+        return not self.first_mismatch()
 
     def first_mismatch(self) -> str:
         """The first difference, in words ('' when there is none)."""
@@ -99,6 +95,8 @@ def render_episode(
     target: Target | None = None,
 ) -> RenderedEpisode:
     """Re-render one episode's ``states`` as ``plan`` says and check them against ``record``."""
+    if plan.visibility and target is None:
+        raise ValueError("visibility needs the task's critical target")
     n = len(states)
     by_size: dict[int, list[str]] = {}
     for cam, size in plan.sizes.items():
@@ -118,7 +116,6 @@ def render_episode(
                 if cam in recorded and recorded[cam][t] != digest:
                     out.image_mismatches.append((t, cam))
         for cam in plan.visibility:
-            assert target is not None, "visibility needs the critical target"
             name = CAMERA_ALIASES.get(cam, cam)
             seen[cam][t] = visible_fraction(env.renderer, env.data, name, target, plan.sizes[cam])[
                 0

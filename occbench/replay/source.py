@@ -88,11 +88,6 @@ class Source:
         ]
 
     @property
-    def video_keys(self) -> list[str]:
-        """The image features of the dataset."""
-        return [k for k, f in self.features.items() if f["dtype"] in ("video", "image")]
-
-    @property
     def episode_indices(self) -> list[int]:
         """Every episode LeRobot or occbench knows of, whether complete or not."""
         return sorted(set(range(int(self.dataset.meta.total_episodes))) | set(self.records))

@@ -10,7 +10,6 @@ JSON, so any process pool can carry it.
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,17 +49,19 @@ class ReplayWorker:
 
     def __init__(self, job: Job) -> None:
         import occbench  # noqa: F401  (GL backend before mujoco)
+        from occbench._logging import quiet_datasets
         from occbench.video import quiet_libav
 
         quiet_libav()
-        warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+        quiet_datasets()
         self.job = job
         self.source = Source(job.source)
         self.env: Any = None
         self.target: Any = None
         self.cameras: dict[str, dict[str, Any]] = {}
 
-    def _env(self) -> Any:
+    def open_env(self) -> Any:
+        """The env built from the dataset's stored model, with the job's cameras (made once)."""
         if self.env is not None:
             return self.env
         from occbench.env import CAMERA_ALIASES, OccEnv
@@ -101,7 +102,7 @@ class ReplayWorker:
         result: dict[str, Any] = {"episode": index, "status": "failed", "frames": 0}
         try:
             episode = self.source.episode(index)
-            env = self._env()
+            env = self.open_env()
             rendered = render_episode(
                 env, episode.states, episode.record, self.job.plan, self.target
             )

@@ -79,7 +79,7 @@ def named(names: Sequence[str]) -> tuple[CameraSpec, ...]:
     out = []
     for name in names:
         if name == "overhead":
-            out.extend(c for c in ring((), overhead=True))
+            out.extend(ring((), overhead=True))
         elif name.startswith("ring_") and name[5:].isdigit():
             out.extend(ring((float(name[5:]),), overhead=False))
     return tuple(out)

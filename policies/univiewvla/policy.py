@@ -169,8 +169,7 @@ class UniviewVLAPolicy(_FamilyPolicy):
         full = self.selector.config.full
         candidates = self.selector.candidates(self.step)
         preds = self.model.action_distributions(context, list(candidates), full=full)
-        if self.selector.due(self.step):
-            self.selector.update(self.step, {v: p.entropy for v, p in preds.items()})
+        self.selector.update(self.step, {v: p.entropy for v, p in preds.items()})  # if due
         return preds[self.selector.current].chunk
 
     def episode_extra(self) -> dict[str, Any]:

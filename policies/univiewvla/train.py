@@ -342,18 +342,17 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
             save_codes(episodes, Path(config.codes_cache) / f"codes-{key}.safetensors")
     else:
         assert model is not None and vq is not None
-        if model.config.view_inputs != config.policy or config.stage == "world":
-            if config.stage == "action" and model.config.view_inputs != config.policy:
+        if model.config.view_inputs != config.policy:  # the tokenizer, another policy's model
+            if config.stage == "action":
                 raise UniviewVLAError(
                     f"{config.init or out} holds a {model.config.view_inputs} model; "
                     f"train --stage world for {config.policy} first"
                 )
-            if config.stage == "world" and model.config.view_inputs != config.policy:
-                model = UniviewVLA(
-                    _model_config(config, tuple(model.config.aux_views), vq.config.grid),
-                    model.vocab,
-                    model.fast,
-                ).to(device)
+            model = UniviewVLA(
+                _model_config(config, tuple(model.config.aux_views), vq.config.grid),
+                model.vocab,
+                model.fast,
+            ).to(device)
         if not all(ep.codes for ep in episodes):
             encode_episodes(episodes, vq, progress=show)
             for ep in episodes:
