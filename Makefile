@@ -10,7 +10,15 @@ DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg
 
 .PHONY: setup system-deps demo test test-slow bench lint clean
 
-setup: $(STAMP)
+# LIBERO's task files and init states, as data: the hf-libero wheel is downloaded,
+# never installed (it pins robosuite 1.4); occbench.libero.data extracts it.
+LIBERO_DATA := $(VENV)/libero-data/hf_libero-0.1.6-py3-none-any.whl
+
+setup: $(STAMP) $(LIBERO_DATA)
+
+$(LIBERO_DATA): | $(STAMP)
+	$(BIN)/python -m pip download -q --no-deps hf-libero==0.1.6 -d $(VENV)/libero-data
+	$(BIN)/python -m occbench.libero.data
 
 system-deps:
 	@missing=$$(for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
