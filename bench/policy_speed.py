@@ -85,9 +85,9 @@ def bench_views(ckpt: Path, frames: list[dict], repeats: int) -> dict[str, float
 
 def _context():
     from occbench import catalog
-    from occbench.policies.base import TaskContext
+    from occbench.protocol import EpisodeContext
 
-    return TaskContext("scene2_bowl", catalog.load("scene2_bowl"))
+    return EpisodeContext("scene2_bowl", catalog.load("scene2_bowl"))
 
 
 def bench_policy(name: str, args: dict, frames: list[dict]) -> float:

@@ -123,7 +123,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--skip-scaling", action="store_true")
     args = parser.parse_args()
-    from occbench.video import quiet_libav
+    from occbench._logging import quiet_libav
 
     quiet_libav()
     with tempfile.TemporaryDirectory() as tmp:

@@ -28,10 +28,9 @@ def interleaved_overhead(task: str, episodes: int, max_steps: int) -> tuple[floa
     import numpy as np
 
     from occbench.env import OccEnv
-    from occbench.episode import EpisodeSpec, run_episode
-    from occbench.policies.base import TaskContext
+    from occbench.eval.episode import EpisodeSpec, run_episode
     from occbench.policies.scripted import ScriptedPolicy
-    from occbench.rollout import WARMUP_ACTION, WARMUP_STEPS
+    from occbench.protocol import WARMUP_ACTION, WARMUP_STEPS, EpisodeContext
 
     env, policy = OccEnv(task, cameras=()), ScriptedPolicy()
 
@@ -40,7 +39,7 @@ def interleaved_overhead(task: str, episodes: int, max_steps: int) -> tuple[floa
         obs, _ = env.reset(seed=i, options={"init_state": i})
         for _ in range(WARMUP_STEPS):
             obs, *_ = env.step(WARMUP_ACTION)
-        policy.reset(TaskContext(task, env.problem, env.scene_view(), seed=i, init_index=i))
+        policy.reset(EpisodeContext(task, env.problem, env.scene_view(), seed=i, init_index=i))
         for _ in range(max_steps):
             obs, _, done, _, _ = env.step(policy.act(obs))
             if done:
@@ -63,8 +62,8 @@ def interleaved_overhead(task: str, episodes: int, max_steps: int) -> tuple[floa
 def pool_throughput(task: str, policy: str, episodes: int, workers: int) -> tuple[float, float]:
     """Episodes/s once every worker is up (from the workers-th record on), and total wall s."""
     from occbench import catalog
-    from occbench.episode import EpisodeSpec
-    from occbench.runner import LocalPool, RunSettings
+    from occbench.eval.episode import EpisodeSpec
+    from occbench.eval.runner import LocalPool, RunSettings
 
     max_steps = catalog.task_info(task).max_steps
     settings = RunSettings(

@@ -17,19 +17,17 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from occbench.bddl import Problem
-from occbench.scene.view import SceneView
+from occbench.errors import OccbenchError
+from occbench.protocol import GRIPPER_CLOSED, GRIPPER_OPEN, EpisodeContext
 
 KEEP, DISCARD, RESET, QUIT = "keep", "discard", "reset", "quit"
 EVENTS = frozenset({KEEP, DISCARD, RESET, QUIT})
 """Events a device may report: keep the episode now, drop it and move on to the next
 init state, restart it from the same init state, end the session."""
 
-GRIPPER_OPEN, GRIPPER_CLOSED = -1.0, 1.0
-IDLE_ACTION = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, GRIPPER_OPEN])
 
 
-class DeviceError(RuntimeError):
+class DeviceError(OccbenchError, RuntimeError):
     """A device that cannot be opened, or that went away; the message says what to do."""
 
 
@@ -56,25 +54,6 @@ class DeviceInput:
             raise ValueError(f"unknown device events {sorted(unknown)}; known: {sorted(EVENTS)}")
         object.__setattr__(self, "action", action)
         object.__setattr__(self, "events", frozenset(self.events))
-
-
-@dataclass(frozen=True)
-class EpisodeContext:
-    """What a device is told when an episode starts.
-
-    Attributes:
-        task_id: the task's id.
-        problem: the parsed task file.
-        view: live read access to the simulation (the end effector's pose, objects).
-        seed: the reset seed, when the init state was freshly sampled.
-        init_index: the index of the fixed init state, when one was used.
-    """
-
-    task_id: str
-    problem: Problem
-    view: SceneView
-    seed: int | None = None
-    init_index: int | None = None
 
 
 @runtime_checkable

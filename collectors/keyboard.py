@@ -27,9 +27,9 @@ from occbench.collectors.base import (
     RESET,
     DeviceError,
     DeviceInput,
-    EpisodeContext,
     GripperToggle,
 )
+from occbench.protocol import EpisodeContext
 
 # key -> (action index, sign); axis 0-2: x y z, 3-5: roll pitch yaw (base frame)
 MOTION_KEYS: dict[str, tuple[int, float]] = {

@@ -12,9 +12,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from occbench.collectors.base import DeviceError, DeviceInput, EpisodeContext
-from occbench.policies.base import TaskContext
+from occbench.collectors.base import DeviceError, DeviceInput
 from occbench.policies.scripted import NoPlanError, ScriptedPolicy
+from occbench.protocol import EpisodeContext
 
 
 class ScriptedDevice:
@@ -42,7 +42,7 @@ class ScriptedDevice:
         """Start the task's plan on the live simulation."""
         try:
             self._policy.reset(
-                TaskContext(
+                EpisodeContext(
                     episode.task_id,
                     episode.problem,
                     episode.view,

@@ -27,10 +27,10 @@ from occbench.collectors.base import (
     RESET,
     DeviceError,
     DeviceInput,
-    EpisodeContext,
     GripperToggle,
     deadzone,
 )
+from occbench.protocol import EpisodeContext
 
 VENDOR_ID = 0x256F  # 3Dconnexion (9583)
 MODELS: dict[int, str] = {

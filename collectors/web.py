@@ -25,9 +25,9 @@ from occbench.collectors.base import (
     RESET,
     DeviceError,
     DeviceInput,
-    EpisodeContext,
     GripperToggle,
 )
+from occbench.protocol import EpisodeContext
 from occbench.scene.index import TABLE_TOP_Z
 from occbench.scene.scene import TABLE_FULL_SIZE
 from occbench.scene.view import SceneView

@@ -32,3 +32,10 @@ def quiet_datasets() -> None:
 
     os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")
     warnings.filterwarnings("ignore", message="Cannot enable progress bars")
+
+
+def quiet_libav() -> None:
+    """Keep FFmpeg's notes (libx264's statistics, muxer passes) off the terminal."""
+    import av.logging
+
+    av.logging.set_libav_level(av.logging.ERROR)

@@ -7,19 +7,19 @@ Shipped tasks are the ``.bddl`` files under ``tasks/<suite>/`` (installed as the
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from occbench.atomic import write_atomic
 from occbench.bddl import Problem, parse_file
+from occbench.errors import OccbenchError
 
 SUITE_FILE = "suite.json"
 
 
-class TaskNotFoundError(LookupError):
+class TaskNotFoundError(OccbenchError, LookupError):
     """A task id that no shipped suite has, and that is not a file either."""
 
 
@@ -79,12 +79,7 @@ def suite_meta(suite: str) -> dict[str, Any]:
 def write_suite_meta(suite: str, meta: dict[str, Any]) -> Path:
     """Write a suite's metadata atomically."""
     path = task_root() / suite / SUITE_FILE
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".json.tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(meta, f, indent=2, sort_keys=True)
-        f.write("\n")
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ EXIT_BAD_INPUT = 2
 
 
 def _check(args: argparse.Namespace) -> int:
-    from occbench.check import check_paths, format_report
+    from occbench.suite.check import check_paths, format_report
 
     reports = check_paths(args.targets, parse_only=args.parse_only)
     if args.json:
@@ -88,8 +88,8 @@ def _init_states(args: argparse.Namespace) -> int:
 
 def _certify(args: argparse.Namespace) -> int:
     from occbench import catalog
-    from occbench.certify import CertifyError, certify, format_table
     from occbench.init_states import InitStateError
+    from occbench.suite.certify import CertifyError, certify, format_table
 
     try:
         tasks = args.tasks or list(catalog.task_files(args.suite))
@@ -126,10 +126,10 @@ def _policies(args: argparse.Namespace) -> int:
 
 def _score(args: argparse.Namespace) -> int:
     from occbench import catalog
+    from occbench.eval.runner import RunError
+    from occbench.eval.score import score
     from occbench.init_states import InitStateError
     from occbench.policies.registry import PolicyError, parse_policy_args
-    from occbench.runner import RunError
-    from occbench.score import score
 
     try:
         summary = score(
@@ -151,7 +151,7 @@ def _score(args: argparse.Namespace) -> int:
     except (PolicyError, RunError, InitStateError, catalog.TaskNotFoundError) as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
-    from occbench.scoring import table_rows
+    from occbench.eval.summary import table_rows
 
     print(table_rows([summary], list(summary["tasks"])), end="")
     print(f"wrote {args.out}/: episodes.jsonl summary.json table.md success.png")
@@ -209,7 +209,7 @@ def _collect(args: argparse.Namespace) -> int:
             image_size=args.image_size,
             max_attempts=args.max_attempts,
         )
-        from occbench.video import quiet_libav
+        from occbench._logging import quiet_libav
 
         quiet_libav()
         summary = collect(config)
@@ -238,11 +238,11 @@ def _replay(args: argparse.Namespace) -> int:
     from occbench._logging import quiet_datasets
 
     quiet_datasets()
+    from occbench._logging import quiet_libav
     from occbench.replay import ReplayConfig, ReplayError, replay
     from occbench.replay.report import format_report
     from occbench.scene.cameras import CameraError
     from occbench.scene.ring import parse_ring
-    from occbench.video import quiet_libav
 
     quiet_libav()
     try:
@@ -483,6 +483,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--codes-cache", default=None, help="keep every frame's VQ codes here for later stages"
     )
     p.set_defaults(func=_train)
+
+    from occbench.view import command as view_command
+
+    p = sub.add_parser("view", help="a task or a dataset's episodes in 3D, in a browser (viser)")
+    view_command.add_arguments(p)
+    p.set_defaults(func=view_command.run)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
     p.add_argument("--out", default="demo_out")

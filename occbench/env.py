@@ -23,6 +23,7 @@ from occbench import catalog
 from occbench import init_states as init_store
 from occbench.bddl import Problem
 from occbench.init_states import InitStateError
+from occbench.protocol import CONTROL_HZ
 from occbench.scene.cameras import CameraSpec
 from occbench.scene.render import CameraRenderer
 from occbench.scene.scene import WRIST_CAMERA, TabletopScene
@@ -53,7 +54,7 @@ class OccEnv(gymnasium.Env):
             building one from the task; ``extra_cameras`` are injected into it.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
 
     def __init__(
         self,

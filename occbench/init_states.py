@@ -1,4 +1,6 @@
-"""Fixed initial states: made deterministically, stored as plain arrays, tied to their model.
+"""Fixed initial states, stored as plain arrays tied to their model.
+
+They are made by ``occbench.suite.calibrate``.
 
 A task's init states live next to its file, in ``init_states/<task_id>.npz``: the
 flattened MuJoCo states (``mjSTATE_INTEGRATION``), the reset seeds that made them,
@@ -9,19 +11,19 @@ Files are read with ``allow_pickle=False``.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
+
+from occbench.atomic import atomic_path
+from occbench.errors import OccbenchError
 
 DEFAULT_COUNT = 50
 STATE_DIR = "init_states"
 
 
-class InitStateError(ValueError):
+class InitStateError(OccbenchError, ValueError):
     """Init states that cannot be used: missing, malformed, or made for another model."""
 
 
@@ -44,42 +46,17 @@ def path_for(task_file: str | Path) -> Path:
     return task_file.parent / STATE_DIR / f"{task_file.stem}.npz"
 
 
-def generate(
-    task_file: str | Path, count: int = DEFAULT_COUNT, progress: bool = True
-) -> InitStates:
-    """States right after ``reset(seed=i)`` for i in 0..count-1: the same on every machine."""
-    from occbench.env import OccEnv
-
-    env = OccEnv(task_file, cameras=())
-    try:
-        seeds = np.arange(count)
-        states = []
-        for seed in tqdm(seeds, desc=Path(task_file).stem, disable=not progress, leave=False):
-            env.reset(seed=int(seed))
-            states.append(env.get_state())
-        return InitStates(Path(task_file).stem, np.stack(states), seeds, env.model_hash)
-    finally:
-        env.close()
-
-
 def save(init: InitStates, path: str | Path) -> Path:
     """Write atomically: a reader sees the old file or the new one, never half of one."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(
-                f,
-                states=init.states,
-                seeds=init.seeds,
-                model_hash=np.array(init.model_hash),
-                task_id=np.array(init.task_id),
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        np.savez(
+            f,
+            states=init.states,
+            seeds=init.seeds,
+            model_hash=np.array(init.model_hash),
+            task_id=np.array(init.task_id),
+        )
     return path
 
 

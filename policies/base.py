@@ -7,13 +7,12 @@ the runner renders only those cameras.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from occbench.bddl import Problem
-from occbench.scene.view import SceneView
+from occbench.protocol import EpisodeContext
 
 
 @dataclass(frozen=True)
@@ -25,7 +24,7 @@ class Needs:
         image_size: height and width of every image.
         state: the 8-D proprioceptive state.
         sim_state: the flattened MuJoCo state.
-        privileged: live read access to the simulation (``TaskContext.view``), for experts.
+        privileged: live read access to the simulation (``EpisodeContext.view``), for experts.
     """
 
     cameras: tuple[str, ...] = ()
@@ -35,25 +34,13 @@ class Needs:
     privileged: bool = False
 
 
-@dataclass(frozen=True)
-class TaskContext:
-    """What a policy is told at reset."""
-
-    task_id: str
-    problem: Problem
-    view: SceneView | None = None
-    seed: int | None = None
-    init_index: int | None = None
-    options: dict[str, Any] = field(default_factory=dict)
-
-
 @runtime_checkable
 class Policy(Protocol):
     """A policy occbench can run."""
 
     needs: Needs
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Start an episode of ``task``."""
         ...
 

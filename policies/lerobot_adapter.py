@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from occbench.policies.base import Needs, TaskContext
+from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
+from occbench.protocol import EpisodeContext
 
 IMAGE_PREFIX = "observation.images."
 VECTOR_SOURCES = {"observation.state": "state", "observation.sim_state": "sim_state"}
@@ -163,7 +164,7 @@ class LeRobotPolicy:
             self.policy = _load_policy(config, self.path, self.config.strict)
         self.instruction = self.config.instruction or ""
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Empty LeRobot's action queue and the pipelines' state; take the task's language."""
         self.instruction = self.config.instruction or task.problem.language
         self.policy.reset()

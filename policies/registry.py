@@ -14,11 +14,12 @@ from importlib import metadata
 from typing import Any
 
 from occbench import plugins
+from occbench.errors import OccbenchError
 
 ENTRY_POINT_GROUP = "occbench.policies"
 
 
-class PolicyError(ValueError):
+class PolicyError(OccbenchError, ValueError):
     """A policy that cannot be found, or options it does not take."""
 
 

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from occbench.policies.base import Needs, TaskContext
+from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
+from occbench.protocol import EpisodeContext
 
 HOLD_OPEN = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
@@ -38,7 +39,7 @@ class ReplayPolicy:
         self.actions = load_actions(Path(self.config.path), self.config.episode)
         self._t = 0
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Start from the first recorded action."""
         self._t = 0
 

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occbench.policies.base import Needs, TaskContext
+from occbench.policies.base import Needs
+from occbench.protocol import EpisodeContext
 
 HOLD_OPEN = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
@@ -23,7 +24,7 @@ class NoopPolicy:
     def __init__(self, config: Config | None = None) -> None:
         self.config = config or self.Config()
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Nothing to prepare."""
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
@@ -50,7 +51,7 @@ class RandomPolicy:
         self.config = config or self.Config()
         self.rng = np.random.default_rng(0)
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Seed the generator from the episode's seed."""
         self.rng = np.random.default_rng(task.seed)
 

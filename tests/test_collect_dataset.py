@@ -13,12 +13,7 @@ import numpy as np
 import pytest
 
 from occbench.collect import CollectConfig, CollectError, DatasetRefused, collect, journal, sidecar
-from occbench.collect.dataset import (
-    DemoDataset,
-    episode_states,
-    held_interrupts,
-    open_lerobot,
-)
+from occbench.collect.dataset import DemoDataset, episode_states, held_interrupts, open_lerobot
 from occbench.collect.recorder import EpisodeStart, RecorderConfig, record_episode
 from occbench.collect.session import spec_for
 from occbench.collectors.base import DeviceInput

@@ -9,11 +9,12 @@ import pytest
 
 from occbench.collect import registry
 from occbench.collect.errors import DeviceNotFound
-from occbench.collectors.base import DeviceError, DeviceInput, EpisodeContext, deadzone
+from occbench.collectors.base import DeviceError, DeviceInput, deadzone
 from occbench.collectors.fake_hid import FakeHID
 from occbench.collectors.keyboard import KEY_MAP, Keyboard, parse_keys
 from occbench.collectors.spacemouse import UDEV_RULE, SpaceMouse
 from occbench.collectors.web import WebDevice, pose_delta
+from occbench.protocol import EpisodeContext
 
 HID = Path(__file__).parent / "data" / "hid"
 OPEN, CLOSED = -1.0, 1.0

@@ -9,10 +9,11 @@ import pytest
 from occbench.collect import CollectConfig, collect, sidecar
 from occbench.collect.live import NoView, StatusLine, ViserView, open_view
 from occbench.collect.recorder import StepInfo
-from occbench.collectors.base import IDLE_ACTION, DeviceInput
+from occbench.collectors.base import DeviceInput
 from occbench.collectors.keyboard import KEY_MAP, Keyboard
 from occbench.collectors.web import WebDevice
 from occbench.env import OccEnv
+from occbench.protocol import WARMUP_ACTION
 
 TASK = "scene2_bowl"
 CAMS = ("agentview", "wrist")
@@ -21,7 +22,7 @@ CAMS = ("agentview", "wrist")
 def step_info(n=5, streak=0):
     obs = {c: np.full((128, 128, 3), 40 * i, np.uint8) for i, c in enumerate(CAMS)}
     goals = {"(On akita_black_bowl_1 plate_1)": streak > 0}
-    return StepInfo(n, DeviceInput(IDLE_ACTION), IDLE_ACTION, obs, goals, streak, 10)
+    return StepInfo(n, DeviceInput(WARMUP_ACTION), WARMUP_ACTION, obs, goals, streak, 10)
 
 
 def test_status_line_shows_step_streak_and_subgoals():

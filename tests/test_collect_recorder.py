@@ -16,13 +16,14 @@ from occbench.collect.recorder import (
     RecorderConfig,
     record_episode,
 )
-from occbench.collectors.base import IDLE_ACTION, DeviceInput
+from occbench.collectors.base import DeviceInput
 from occbench.collectors.fake_hid import FakeHID
 from occbench.collectors.keyboard import Keyboard
 from occbench.collectors.scripted import ScriptedDevice
 from occbench.collectors.spacemouse import SpaceMouse
 from occbench.collectors.web import WebDevice
 from occbench.env import OccEnv
+from occbench.protocol import WARMUP_ACTION
 
 TASK = "scene2_bowl"
 FAST = RecorderConfig(realtime=False)
@@ -33,7 +34,7 @@ class EventsAt:
 
     paced = False
 
-    def __init__(self, event: str | None = None, at: int = 0, action=IDLE_ACTION):
+    def __init__(self, event: str | None = None, at: int = 0, action=WARMUP_ACTION):
         self.event, self.at, self.action, self.reads = event, at, np.asarray(action), 0
 
     def open(self):

@@ -6,8 +6,8 @@ import pytest
 from occbench import catalog
 from occbench.collect import CollectConfig, collect, sidecar
 from occbench.collect.dataset import open_lerobot
-from occbench.collect.replay import verify_dataset, verify_episode
 from occbench.env import OccEnv
+from occbench.replay.verify import verify_dataset, verify_episode
 
 TASKS = sorted(catalog.task_files("occlusion"))
 DEFAULT = "scene2_bowl"

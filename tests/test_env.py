@@ -9,8 +9,8 @@ import pytest
 
 import occbench
 from occbench import catalog
-from occbench.check import check_task
 from occbench.env import OccEnv
+from occbench.suite.check import check_task
 
 TASKS = sorted(catalog.task_files())
 # a scene without occluders, for tests that are not about one task
@@ -134,7 +134,7 @@ def test_state_vector_is_mujoco_integration_state():
 
 
 def test_robot_contacts_names_what_the_gripper_touches():
-    from occbench.check import robot_contacts
+    from occbench.suite.check import robot_contacts
 
     env = OccEnv(SCENE, cameras=())
     env.reset(seed=0)

@@ -4,9 +4,9 @@ import pytest
 
 from occbench import catalog
 from occbench.env import OccEnv
-from occbench.policies.base import TaskContext
+from occbench.eval.episode import rollout
 from occbench.policies.scripted import NoPlanError, ScriptedPolicy
-from occbench.rollout import rollout
+from occbench.protocol import EpisodeContext
 
 TASKS = sorted(catalog.task_files("occlusion"))
 
@@ -36,5 +36,5 @@ def test_no_plan_is_a_clear_error():
     env = OccEnv("tests/data/bddl/predicates_scene.bddl", cameras=())
     env.reset(seed=0)
     with pytest.raises(NoPlanError, match="no plan for 'predicates_scene'.*scene2_bowl"):
-        ScriptedPolicy().reset(TaskContext("predicates_scene", env.problem, env.scene_view()))
+        ScriptedPolicy().reset(EpisodeContext("predicates_scene", env.problem, env.scene_view()))
     env.close()

@@ -5,10 +5,10 @@ import json
 import pytest
 
 from occbench import catalog, leaderboard
-from occbench.episode import EpisodeRecord
-from occbench.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
-from occbench.score import manifest
-from occbench.scoring import write_outputs
+from occbench.eval.episode import EpisodeRecord
+from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
+from occbench.eval.score import manifest
+from occbench.eval.summary import write_outputs
 
 TASKS = tuple(catalog.task_files("occlusion"))
 

@@ -10,12 +10,13 @@ import torch
 from lerobot_tiny import TASK, collect_dataset, train_act
 
 from occbench.env import OccEnv
+from occbench.eval.runner import read_records
+from occbench.eval.score import score
 from occbench.policies import registry
-from occbench.policies.base import Needs, TaskContext
+from occbench.policies.base import Needs
 from occbench.policies.lerobot_adapter import LeRobotPolicy
 from occbench.policies.registry import PolicyError
-from occbench.runner import read_records
-from occbench.score import score
+from occbench.protocol import EpisodeContext
 
 torch.set_num_threads(1)
 
@@ -74,7 +75,7 @@ def test_actions_are_finite_in_range_and_reset_empties_the_queue(act_dir, no_net
     policy = LeRobotPolicy(LeRobotPolicy.Config(path=act_dir))
     env = OccEnv(TASK, cameras=policy.needs.cameras, image_size=64, sim_state=True)
     obs, _ = env.reset(seed=0, options={"init_state": 0})
-    policy.reset(TaskContext(TASK, env.problem, seed=0))
+    policy.reset(EpisodeContext(TASK, env.problem, seed=0))
     tasks = []  # the language of each batch the model runs on
     predict = policy.policy.predict_action_chunk
     monkeypatch.setattr(
@@ -91,14 +92,14 @@ def test_actions_are_finite_in_range_and_reset_empties_the_queue(act_dir, no_net
     assert np.all(np.isfinite(actions)) and np.all(np.abs(actions) <= 1.0)
     assert not np.allclose(first, second)  # the second is the chunk's next action
     assert tasks == [[LANGUAGE]] * 2  # LeRobot's queue served the other ten actions
-    policy.reset(TaskContext(TASK, env.problem, seed=0))
+    policy.reset(EpisodeContext(TASK, env.problem, seed=0))
     np.testing.assert_allclose(policy.act(obs), first, atol=1e-6)
     assert len(tasks) == 3
 
 
 def test_instruction_option_replaces_the_task_language(act_dir, no_network):
     policy = LeRobotPolicy(LeRobotPolicy.Config(path=act_dir, instruction="pick up the bowl"))
-    policy.reset(TaskContext(TASK, OccEnv(TASK, cameras=()).problem))
+    policy.reset(EpisodeContext(TASK, OccEnv(TASK, cameras=()).problem))
     assert policy.instruction == "pick up the bowl"
 
 

@@ -20,7 +20,7 @@ from occbench.objects import registry
 from occbench.objects.base import ObjectLibraryError, joint_value
 from occbench.objects.builtin import BuiltinProvider
 from occbench.objects.builtin.appliances import BURNER_OFF, BURNER_ON
-from occbench.predicates import inside_site, offset_in_site, rests_on_site
+from occbench.scene.predicates import inside_site, offset_in_site, rests_on_site
 
 TABLE_TOP = 0.9
 MOVABLE = ("akita_black_bowl", "plate", "wine_bottle", "white_yellow_mug", "moka_pot")

@@ -8,8 +8,8 @@ import pytest
 
 from occbench.bddl import Predicate
 from occbench.env import OccEnv
-from occbench.predicates import Physics, evaluate, holds
 from occbench.scene.index import TABLE_TOP_Z
+from occbench.scene.predicates import Physics, evaluate, holds
 
 SCENE = Path(__file__).parent / "data" / "bddl" / "predicates_scene.bddl"
 EPS = 1e-4

@@ -11,10 +11,10 @@ import pytest
 from occbench import catalog
 from occbench.collect import CollectConfig, collect, sidecar
 from occbench.collect.dataset import episode_columns, image_key, open_lerobot
-from occbench.collect.replay import verify_dataset
 from occbench.replay import ReplayConfig, ReplayError, replay
 from occbench.replay import run as replay_run
 from occbench.replay.fragment import RECORD_FILE, fragment_dir, visibility_key
+from occbench.replay.verify import verify_dataset
 
 TASKS = sorted(catalog.task_files("occlusion"))
 LIBERO_RING = ["ring_060", "ring_120", "ring_240", "ring_300", "overhead"]
@@ -113,7 +113,7 @@ def test_visibility_says_which_camera_sees_the_cue(scene2, tmp_path):
 def test_decoded_ring_video_matches_the_render_in_every_episode(scene2, tmp_path):
     replay(ReplayConfig(scene2, tmp_path / "ring"), progress=False)
     ds = open_lerobot(tmp_path / "ring")
-    from occbench.collect.replay import env_for, extra_cameras
+    from occbench.replay.verify import env_for, extra_cameras
 
     extra, _ = extra_cameras(tmp_path / "ring")
     env = env_for(sidecar.read_spec(tmp_path / "ring"), extra)

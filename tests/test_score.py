@@ -5,10 +5,10 @@ import json
 import pytest
 
 from occbench.cli import main
+from occbench.eval.runner import RunError, read_records
+from occbench.eval.score import score
+from occbench.eval.summary import summarize, table_rows, wilson
 from occbench.policies import registry
-from occbench.runner import RunError, read_records
-from occbench.score import score
-from occbench.scoring import summarize, table_rows, wilson
 
 TASK = "scene2_bowl"
 FAST = dict(tasks=[TASK], max_steps=6, progress=False)
@@ -176,7 +176,7 @@ def test_wilson_interval_known_values():
 
 
 def test_table_layout_is_the_papers():
-    from occbench.episode import EpisodeRecord
+    from occbench.eval.episode import EpisodeRecord
 
     recs = [EpisodeRecord("a", i, i, i, i < 2, 5, 0.1, {}) for i in range(4)]
     recs += [EpisodeRecord("b", i, i, i, True, 5, 0.1, {}) for i in range(4)]

@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 
 from occbench import catalog, init_states
-from occbench.certify import certify_task, critical_cue, resolve_target, visible_fraction
 from occbench.cli import main
 from occbench.env import OccEnv
 from occbench.init_states import InitStateError
+from occbench.scene.visibility import resolve_target, visible_fraction
+from occbench.suite import calibrate
+from occbench.suite.certify import certify_task
 
 PAPER = {
     "scene1_bowl": "open the bottom drawer of the cabinet and put the bowl in it",
@@ -38,7 +40,7 @@ def test_sheet_says_what_is_randomised_success_and_cue(task):
     assert sheet.startswith(f"{task}: {PAPER[task]}.")
     for heading in ("Task:", "Randomised:", "Success:", "Critical cue:"):
         assert heading in sheet
-    instance, _ = critical_cue(sheet)
+    instance = catalog.load(task).critical_cue.instance
     assert instance in {d.name for d in catalog.load(task).declarations}
 
 
@@ -65,7 +67,7 @@ def test_stored_init_states_belong_to_todays_model(task):
 def test_init_states_regenerate_bit_for_bit():
     path = catalog.resolve("scene2_bowl")
     stored = init_states.load(init_states.path_for(path))
-    fresh = init_states.generate(path, count=3, progress=False)
+    fresh = calibrate.generate(path, count=3, progress=False)
     np.testing.assert_array_equal(fresh.states, stored.states[:3])
     assert fresh.model_hash == stored.model_hash
 

@@ -149,12 +149,12 @@ def _obs(rng, cams):
 
 def test_univiewvla_reselects_every_30_steps_by_lowest_entropy(checkpoints):
     from occbench import catalog
-    from occbench.policies.base import TaskContext
+    from occbench.protocol import EpisodeContext
 
     policy, _ = build("univiewvla", {"checkpoint": str(checkpoints["univiewvla"])})
     assert policy.needs.cameras == ("agentview", "wrist") and policy.needs.image_size == 128
     problem = catalog.load(TASK)
-    policy.reset(TaskContext(TASK, problem))
+    policy.reset(EpisodeContext(TASK, problem))
     rng = np.random.default_rng(0)
     actions = [policy.act(_obs(rng, ("agentview", "wrist"))) for _ in range(61)]
     assert all(a.shape == (7,) and np.all(np.abs(a) <= 1) for a in actions)
@@ -169,9 +169,9 @@ def test_univiewvla_reselects_every_30_steps_by_lowest_entropy(checkpoints):
 
 def test_fixed_and_full_view_modes(checkpoints):
     from occbench import catalog
-    from occbench.policies.base import TaskContext
+    from occbench.protocol import EpisodeContext
 
-    ctx = TaskContext(TASK, catalog.load(TASK))
+    ctx = EpisodeContext(TASK, catalog.load(TASK))
     rng = np.random.default_rng(1)
     fixed, _ = build("univiewvla", {"checkpoint": str(checkpoints["univiewvla"]),
                                     "views": "ring_240"})  # fmt: skip
@@ -199,8 +199,8 @@ def test_policies_refuse_a_checkpoint_of_another_kind(checkpoints, tmp_path):
 
 
 def test_scoring_the_three_policies(checkpoints, tmp_path):
-    from occbench.runner import read_records
-    from occbench.score import score
+    from occbench.eval.runner import read_records
+    from occbench.eval.score import score
 
     for policy in ("two_camera", "three_camera", "univiewvla"):
         out = tmp_path / policy
@@ -224,7 +224,7 @@ def test_scoring_the_three_policies(checkpoints, tmp_path):
 
 
 def test_policy_keys_sit_at_the_top_of_the_episode_line():
-    from occbench.episode import EpisodeRecord
+    from occbench.eval.episode import EpisodeRecord
 
     rec = EpisodeRecord(
         "t", 0, 0, 0, False, 5, 0.1, {}, extra={"views": [], "aux_tokens_per_view": 16}

@@ -9,6 +9,7 @@ True
 from occbench.bddl.errors import BDDLError, BDDLErrors, BDDLReferenceError, BDDLSyntaxError
 from occbench.bddl.problem import (
     KNOWN_PREDICATES,
+    CriticalCue,
     ObjectDecl,
     Predicate,
     Problem,
@@ -16,7 +17,7 @@ from occbench.bddl.problem import (
     SourceSpan,
     canonical_predicate,
 )
-from occbench.bddl.reader import check_references, parse_file, parse_string
+from occbench.bddl.reader import check_references, critical_cue, parse_file, parse_string
 from occbench.bddl.writer import to_bddl
 
 __all__ = [
@@ -25,12 +26,14 @@ __all__ = [
     "BDDLErrors",
     "BDDLReferenceError",
     "BDDLSyntaxError",
+    "CriticalCue",
     "ObjectDecl",
     "Predicate",
     "Problem",
     "Region",
     "SourceSpan",
     "canonical_predicate",
+    "critical_cue",
     "check_references",
     "parse_file",
     "parse_string",

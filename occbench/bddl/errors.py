@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from occbench.errors import OccbenchError
+
 __all__ = ["BDDLError", "BDDLErrors", "BDDLReferenceError", "BDDLSyntaxError"]
 
 
-class BDDLError(Exception):
+class BDDLError(OccbenchError):
     """Base class of all BDDL errors; ``str()`` is ``path:line:col: message`` on one line.
 
     ``line`` and ``col`` are 1-based; 0 means the position is not known.

@@ -112,6 +112,20 @@ class Predicate:
 
 
 @dataclass(frozen=True, slots=True)
+class CriticalCue:
+    """The object (or named part of one) a task hides from the deployed cameras.
+
+    Read from the sheet's ``Critical cue: [part <part> of] <instance>`` line.
+    """
+
+    instance: str
+    part: str | None = None
+
+    def __str__(self) -> str:
+        return f"{self.instance}.{self.part}" if self.part else self.instance
+
+
+@dataclass(frozen=True, slots=True)
 class Problem:
     """A whole BDDL problem; ``name`` keeps its original case, all other names are lower-case."""
 
@@ -127,6 +141,7 @@ class Problem:
     scene_properties: tuple[Raw, ...] = ()
     requirements: tuple[Raw, ...] = ()
     sheet: str = ""
+    critical_cue: CriticalCue | None = None
     sha256: str = field(default="", compare=False)
     path: str | None = field(default=None, compare=False)
     span: SourceSpan | None = field(default=None, compare=False, repr=False)

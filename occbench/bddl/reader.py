@@ -15,6 +15,7 @@ from typing import Any
 from occbench.bddl.errors import BDDLErrors, BDDLSyntaxError
 from occbench.bddl.problem import (
     KNOWN_PREDICATES,
+    CriticalCue,
     ObjectDecl,
     Predicate,
     Problem,
@@ -249,12 +250,25 @@ class _Reader:
             goal=tuple(goal),
             scene_properties=tuple(self.raw(n) for n in items(":scene_properties")),
             requirements=tuple(self.raw(n) for n in items(":requirements")),
-            sheet=leading_comments(text),
+            sheet=(sheet := leading_comments(text)),
+            critical_cue=critical_cue(sheet),
             sha256=sha,
             path=self.path,
             span=SourceSpan(define.line, define.col),
             interest_spans=tuple(SourceSpan(n.line, n.col) for n in interest),
         )
+
+
+CUE = re.compile(r"critical cue:\s*(?:part\s+(?P<part>\w+)\s+of\s+)?(?P<instance>\w+)", re.I)
+"""The sheet's ``Critical cue: [part <part> of] <instance>`` line."""
+
+
+def critical_cue(sheet: str) -> CriticalCue | None:
+    """The critical cue a sheet names, or None when it names none."""
+    m = CUE.search(sheet)
+    if not m:
+        return None
+    return CriticalCue(m.group("instance").lower(), m.group("part") or None)
 
 
 def parse_string(text: str, path: str = "<string>", *, check: bool = True) -> Problem:

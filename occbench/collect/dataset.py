@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from occbench.atomic import write_atomic
 from occbench.collect import journal, sidecar
 from occbench.collect.errors import DatasetRefused
 from occbench.collect.recorder import RecordedEpisode
@@ -156,7 +157,7 @@ class DemoDataset:
             )
         xml = root / sidecar.SIDECAR / f"model_{spec.model_hash}.xml"
         if not xml.is_file():
-            sidecar.write_atomic(xml, model_xml)
+            write_atomic(xml, model_xml)
         return cls(root, found, recovered)
 
     @property

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from occbench.errors import OccbenchError
 
-class CollectError(RuntimeError):
+
+class CollectError(OccbenchError, RuntimeError):
     """A collection session that cannot start or go on."""
 
 

@@ -18,7 +18,8 @@ import json
 import shutil
 from pathlib import Path
 
-from occbench.collect.sidecar import SIDECAR, episode_path, write_atomic
+from occbench.atomic import write_atomic
+from occbench.collect.sidecar import SIDECAR, episode_path
 
 JOURNAL = SIDECAR / "journal"
 REWRITTEN = ("meta/info.json", "meta/stats.json", "meta/tasks.parquet")

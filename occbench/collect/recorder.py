@@ -26,11 +26,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from occbench.collectors.base import DISCARD, KEEP, QUIT, RESET, Device, DeviceInput, EpisodeContext
+from occbench import protocol
+from occbench.collectors.base import DISCARD, KEEP, QUIT, RESET, Device, DeviceInput
 from occbench.env import OccEnv
-from occbench.rollout import WARMUP_ACTION, WARMUP_STEPS
+from occbench.protocol import EpisodeContext
 
-HZ = 20.0
+HZ = float(protocol.CONTROL_HZ)
 HOLD_STEPS = 10
 KEPT, DISCARDED, RESTARTED, QUITTED, TIMED_OUT = "kept", "discarded", "restarted", "quit", "timeout"
 
@@ -156,10 +157,6 @@ class Pacer:
             self._next = self._clock()
 
 
-def _subgoals(info: dict[str, Any]) -> dict[str, bool]:
-    return {k: bool(v) for k, v in info.items() if k not in ("success", "model_hash")}
-
-
 def observe(
     env: OccEnv, obs: dict[str, np.ndarray], cameras: tuple[str, ...]
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -173,11 +170,8 @@ def observe(
 def start_episode(
     env: OccEnv, start: EpisodeStart, cameras: tuple[str, ...]
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Reset to the start and run the warm-up steps; the observation and info after them."""
-    options = {"init_state": start.init_index} if start.init_index is not None else None
-    obs, _ = env.reset(seed=start.seed, options=options)
-    for _ in range(WARMUP_STEPS):
-        obs, *_ = env.step(WARMUP_ACTION)
+    """The protocol's start (init state, warm-up), observed as replay observes it."""
+    obs, _ = protocol.start_episode(env, seed=start.seed, init_index=start.init_index)
     return observe(env, obs, cameras)
 
 
@@ -224,7 +218,7 @@ def record_episode(
         obs, info = observe(env, env.step(action)[0], cams)
         streak = streak + 1 if info["success"] else 0
         step = StepInfo(
-            len(success_flags), inp, action, obs, _subgoals(info), streak, config.hold_steps
+            len(success_flags), inp, action, obs, protocol.subgoals(info), streak, config.hold_steps
         )
         for sink in sinks:
             sink.on_step(step)
@@ -250,7 +244,7 @@ def record_episode(
         frame_success=np.asarray(success_flags, dtype=bool),
         final_state=env.get_state(),
         success=bool(info["success"]),
-        subgoals=_subgoals(info),
+        subgoals=protocol.subgoals(info),
         step_ms=np.asarray(step_ms),
         late_steps=pacer.late,
     )

@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from occbench.atomic import write_atomic
 from occbench.collect.errors import DatasetRefused
 
 SIDECAR = Path("meta") / "occbench"
@@ -68,22 +67,6 @@ class DatasetSpec:
         """Back from ``as_json``."""
         names = cls.__dataclass_fields__
         return cls(**{**{k: data[k] for k in names}, "cameras": tuple(data["cameras"])})
-
-
-def write_atomic(path: Path, data: str | bytes) -> Path:
-    """Write a file so that a reader sees the old one or the new one, never half of one."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode() if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def image_sha256(image: np.ndarray) -> str:

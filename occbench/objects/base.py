@@ -17,8 +17,10 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 from robosuite.models.objects import MujocoObject
 
+from occbench.errors import OccbenchError
 
-class ObjectLibraryError(ValueError):
+
+class ObjectLibraryError(OccbenchError, ValueError):
     """A category or instance the library cannot provide."""
 
 
@@ -75,6 +77,10 @@ class ObjectInfo:
         footprint: half-extents (x, y) of the object's footprint on the table in
             its own frame, for collision-free placement.
         height: height of the object above its bottom, in metres.
+        rotation: how the placement turns a movable instance, as LIBERO's samplers do:
+            ``(axis, lo, hi)`` steps applied in order (see
+            ``occbench.scene.placement.libero_quat``); empty: a yaw drawn from the
+            region's ``:yaw_rotation`` (the built-in objects).
     """
 
     category: str
@@ -83,6 +89,7 @@ class ObjectInfo:
     parts: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     footprint: tuple[float, float] = (0.05, 0.05)
     height: float = 0.1
+    rotation: tuple[tuple[str, float, float], ...] = ()
 
 
 @runtime_checkable

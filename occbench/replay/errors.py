@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from occbench.errors import OccbenchError
 
-class ReplayError(ValueError):
+
+class ReplayError(OccbenchError, ValueError):
     """The input dataset, the output folder or the settings refuse the whole replay."""
 
 
-class EpisodeError(ValueError):
+class EpisodeError(OccbenchError, ValueError):
     """One episode cannot be replayed; the others still are.
 
     Attributes:

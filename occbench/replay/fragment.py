@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from occbench.collect import sidecar
+from occbench.atomic import write_atomic
 from occbench.collect.dataset import ROBOT_TYPE, image_key, rgb_encoder
 from occbench.replay.render import RenderedEpisode
 from occbench.replay.source import LEROBOT_INDEX_KEYS, SourceEpisode
@@ -105,7 +105,7 @@ def write_fragment(
     finally:
         ds.finalize()
     write_preview(folder / PREVIEW_FILE, rendered)
-    sidecar.write_atomic(folder / RECORD_FILE, json.dumps(record) + "\n")
+    write_atomic(folder / RECORD_FILE, json.dumps(record) + "\n")
     return record
 
 

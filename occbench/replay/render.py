@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from occbench.certify import Target, visible_fraction
 from occbench.collect.sidecar import image_sha256
 from occbench.env import CAMERA_ALIASES, OccEnv
+from occbench.scene.visibility import Target, visible_fraction
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from occbench.atomic import write_atomic
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
 from occbench.replay.errors import ReplayError
@@ -158,7 +159,7 @@ def _prepare(config: ReplayConfig, source: Source) -> Path:
         if settings.is_file() and json.loads(settings.read_text()) != config.settings():
             raise ReplayError(f"--resume with other settings than the replay at {parts}")
     parts.mkdir(parents=True, exist_ok=True)
-    sidecar.write_atomic(settings, json.dumps(config.settings(), indent=2) + "\n")
+    write_atomic(settings, json.dumps(config.settings(), indent=2) + "\n")
     return parts
 
 
@@ -193,7 +194,7 @@ def _local(job: Job, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
 
 
 def _ray(job: Job, todo: list[int], workers: int, address: str | None) -> Iterator[dict[str, Any]]:
-    from occbench.ray_backend import connect, run_on_actors
+    from occbench.parallel import connect, run_on_actors
 
     def failed(index: int, exc: Exception) -> dict[str, Any]:
         why = f"its Ray worker failed ({type(exc).__name__})"
@@ -284,7 +285,7 @@ def _finish(
         "cameras": records[0]["replay"]["cameras"] if records else {},
         "episodes": results,
     }
-    sidecar.write_atomic(staging / sidecar.SIDECAR / REPLAY_FILE, json.dumps(info, indent=2) + "\n")
+    write_atomic(staging / sidecar.SIDECAR / REPLAY_FILE, json.dumps(info, indent=2) + "\n")
     preview = fragments[0] / PREVIEW_FILE
     if preview.is_file():
         shutil.copyfile(preview, staging / sidecar.SIDECAR / PREVIEW_FILE)

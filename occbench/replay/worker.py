@@ -49,8 +49,7 @@ class ReplayWorker:
 
     def __init__(self, job: Job) -> None:
         import occbench  # noqa: F401  (GL backend before mujoco)
-        from occbench._logging import quiet_datasets
-        from occbench.video import quiet_libav
+        from occbench._logging import quiet_datasets, quiet_libav
 
         quiet_libav()
         quiet_datasets()
@@ -87,7 +86,7 @@ class ReplayWorker:
                 f"was recorded with {spec.task_sha256[:12]}: its success flags may not hold"
             )
         if self.job.plan.visibility:
-            from occbench.certify import targets_of
+            from occbench.scene.visibility import targets_of
 
             self.target = targets_of(env)[0]
         for cam, size in self.job.plan.sizes.items():

@@ -12,11 +12,13 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from occbench.errors import OccbenchError
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 
-class CameraError(ValueError):
+class CameraError(OccbenchError, ValueError):
     """A camera spec that cannot be realised."""
 
 

@@ -13,12 +13,13 @@ import mujoco
 import numpy as np
 
 from occbench.bddl import Region
+from occbench.errors import OccbenchError
 from occbench.objects.base import Articulation, ObjectInfo
 
 TABLE_TOP_Z = 0.90
 
 
-class SceneError(ValueError):
+class SceneError(OccbenchError, ValueError):
     """A scene that cannot be built from its problem."""
 
 

@@ -15,12 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from occbench.bddl import Region
+from occbench.errors import OccbenchError
 
 MAX_TRIES = 1000
 CLEARANCE = 0.01  # metres kept free between footprints
 
 
-class PlacementError(RuntimeError):
+class PlacementError(OccbenchError, RuntimeError):
     """An object that cannot be placed in its region without collision."""
 
     def __init__(self, instance: str, region: str, tries: int) -> None:

@@ -17,8 +17,10 @@ from collections.abc import Iterable
 import mujoco
 import numpy as np
 
+from occbench.errors import OccbenchError
 
-class RenderError(RuntimeError):
+
+class RenderError(OccbenchError, RuntimeError):
     """Offscreen rendering is not set up the way occbench needs."""
 
 

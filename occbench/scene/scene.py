@@ -27,6 +27,7 @@ from robosuite.models.tasks import ManipulationTask
 from occbench.bddl import BDDLError, Predicate, Problem, Region
 from occbench.objects import registry
 from occbench.objects.base import ObjectProvider
+from occbench.protocol import CONTROL_HZ
 from occbench.scene import placement
 from occbench.scene.cameras import AGENTVIEW, CameraSpec
 from occbench.scene.index import (
@@ -205,7 +206,7 @@ class TabletopScene(ManipulationEnv):
             render_camera=None,
             hard_reset=False,
             ignore_done=True,
-            control_freq=20,
+            control_freq=CONTROL_HZ,
             horizon=10**9,
         )
         options.update(kwargs)
@@ -463,7 +464,7 @@ class TabletopScene(ManipulationEnv):
 
     def evaluate(self) -> dict[str, bool]:
         """The goal's sub-goals and success (see occbench.predicates)."""
-        from occbench.predicates import evaluate
+        from occbench.scene.predicates import evaluate
 
         assert self.index is not None
         return evaluate(self.index, self.sim.model._model, self.sim.data._data, self.problem.goal)

@@ -11,8 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occbench.policies.base import Needs, TaskContext
+from occbench.errors import OccbenchError
+from occbench.policies.base import Needs
 from occbench.policies.scripted.motion import Motion
+from occbench.protocol import EpisodeContext
 from occbench.scene.view import SceneView
 
 PlanFn = Callable[[Motion, SceneView], Iterator[np.ndarray]]
@@ -20,7 +22,7 @@ PLANS: dict[str, PlanFn] = {}
 IDLE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
 
-class NoPlanError(LookupError):
+class NoPlanError(OccbenchError, LookupError):
     """A task the scripted expert has no plan for."""
 
 
@@ -48,7 +50,7 @@ class ScriptedPolicy:
         self._actions: Iterator[np.ndarray] = iter(())
         self._hold = IDLE
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Start the task's plan on its live simulation."""
         from occbench.policies.scripted import plans
 
@@ -59,7 +61,7 @@ class ScriptedPolicy:
                 f"it knows: {', '.join(plans.available())}"
             )
         if task.view is None:
-            raise ValueError("the scripted expert needs privileged access (TaskContext.view)")
+            raise ValueError("the scripted expert needs privileged access (EpisodeContext.view)")
         motion = Motion(task.view)
         self._actions = PLANS[task.task_id](motion, task.view)
         self._hold = IDLE.copy()

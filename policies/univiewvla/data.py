@@ -163,7 +163,7 @@ def save_codes(episodes: Sequence[Episode], path: Path) -> Path:
 
     from safetensors.torch import save_file
 
-    from occbench.collect.sidecar import write_atomic
+    from occbench.atomic import atomic_path, write_atomic
 
     tensors: dict[str, torch.Tensor] = {}
     meta = []
@@ -172,10 +172,8 @@ def save_codes(episodes: Sequence[Episode], path: Path) -> Path:
         for cam, codes in ep.codes.items():
             tensors[f"{i}/codes/{cam}"] = codes.contiguous()
         meta.append({"instruction": ep.instruction, "source": ep.source, "cameras": list(ep.codes)})
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    save_file(tensors, str(tmp))
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp))
     write_atomic(path.with_suffix(".json"), json.dumps(meta))
     return path
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from occbench.errors import OccbenchError
 
-class UniviewVLAError(ValueError):
+
+class UniviewVLAError(OccbenchError, ValueError):
     """Input the UniviewVLA model core cannot work with."""
 
 

@@ -23,11 +23,12 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from occbench.policies.base import Needs, TaskContext
+from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
 from occbench.policies.univiewvla.errors import UniviewVLAError
 from occbench.policies.univiewvla.selection import SelectionConfig, ViewSelector
 from occbench.policies.univiewvla.sequence import Context
+from occbench.protocol import EpisodeContext
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ class _FamilyPolicy:
         self.previous: dict[str, np.ndarray] | None = None
         self.step = 0
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Start an episode: the task's instruction, an empty queue and history."""
         self.instruction = task.problem.language
         self.queue, self.previous, self.step = [], None, 0
@@ -159,7 +160,7 @@ class UniviewVLAPolicy(_FamilyPolicy):
             self.model.config.grid**2 if choice == "full" else self.model.config.compact_k
         )
 
-    def reset(self, task: TaskContext) -> None:
+    def reset(self, task: EpisodeContext) -> None:
         """Start an episode and its selection schedule."""
         super().reset(task)
         self.selector.reset()

@@ -1,45 +1,32 @@
 """The occlusion certificate: how much of each object of interest every camera sees.
 
-Visible fraction of an object in a camera = its pixels in a segmentation render of
-the full scene / its pixels when only the object is drawn, from the same camera at
-the same state. Self-occlusion is therefore not occlusion; an object outside the
-view has fraction 0. A task passes when its critical object is at most
-``AGENT_MAX`` visible in the agent view and at least ``RING_MIN`` visible in some
-ring camera (means over the task's init states).
+Fractions are ``occbench.scene.visibility.visible_fraction``. A task passes when
+its critical object (the sheet's ``Critical cue:``, read by ``occbench.bddl``) is at
+most ``AGENT_MAX`` visible in the agent view and at least ``RING_MIN`` visible in
+some ring camera (means over the task's init states).
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
-import mujoco
 import numpy as np
 
-from occbench.scene.index import SceneIndex, subtree_bodies
+from occbench.env import CAMERA_ALIASES
+from occbench.errors import OccbenchError
 from occbench.scene.ring import ring
+from occbench.scene.visibility import targets_of, visible_fraction
 
 AGENT_MAX = 0.35
 RING_MIN = 0.70
-ALONE_GROUP = 5  # geom group a target is moved to while it is rendered alone
-CUE = re.compile(r"critical cue:\s*(?:part\s+(?P<part>\w+)\s+of\s+)?(?P<instance>\w+)", re.I)
 DEPLOYED = ("agentview", "wrist")
-CAMERA_NAMES = {"wrist": "robot0_eye_in_hand"}
 
 
-class CertifyError(ValueError):
+class CertifyError(OccbenchError, ValueError):
     """A task whose sheet or objects the certificate cannot read."""
-
-
-@dataclass(frozen=True)
-class Target:
-    """Something whose visibility is measured: an instance or a named part of one."""
-
-    name: str
-    geoms: np.ndarray
 
 
 @dataclass
@@ -85,78 +72,6 @@ class TaskCertificate:
         }
 
 
-def critical_cue(sheet: str) -> tuple[str, str | None]:
-    """``(instance, part)`` named by the sheet's ``Critical cue:`` line."""
-    m = CUE.search(sheet)
-    if not m:
-        raise CertifyError("the task's sheet has no 'Critical cue: <instance>' line")
-    return m.group("instance").lower(), (m.group("part") or None)
-
-
-def _geoms_of_bodies(model: mujoco.MjModel, bodies: Sequence[int]) -> np.ndarray:
-    return np.flatnonzero(np.isin(model.geom_bodyid, list(bodies)))
-
-
-def resolve_target(
-    model: mujoco.MjModel, index: SceneIndex, name: str, part: str | None = None
-) -> Target:
-    """An instance, ``instance.part``, or a site key (the body that holds the site)."""
-    if name in index.sites:
-        site = index.sites[name]
-        body = int(model.site_bodyid[site.site_id])
-        owner = index.instance(site.owner)
-        if body == owner.root_body:
-            return Target(owner.name, _geoms_of_bodies(model, owner.bodies))
-        label = f"{owner.name}.{model.body(body).name.removeprefix(owner.name + '_')}"
-        return Target(label, _geoms_of_bodies(model, subtree_bodies(model, body)))
-    inst = index.instance(name)
-    if part is None:
-        return Target(inst.name, _geoms_of_bodies(model, inst.bodies))
-    parts = inst.info.parts if inst.info else {}
-    if part not in parts:
-        raise CertifyError(
-            f"{inst.name} ({inst.category}) has no part {part!r}; parts: {sorted(parts)}"
-        )
-    geoms: list[int] = []
-    for name in parts[part]:
-        full = f"{inst.name}_{name}"
-        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, full)
-        if body >= 0:
-            geoms.extend(_geoms_of_bodies(model, subtree_bodies(model, body)))
-        else:
-            geoms.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, full))
-    if min(geoms, default=-1) < 0:
-        raise CertifyError(f"part {part!r} of {inst.name} names a body or geom the model lacks")
-    return Target(f"{inst.name}.{part}", np.array(sorted(set(geoms))))
-
-
-def targets_of(env) -> tuple[Target, list[Target]]:  # type: ignore[no-untyped-def]
-    """The critical target and every target of interest (the critical one included)."""
-    model, index = env.model, env.scene.index
-    instance, part = critical_cue(env.problem.sheet)
-    critical = resolve_target(model, index, instance, part)
-    others = [resolve_target(model, index, n) for n in env.problem.obj_of_interest]
-    names = {t.name for t in others}
-    return critical, ([critical] if critical.name not in names else []) + others
-
-
-def visible_fraction(
-    renderer, data, camera: str, target: Target, size: int
-) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
-    """Fraction of ``target`` visible from ``camera``, and its visible mask in the full scene."""
-    model = renderer.model
-    seg = renderer.segment(data, camera, size)
-    mask = np.isin(seg, target.geoms)
-    groups = model.geom_group[target.geoms].copy()
-    model.geom_group[target.geoms] = ALONE_GROUP
-    try:
-        alone = renderer.segment(data, camera, size, only_group=ALONE_GROUP)
-    finally:
-        model.geom_group[target.geoms] = groups
-    total = int(np.isin(alone, target.geoms).sum())
-    return (float(mask.sum()) / total if total else 0.0), mask
-
-
 def certify_task(
     task_id: str, *, size: int = 128, states: int | None = None, png_dir: str | Path | None = None
 ) -> TaskCertificate:
@@ -179,7 +94,7 @@ def certify_task(
             for cam in cams:
                 for t in targets:
                     frac, _ = visible_fraction(
-                        renderer, env.data, CAMERA_NAMES.get(cam, cam), t, size
+                        renderer, env.data, CAMERA_ALIASES.get(cam, cam), t, size
                     )
                     cert.fractions[cam][t.name].append(frac)
             if i == 0 and png_dir is not None:
@@ -195,7 +110,7 @@ def _contact_sheet(env, renderer, cams, critical, cert, out: Path, size: int) ->
 
     tiles = []
     for cam in cams:
-        name = CAMERA_NAMES.get(cam, cam)
+        name = CAMERA_ALIASES.get(cam, cam)
         img = renderer.render(env.data, [name], size)[name].copy()
         frac, mask = visible_fraction(renderer, env.data, name, critical, size)
         contours, _ = cv2.findContours(

@@ -1,4 +1,4 @@
-"""Rollout videos: frames to an mp4 file."""
+"""Score videos: an episode's frames to an mp4 file."""
 
 from __future__ import annotations
 
@@ -7,14 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-FPS = 20
+from occbench.atomic import atomic_path
+from occbench.protocol import CONTROL_HZ
 
-
-def quiet_libav() -> None:
-    """Keep FFmpeg's notes (libx264's statistics, muxer passes) off the terminal."""
-    import av.logging
-
-    av.logging.set_libav_level(av.logging.ERROR)
+FPS = CONTROL_HZ
 
 
 def write_mp4(path: str | Path, frames: Sequence[np.ndarray], fps: int = FPS) -> Path:
@@ -22,9 +18,8 @@ def write_mp4(path: str | Path, frames: Sequence[np.ndarray], fps: int = FPS) ->
     import av
 
     path = Path(path)
-    tmp = path.with_suffix(".part.mp4")
     h, w = frames[0].shape[:2]
-    with av.open(str(tmp), mode="w") as container:
+    with atomic_path(path) as tmp, av.open(str(tmp), mode="w") as container:
         stream = container.add_stream("libx264", rate=fps)
         stream.width, stream.height = w + (w % 2), h + (h % 2)
         stream.pix_fmt = "yuv420p"
@@ -36,5 +31,4 @@ def write_mp4(path: str | Path, frames: Sequence[np.ndarray], fps: int = FPS) ->
                 container.mux(packet)
         for packet in stream.encode():
             container.mux(packet)
-    tmp.replace(path)
     return path

@@ -16,20 +16,21 @@ from pathlib import Path
 from typing import Any
 
 from occbench import catalog
-from occbench.rollout import WARMUP_STEPS
-from occbench.runner import RUN_FILE, read_records
+from occbench.errors import OccbenchError
+from occbench.eval.runner import RUN_FILE, read_records
+from occbench.protocol import WARMUP_STEPS
 
 PROTOCOL_EPISODES = 50
 BOARD_FILE = "board.json"
 
 
-class SubmissionError(ValueError):
+class SubmissionError(OccbenchError, ValueError):
     """A run the leaderboard refuses, with the reason."""
 
 
 def leaderboard_root() -> Path:
     """``leaderboard/`` of the source tree."""
-    return Path(__file__).resolve().parent.parent / "leaderboard"
+    return Path(__file__).resolve().parents[2] / "leaderboard"
 
 
 def board_episodes(root: Path | None = None, episodes: int | None = None) -> int:

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from occbench.episode import EpisodeRecord
+from occbench.eval.episode import EpisodeRecord
 
 Z95 = 1.959963984540054
 

@@ -1,4 +1,7 @@
-"""A suite's protocol numbers, measured: init states, and max steps from the scripted expert.
+"""A suite's protocol numbers, made and measured: init states, and max steps from the expert.
+
+Init state i of a task is the state right after ``reset(seed=i)`` of its env: the
+same on every machine for the same model.
 
 Max steps per task = 1.5 x the expert's longest successful episode over the task's
 init states, rounded up to ten (LIBERO sets its limits the same way, by hand).
@@ -10,6 +13,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from occbench import catalog, init_states
@@ -34,17 +38,35 @@ class ExpertRun:
         return int(math.ceil(MAX_STEPS_FACTOR * self.longest / 10.0) * 10)
 
 
+def generate(
+    task_file: str | Path, count: int = init_states.DEFAULT_COUNT, progress: bool = True
+) -> init_states.InitStates:
+    """States right after ``reset(seed=i)`` for i in 0..count-1: the same on every machine."""
+    from occbench.env import OccEnv
+
+    env = OccEnv(task_file, cameras=())
+    try:
+        seeds = np.arange(count)
+        states = []
+        for seed in tqdm(seeds, desc=Path(task_file).stem, disable=not progress, leave=False):
+            env.reset(seed=int(seed))
+            states.append(env.get_state())
+        return init_states.InitStates(Path(task_file).stem, np.stack(states), seeds, env.model_hash)
+    finally:
+        env.close()
+
+
 def make_init_states(task_id: str, count: int = init_states.DEFAULT_COUNT) -> Path:
     """Generate and store a task's init states; returns the file."""
     path = catalog.resolve(task_id)
-    return init_states.save(init_states.generate(path, count), init_states.path_for(path))
+    return init_states.save(generate(path, count), init_states.path_for(path))
 
 
 def run_expert(task_id: str, limit: int = CALIBRATION_LIMIT) -> ExpertRun:
     """The scripted expert from each stored init state of a task."""
     from occbench.env import OccEnv
+    from occbench.eval.episode import rollout
     from occbench.policies.scripted import ScriptedPolicy
-    from occbench.rollout import rollout
 
     env = OccEnv(task_id, cameras=())
     policy = ScriptedPolicy()

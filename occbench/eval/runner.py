@@ -24,15 +24,16 @@ from typing import Any
 
 from tqdm import tqdm
 
-from occbench import catalog
-from occbench.episode import EpisodeRecord, EpisodeSpec
+from occbench import catalog, protocol
+from occbench.errors import OccbenchError
+from occbench.eval.episode import EpisodeRecord, EpisodeSpec, lost_record
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
 HANG_GRACE_S = 30.0
 
 
-class RunError(ValueError):
+class RunError(OccbenchError, ValueError):
     """A run that cannot start or resume as asked."""
 
 
@@ -60,10 +61,16 @@ def episode_specs(settings: RunSettings) -> list[EpisodeSpec]:
     """The run's episodes: for each task, episode i from init state i (wrapping), seed + i."""
     specs = []
     for task in settings.tasks:
-        n_init = catalog.task_info(task).init_states or 1
+        n_init = catalog.task_info(task).init_states
         for i in range(settings.episodes):
             specs.append(
-                EpisodeSpec(task, i, i % n_init, settings.seed + i, settings.max_steps[task])
+                EpisodeSpec(
+                    task,
+                    i,
+                    protocol.init_index(i, n_init),
+                    protocol.episode_seed(settings.seed, i),
+                    settings.max_steps[task],
+                )
             )
     return specs
 
@@ -127,19 +134,71 @@ def prepare_out(out: Path, settings: RunSettings, resume: bool, manifest: dict[s
     return done
 
 
-def _worker(
+class EpisodeWorker:
+    """Plays a run's episodes in one process: the policy built once, the env per task.
+
+    The local pool runs one in each spawned process, the Ray pool one in each actor,
+    so both produce the same records.
+    """
+
+    def __init__(self, settings: RunSettings, video_dir: str | None = None) -> None:
+        import occbench  # noqa: F401  (GL backend before mujoco)
+        from occbench.policies import registry
+
+        self.settings, self.video_dir = settings, video_dir
+        self.policy, _ = registry.build(settings.policy, settings.policy_args)
+        self.env: Any = None
+        self.task: str | None = None
+
+    def _env_for(self, task: str) -> Any:
+        from occbench.env import OccEnv
+        from occbench.scene import ring
+
+        if self.task != task:
+            self.close()
+            needs = self.policy.needs
+            self.env = OccEnv(
+                task,
+                cameras=needs.cameras,
+                image_size=needs.image_size,
+                sim_state=needs.sim_state,
+                extra_cameras=ring.named(needs.cameras),
+            )
+            self.task = task
+        return self.env
+
+    def run(self, spec: EpisodeSpec, on_step: Any = None) -> EpisodeRecord:
+        """Play one episode (``on_step``: called after every step, the hang watchdog's beat)."""
+        from occbench.eval.episode import run_episode
+
+        env = self._env_for(spec.task)
+        frames: list | None = [] if self.video_dir else None
+        record = run_episode(
+            env,
+            self.policy,
+            spec,
+            step_timeout=self.settings.step_timeout,
+            on_step=on_step,
+            frames=frames,
+        )
+        if self.video_dir and frames:
+            from occbench.eval.video import write_mp4
+
+            write_mp4(Path(self.video_dir) / f"{spec.task}_{spec.episode:03d}.mp4", frames)
+        return record
+
+    def close(self) -> None:
+        """Free the env (the policy stays)."""
+        if self.env is not None:
+            self.env.close()
+            self.env, self.task = None, None
+
+
+def _local_worker(
     settings: RunSettings, tasks_q: Any, results_q: Any, beat: Any, video_dir: str | None
 ) -> None:
-    """A worker process: build envs and the policy, run episodes until told to stop."""
-    import occbench  # noqa: F401  (GL backend before mujoco)
-    from occbench.env import OccEnv
-    from occbench.episode import run_episode
-    from occbench.policies import registry
-    from occbench.scene import ring
-
-    policy, _ = registry.build(settings.policy, settings.policy_args)
-    needs = policy.needs
-    env, env_task = None, None
+    """A spawned worker process: episodes from its queue until told to stop."""
+    worker = EpisodeWorker(settings, video_dir)
 
     def tick() -> None:
         beat.value = time.time()
@@ -149,28 +208,8 @@ def _worker(
         if spec is None:
             break
         tick()
-        if env_task != spec.task:
-            if env is not None:
-                env.close()
-            env = OccEnv(
-                spec.task,
-                cameras=needs.cameras,
-                image_size=needs.image_size,
-                sim_state=needs.sim_state,
-                extra_cameras=ring.named(needs.cameras),
-            )
-            env_task = spec.task
-        frames: list | None = [] if video_dir else None
-        record = run_episode(
-            env, policy, spec, step_timeout=settings.step_timeout, on_step=tick, frames=frames
-        )
-        if video_dir and frames:
-            from occbench.video import write_mp4
-
-            write_mp4(Path(video_dir) / f"{spec.task}_{spec.episode:03d}.mp4", frames)
-        results_q.put(record)
-    if env is not None:
-        env.close()
+        results_q.put(worker.run(spec, on_step=tick))
+    worker.close()
 
 
 class _Slot:
@@ -186,7 +225,7 @@ class _Slot:
         self.tq = ctx.Queue()
         self.beat = ctx.Value("d", time.time())
         self.proc = ctx.Process(
-            target=_worker,
+            target=_local_worker,
             args=(self.pool.settings, self.tq, self.results, self.beat, self.pool.video_dir),
             daemon=True,
         )
@@ -256,16 +295,33 @@ class LocalPool:
                     if why:
                         lost = s.spec
                         s.replace()
-                        yield _lost(lost, why)
+                        yield lost_record(lost, why)
         finally:
             for s in slots:
                 s.stop()
 
 
-def _lost(spec: EpisodeSpec, why: str) -> EpisodeRecord:
-    return EpisodeRecord(
-        spec.task, spec.episode, spec.init_index, spec.seed, False, 0, 0.0, {}, why
-    )
+class RayPool:
+    """N Ray actors, each an ``EpisodeWorker``, fed episodes as they free up."""
+
+    def __init__(
+        self, settings: RunSettings, workers: int, video_dir: Path | None, address: str | None
+    ) -> None:
+        from occbench import parallel
+
+        self.ray = parallel.connect(address, RunError)
+        self.settings, self.n = settings, max(1, workers)
+        self.video_dir = str(video_dir) if video_dir else None
+
+    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord]:
+        """Records as episodes end; an actor that dies costs its episode."""
+        from occbench import parallel
+
+        def failed(spec: EpisodeSpec, exc: Exception) -> EpisodeRecord:
+            return lost_record(spec, f"ray worker failed: {type(exc).__name__}")
+
+        worker = (EpisodeWorker, (self.settings, self.video_dir))
+        yield from parallel.run_on_actors(self.ray, worker, specs, self.n, failed)
 
 
 def append_record(out: Path, record: EpisodeRecord) -> None:
@@ -295,7 +351,7 @@ def run(
     if video_dir:
         video_dir.mkdir(exist_ok=True)
     if backend == "ray":
-        from occbench.ray_backend import RayPool
+        from occbench.parallel import RayPool
 
         pool: Any = RayPool(settings, workers, video_dir, ray_address)
     elif backend == "local":

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from occbench import catalog, runner, scoring, versions
+from occbench import catalog, protocol, versions
+from occbench.eval import runner, summary
 from occbench.policies import registry
-from occbench.rollout import WARMUP_STEPS
 
 
 def manifest(settings: runner.RunSettings) -> dict[str, Any]:
@@ -19,10 +19,10 @@ def manifest(settings: runner.RunSettings) -> dict[str, Any]:
         "protocol": {
             "episodes_per_task": settings.episodes,
             "seed": settings.seed,
-            "warmup_steps": WARMUP_STEPS,
+            "warmup_steps": protocol.WARMUP_STEPS,
             "max_steps": settings.max_steps,
-            "init_state": "episode i starts from init state i (wrapping)",
-            "control_hz": 20,
+            "init_state": protocol.INIT_STATE_RULE,
+            "control_hz": protocol.CONTROL_HZ,
             "step_timeout_s": settings.step_timeout,
         },
         "policy": {"name": settings.policy, "options": settings.policy_args},
@@ -80,4 +80,4 @@ def score(
         progress=progress,
         ray_address=ray_address,
     )
-    return scoring.write_outputs(out, records, policy, task_ids, info)
+    return summary.write_outputs(out, records, policy, task_ids, info)

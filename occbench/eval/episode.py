@@ -1,8 +1,11 @@
-"""One scored episode, run defensively: whatever the policy does, the episode ends with a record.
+"""One scored episode under the protocol, run defensively: it always ends with a record.
 
-A policy that raises, returns NaN or the wrong shape, or takes longer than the step
-timeout costs only its episode, which is recorded with the reason. Actions outside
-[-1, 1] are clipped and counted; an unstable simulation is recorded as such.
+The episode starts as ``occbench.protocol.start_episode`` says (init state, then the
+warm-up), then asks the policy until the goal holds or ``max_steps`` policy steps
+have passed; chunks run open loop. A policy that raises, returns NaN or the wrong
+shape, or takes longer than the step timeout costs only its episode, which is
+recorded with the reason. Actions outside [-1, 1] are clipped and counted; an
+unstable simulation is recorded as such.
 """
 
 from __future__ import annotations
@@ -16,9 +19,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from occbench import protocol
 from occbench.env import OccEnv
-from occbench.policies.base import TaskContext
-from occbench.rollout import WARMUP_ACTION, WARMUP_STEPS
+from occbench.protocol import EpisodeContext
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,13 @@ class EpisodeRecord:
         extra = dict(data.get("extra", {}))
         extra.update({k: v for k, v in data.items() if k not in names and k != "extra"})
         return cls(**{k: v for k, v in data.items() if k in names}, extra=extra)
+
+
+def lost_record(spec: EpisodeSpec, why: str) -> EpisodeRecord:
+    """The record of an episode whose worker was lost before it could report."""
+    return EpisodeRecord(
+        spec.task, spec.episode, spec.init_index, spec.seed, False, 0, 0.0, {}, why
+    )
 
 
 class StepTimeout(Exception):
@@ -127,11 +137,11 @@ def run_episode(
     error = None
     extra: dict[str, Any] = {}
     try:
-        obs, info = env.reset(seed=spec.seed, options={"init_state": spec.init_index})
-        for _ in range(WARMUP_STEPS):
-            obs, _, _, _, info = env.step(WARMUP_ACTION)
+        obs, info = protocol.start_episode(env, seed=spec.seed, init_index=spec.init_index)
         view = env.scene_view() if policy.needs.privileged else None
-        ctx = TaskContext(spec.task, env.problem, view, seed=spec.seed, init_index=spec.init_index)
+        ctx = EpisodeContext(
+            spec.task, env.problem, view, seed=spec.seed, init_index=spec.init_index
+        )
         call_with_timeout(lambda: policy.reset(ctx), step_timeout)
         success = bool(info["success"])
         pending: list[np.ndarray] = []
@@ -158,7 +168,7 @@ def run_episode(
         error = f"policy step took longer than the step timeout ({step_timeout:g} s)"
     except Exception as exc:  # the episode is lost, the run goes on
         error = f"{type(exc).__name__}: {exc}"
-    subgoals = {k: bool(v) for k, v in info.items() if k not in ("success", "model_hash")}
+    subgoals = protocol.subgoals(info)
     return EpisodeRecord(
         spec.task,
         spec.episode,
@@ -177,3 +187,19 @@ def run_episode(
 def _video_frame(env: OccEnv) -> np.ndarray:
     images = env.render_cameras(("agentview", "wrist"))
     return np.concatenate([images["agentview"], images["wrist"]], axis=1)
+
+
+def rollout(
+    env: OccEnv,
+    policy: Any,
+    task_id: str,
+    *,
+    max_steps: int,
+    init_state: int,
+    seed: int | None = None,
+) -> EpisodeRecord:
+    """One episode from init state ``init_state`` with no step timeout (calibration, tests)."""
+    spec = EpisodeSpec(
+        task_id, init_state, init_state, init_state if seed is None else seed, max_steps
+    )
+    return run_episode(env, policy, spec, step_timeout=0)

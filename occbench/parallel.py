@@ -1,0 +1,59 @@
+"""Work spread over Ray actors, for any step that runs items independently (score, replay).
+
+``connect`` joins ``--ray-address`` (or ``RAY_ADDRESS``) when given, else starts a local
+cluster; ``run_on_actors`` keeps N actors of one worker class busy and replaces one
+that dies. Install Ray with ``pip install 'occbench[ray]'``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Any
+
+
+def connect(address: str | None, error: type[Exception]) -> Any:
+    """The ``ray`` module, connected to ``address`` (or ``RAY_ADDRESS``, or a local cluster)."""
+    try:
+        import ray
+    except ImportError:
+        raise error("--backend ray needs Ray: pip install 'occbench[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    return ray
+
+
+def run_on_actors(
+    ray: Any,
+    worker: tuple[type, tuple[Any, ...]],
+    items: list[Any],
+    n: int,
+    failed: Callable[[Any, Exception], Any],
+) -> Iterator[Any]:
+    """``worker_class(*args).run(item)`` for every item on ``n`` Ray actors, results as they end.
+
+    An actor that dies costs its item (``failed(item, error)`` is yielded for it) and is
+    replaced; the others go on.
+    """
+    cls, args = worker
+    actor_cls = ray.remote(num_cpus=1)(cls)
+    actors = [actor_cls.remote(*args) for _ in range(max(1, min(n, len(items))))]
+    pending = list(items)
+    running: dict[Any, tuple[Any, Any]] = {}
+    for actor in actors:
+        if pending:
+            item = pending.pop(0)
+            running[actor.run.remote(item)] = (actor, item)
+    while running:
+        (ref,), _ = ray.wait(list(running), num_returns=1)
+        actor, item = running.pop(ref)
+        try:
+            yield ray.get(ref)
+        except ray.exceptions.RayError as exc:
+            yield failed(item, exc)
+            actor = actor_cls.remote(*args)
+            actors.append(actor)
+        if pending:
+            nxt = pending.pop(0)
+            running[actor.run.remote(nxt)] = (actor, nxt)
+    for actor in actors:
+        ray.kill(actor)
