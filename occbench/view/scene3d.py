@@ -253,6 +253,14 @@ class SceneDrawing:
         self.sent_updates += int(changed.sum())
         return int(changed.sum())
 
+    def remove(self) -> None:
+        """Take every node this drawing added off the scene."""
+        with self.server.atomic():
+            for handle in (*self.geom_handles.values(), *self.body_handles.values()):
+                handle.remove()
+        self.geom_handles.clear()
+        self.body_handles.clear()
+
     @property
     def node_names(self) -> list[str]:
         """Every scene-tree path this drawing added (bodies, then geoms)."""
