@@ -1,0 +1,181 @@
+"""PyBullet cameras as plain data, and the ring around CALVIN's table.
+
+A camera is what ``p.computeViewMatrix`` / ``p.computeProjectionMatrixFOV`` take (eye,
+target, up, vertical field of view, near and far) plus its image size, exactly as
+CALVIN's ``StaticCamera`` builds its matrices, so CALVIN's own static camera re-renders
+bit for bit.
+
+The ring's angle convention is occbench's (``occbench.scene.ring``) with CALVIN's
+static camera in the role of the agent view: azimuth 0 is the static camera's
+horizontal direction seen from its ``look_at`` point, azimuths grow counter-clockwise
+seen from above (about world +z), and every ring camera looks at the static camera's
+``look_at`` from the static camera's elevation. ``overhead`` looks straight down at
+that point with image-up towards azimuth 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from occbench.calvin.errors import CalvinError
+from occbench.scene.ring import PRESETS, ring_name
+
+Vec3 = tuple[float, float, float]
+
+RING_DISTANCE = 1.6
+"""Metres from the static camera's look-at point to each ring camera."""
+RING_FOV = 45.0
+"""Vertical field of view of the ring cameras, degrees."""
+OVERHEAD_HEIGHT = 1.6
+"""Metres above the look-at point of the overhead camera."""
+OVERHEAD_FOV = 45.0
+CONVENTION = "OpenCV (x right, y down, z forward); pixel centres at +0.5"
+
+
+@dataclass(frozen=True)
+class BulletCamera:
+    """A fixed PyBullet camera.
+
+    Attributes:
+        name: the camera's name (``static``, ``ring_030``, ``overhead``).
+        look_from: eye position, world frame, metres.
+        look_at: the point it looks at.
+        up: the up vector given to ``computeViewMatrix``.
+        fov: vertical field of view, degrees.
+        width: image width in pixels.
+        height: image height in pixels.
+        near: near clipping plane, metres.
+        far: far clipping plane, metres.
+    """
+
+    name: str
+    look_from: Vec3
+    look_at: Vec3
+    up: Vec3
+    fov: float
+    width: int
+    height: int
+    near: float = 0.01
+    far: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.fov < 180.0:
+            raise CalvinError(f"camera {self.name!r}: fov {self.fov} not in (0, 180)")
+        if self.width < 1 or self.height < 1:
+            raise CalvinError(f"camera {self.name!r}: image size {self.width}x{self.height}")
+        if np.linalg.norm(np.subtract(self.look_at, self.look_from)) < 1e-9:
+            raise CalvinError(f"camera {self.name!r} looks at its own position")
+
+    def view_matrix(self) -> tuple[float, ...]:
+        """PyBullet's view matrix (16 floats, column-major), as CALVIN computes it."""
+        import pybullet as p
+
+        return tuple(
+            p.computeViewMatrix(
+                cameraEyePosition=list(self.look_from),
+                cameraTargetPosition=list(self.look_at),
+                cameraUpVector=list(self.up),
+            )
+        )
+
+    def projection_matrix(self) -> tuple[float, ...]:
+        """PyBullet's projection matrix (16 floats, column-major)."""
+        import pybullet as p
+
+        return tuple(
+            p.computeProjectionMatrixFOV(
+                fov=self.fov, aspect=self.width / self.height, nearVal=self.near, farVal=self.far
+            )
+        )
+
+    def resized(self, size: int) -> BulletCamera:
+        """The same view at ``size`` x ``size`` pixels."""
+        d = asdict(self)
+        d.update(width=size, height=size)
+        return BulletCamera(**d)
+
+    def intrinsics(self) -> np.ndarray:
+        """The 3x3 pinhole matrix of the rendered image (pixel centres at +0.5)."""
+        f = 0.5 * self.height / math.tan(math.radians(self.fov) / 2.0)
+        return np.array([[f, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0, 0, 1.0]])
+
+    def extrinsics(self) -> np.ndarray:
+        """World-to-camera 4x4 in OpenCV axes (PyBullet's view matrix has y up, looks along -z)."""
+        gl = np.asarray(self.view_matrix(), dtype=float).reshape(4, 4).T
+        return np.diag([1.0, -1.0, -1.0, 1.0]) @ gl
+
+    def project(self, point: Sequence[float]) -> tuple[float, float, float]:
+        """Pixel (u, v) of a world point in the rendered image, and its depth along the view."""
+        c = self.extrinsics() @ np.append(np.asarray(point, dtype=float), 1.0)
+        uvw = self.intrinsics() @ c[:3]
+        return float(uvw[0] / uvw[2]), float(uvw[1] / uvw[2]), float(c[2])
+
+    def describe(self) -> dict:
+        """Plain JSON: the spec, intrinsics and extrinsics (``meta/occbench/replay.json``)."""
+        return {
+            **{k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()},
+            "intrinsics": self.intrinsics().tolist(),
+            "extrinsics": self.extrinsics().tolist(),
+            "convention": CONVENTION,
+        }
+
+
+def azimuth_zero(static: BulletCamera) -> float:
+    """Radians: the static camera's horizontal direction from its look-at point."""
+    d = np.subtract(static.look_from, static.look_at)
+    if math.hypot(d[0], d[1]) < 1e-9:
+        raise CalvinError("the static camera looks straight down: the ring has no azimuth 0")
+    return math.atan2(d[1], d[0])
+
+
+def elevation(static: BulletCamera) -> float:
+    """Radians: the static camera's elevation above its look-at point."""
+    d = np.subtract(static.look_from, static.look_at)
+    return math.atan2(d[2], math.hypot(d[0], d[1]))
+
+
+def calvin_ring(
+    static: BulletCamera,
+    preset: str | Sequence[float] = "calvin",
+    size: int = 200,
+    *,
+    distance: float = RING_DISTANCE,
+    fov: float = RING_FOV,
+    overhead: bool = True,
+) -> tuple[BulletCamera, ...]:
+    """Ring cameras around CALVIN's table (see the module doc for the convention).
+
+    ``preset``: ``"calvin"`` (30, 216, 288 degrees), ``"libero"`` or azimuths in degrees;
+    names are occbench's (``ring_030``, ``overhead``).
+    """
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise CalvinError(f"unknown ring preset {preset!r}; known: {', '.join(PRESETS)}")
+        azimuths = PRESETS[preset]
+    else:
+        azimuths = tuple(float(a) for a in preset)
+    names = [ring_name(a) for a in azimuths]
+    if len(set(names)) != len(names):
+        raise CalvinError(f"ring azimuths {list(azimuths)} give duplicate camera names {names}")
+    if size < 1:
+        raise CalvinError(f"ring image size must be positive, got {size}")
+    a0, el = azimuth_zero(static), elevation(static)
+    target = tuple(float(v) for v in static.look_at)
+    cams = []
+    for azimuth, name in zip(azimuths, names, strict=True):
+        a = a0 + math.radians(azimuth)
+        eye = (
+            target[0] + distance * math.cos(el) * math.cos(a),
+            target[1] + distance * math.cos(el) * math.sin(a),
+            target[2] + distance * math.sin(el),
+        )
+        cams.append(BulletCamera(name, eye, target, (0.0, 0.0, 1.0), fov, size, size))  # type: ignore[arg-type]
+    if overhead:
+        eye = (target[0], target[1], target[2] + OVERHEAD_HEIGHT)
+        up = (math.cos(a0), math.sin(a0), 0.0)
+        cams.append(BulletCamera("overhead", eye, target, up, OVERHEAD_FOV, size, size))  # type: ignore[arg-type]
+    return tuple(cams)
