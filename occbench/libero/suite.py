@@ -1,0 +1,131 @@
+"""LIBERO's five task suites, registered in the ``occbench.task_suites`` entry-point group.
+
+A suite hands occbench's catalog its task files (ids ``<suite>/<file stem>``),
+LIBERO's step budget (as LeRobot's LIBERO env uses it), and its 50 init states
+per task, read with the restricted loader and mapped into occbench's compiled
+model by joint name (:mod:`occbench.libero.state_map`).
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from occbench.bddl import Problem, parse_file
+from occbench.libero import data
+from occbench.libero.init_file import load_init_states
+from occbench.libero.state_map import StateMap, StateMapError, default_state
+
+MAX_STEPS = {
+    "libero_spatial": 280,
+    "libero_object": 280,
+    "libero_goal": 300,
+    "libero_10": 520,
+    "libero_90": 400,
+}
+"""Steps per episode, as LeRobot's LIBERO env sets them (``TASK_SUITE_MAX_STEPS``)."""
+
+
+class LiberoSuite:
+    """One of LIBERO's suites, its files read from :mod:`occbench.libero.data`.
+
+    Args:
+        name: ``libero_spatial``, ``libero_object``, ``libero_goal``, ``libero_10`` or
+            ``libero_90``.
+    """
+
+    def __init__(self, name: str) -> None:
+        if name not in MAX_STEPS:
+            raise data.LiberoDataError(
+                f"unknown LIBERO suite {name!r}; LIBERO has {', '.join(MAX_STEPS)}"
+            )
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"LiberoSuite({self.name!r})"
+
+    @cached_property
+    def _files(self) -> dict[str, Path]:
+        return {f"{self.name}/{p.stem}": p for p in data.bddl_files(self.name)}
+
+    def task_files(self) -> dict[str, Path]:
+        """``{task_id: .bddl path}``, ids ``<suite>/<file stem>``, sorted."""
+        return dict(self._files)
+
+    def _stem(self, task_id: str) -> str:
+        if task_id not in self._files:
+            raise data.LiberoDataError(f"{task_id!r} is not a task of {self.name}")
+        return task_id.split("/", 1)[1]
+
+    def max_steps(self, task_id: str) -> int | None:
+        """LIBERO's step budget for the task (the suite's, as LeRobot uses it)."""
+        self._stem(task_id)
+        return MAX_STEPS[self.name]
+
+    def init_state_file(self, task_id: str) -> Path | None:
+        """The ``.pruned_init`` file that pins the task's init states."""
+        return data.init_file(self.name, self._stem(task_id))
+
+    def raw_init_states(self, task_id: str) -> np.ndarray:
+        """LIBERO's (50, 1 + nq + nv) states of the task, in LIBERO's own layout."""
+        path = self.init_state_file(task_id)
+        assert path is not None
+        return load_init_states(path)
+
+    def problem(self, task_id: str) -> Problem:
+        """The task's parsed file."""
+        self._stem(task_id)
+        return parse_file(self._files[task_id])
+
+    def state_map(self, task_id: str, model: mujoco.MjModel) -> StateMap:
+        """How LIBERO's states of the task map into ``model``."""
+        return StateMap.build(self.problem(task_id), model)
+
+    def init_states_for(
+        self, task_id: str, model: mujoco.MjModel, base: np.ndarray | None = None
+    ) -> np.ndarray:
+        """LIBERO's init states in occbench's flattened layout for ``model``.
+
+        Args:
+            task_id: ``<suite>/<file stem>``.
+            model: occbench's compiled model of the task.
+            base: occbench state whose other fields (controls, mocap, ...) the states
+                keep; the model's defaults when None.
+        """
+        smap = self.state_map(task_id, model)
+        if smap.unmapped:
+            raise StateMapError(
+                f"{task_id}: occbench's model has joints LIBERO's states do not cover: "
+                f"{', '.join(smap.unmapped)}"
+            )
+        base = default_state(model) if base is None else base
+        origin = str(self.init_state_file(task_id))
+        return smap.apply(self.raw_init_states(task_id), base, origin=origin)
+
+
+def libero_spatial() -> LiberoSuite:
+    """LIBERO-Spatial: 10 tasks, one bowl among look-alikes."""
+    return LiberoSuite("libero_spatial")
+
+
+def libero_object() -> LiberoSuite:
+    """LIBERO-Object: 10 pick-and-place tasks on the floor scene."""
+    return LiberoSuite("libero_object")
+
+
+def libero_goal() -> LiberoSuite:
+    """LIBERO-Goal: 10 goals in one kitchen scene."""
+    return LiberoSuite("libero_goal")
+
+
+def libero_10() -> LiberoSuite:
+    """LIBERO-10 (LIBERO-Long): 10 long-horizon tasks."""
+    return LiberoSuite("libero_10")
+
+
+def libero_90() -> LiberoSuite:
+    """LIBERO-90: 90 short tasks over kitchen, living-room and study scenes."""
+    return LiberoSuite("libero_90")
