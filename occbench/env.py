@@ -52,6 +52,8 @@ class OccEnv(gymnasium.Env):
             ``"mesh"`` (its detailed visual meshes).
         model_xml: compile this stored model (from a recorded dataset) instead of
             building one from the task; ``extra_cameras`` are injected into it.
+        provider: the world to build in, by object provider name (``libero``: LIBERO's
+            objects and arenas); default: the first provider that knows every category.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
@@ -70,10 +72,15 @@ class OccEnv(gymnasium.Env):
         render_mode: str | None = None,
         robot_look: str = "simple",
         model_xml: str | None = None,
+        provider: str | None = None,
     ) -> None:
         self.problem = task if isinstance(task, Problem) else catalog.load(task)
         self.scene = TabletopScene(
-            self.problem, cameras=extra_cameras, layout_seed=layout_seed, model_xml=model_xml
+            self.problem,
+            cameras=extra_cameras,
+            layout_seed=layout_seed,
+            model_xml=model_xml,
+            provider=provider,
         )
         self.model: mujoco.MjModel = self.scene.sim.model._model
         self.data: mujoco.MjData = self.scene.sim.data._data

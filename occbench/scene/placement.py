@@ -108,3 +108,66 @@ def place(
             occupied.append(box)
             return x, y, yaw
     raise PlacementError(instance, region.key, tries)
+
+
+# -- LIBERO's samplers (libero/envs/regions) -----------------------------------------
+
+
+@dataclass(frozen=True)
+class Disc:
+    """A placed thing as LIBERO's samplers see it: centre, horizontal radius, bottom and top z."""
+
+    x: float
+    y: float
+    radius: float
+    z: float
+    top: float
+
+    def blocks(self, x: float, y: float, radius: float, z: float, bottom: float) -> bool:
+        """LIBERO's overlap rule: discs intersect and the new one is not above this one."""
+        return math.hypot(x - self.x, y - self.y) <= self.radius + radius and (
+            z - self.z <= self.top - bottom
+        )
+
+
+def libero_quat(
+    rotation: Sequence[tuple[str, float, float]], rng: np.random.Generator
+) -> np.ndarray:
+    """The quaternion LIBERO's object samplers write for ``rotation``.
+
+    Each ``(axis, lo, hi)`` step draws an angle and composes ``q = step * q`` in
+    robosuite's (x, y, z, w) order; LIBERO then writes those four numbers into the free
+    joint as they are, so MuJoCo reads them as (w, x, y, z). The same numbers are
+    returned here, so objects rest exactly as in LIBERO.
+    """
+    from robosuite.utils.transform_utils import quat_multiply
+
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    for axis, lo, hi in rotation:
+        angle = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+        step = np.zeros(4)
+        step["xyz".index(axis)] = math.sin(angle / 2.0)
+        step[3] = math.cos(angle / 2.0)
+        q = quat_multiply(step, q)
+    return np.asarray(q, dtype=float)
+
+
+def libero_region_xy(
+    region: Region,
+    rng: np.random.Generator,
+    origin: Sequence[float],
+    radius: float,
+    keep_inside: bool,
+) -> tuple[float, float]:
+    """An (x, y) drawn as LIBERO's table samplers do: a range picked uniformly, then a point.
+
+    ``keep_inside`` shrinks the range by the object's radius (LIBERO's
+    ``ensure_object_boundary_in_range``); a range narrower than the object then draws
+    from the reversed interval, as numpy does for LIBERO.
+    """
+    ranges = np.asarray(region.ranges, dtype=float).reshape(-1, 4)
+    xmin, ymin, xmax, ymax = ranges[rng.integers(len(ranges))]
+    pad = radius if keep_inside else 0.0
+    x = origin[0] + rng.uniform(*sorted((xmin + pad, xmax - pad)))
+    y = origin[1] + rng.uniform(*sorted((ymin + pad, ymax - pad)))
+    return float(x), float(y)

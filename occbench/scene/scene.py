@@ -29,7 +29,7 @@ from occbench.objects import registry
 from occbench.objects.base import ObjectProvider
 from occbench.protocol import CONTROL_HZ
 from occbench.scene import placement
-from occbench.scene.cameras import AGENTVIEW, CameraSpec
+from occbench.scene.cameras import CameraSpec
 from occbench.scene.index import (
     TABLE_TOP_Z,
     InstanceIndex,
@@ -40,6 +40,7 @@ from occbench.scene.index import (
     name2id,
     subtree_bodies,
 )
+from occbench.scene.world import BUILTIN_ARENA, World, choose_world
 
 TABLE_FULL_SIZE = (1.0, 1.2, 0.05)
 WORKSPACE_NAMES = frozenset(
@@ -170,8 +171,9 @@ class TabletopScene(ManipulationEnv):
         problem: the parsed task file.
         cameras: extra fixed cameras added to the model (the ring, for example).
         layout_seed: seed of the fixture layout; part of the model's identity.
-        provider: force one object provider by name (default: the first that
-            knows each category).
+        provider: the world to build in, by object provider name (``libero``); default:
+            the first provider that knows every category (see ``occbench.scene.world``).
+            Its arena for the problem name is the scene's arena.
         model_xml: compile this stored model (a recorded dataset's) instead of the one
             built from the problem; ``cameras`` are injected into it and its asset paths
             are moved to this install. It must hold the problem's objects, by name.
@@ -190,10 +192,12 @@ class TabletopScene(ManipulationEnv):
     ) -> None:
         self.problem = problem
         self._stored_xml = inject_cameras(model_xml, cameras) if model_xml else None
-        self.camera_specs = (AGENTVIEW, *cameras)
+        self.world: World = choose_world(problem, provider)
+        self.arena_spec = self.world.arena
+        self.camera_specs = (self.arena_spec.agentview, *cameras)
         self.layout_seed = layout_seed
         self.placement_rng = np.random.default_rng(0)
-        self._provider_name = provider
+        self._provider_name = self.world.provider or None
         self._objects: dict[str, tuple[MujocoObject, ObjectProvider, str, bool]] = {}
         self._fixture_footprints: list[placement.Footprint] = []
         self.index: SceneIndex | None = None
@@ -217,14 +221,18 @@ class TabletopScene(ManipulationEnv):
     def _load_model(self) -> None:
         super()._load_model()
         robot = self.robots[0].robot_model
-        robot.set_base_xpos(robot.base_xpos_offset["table"](TABLE_FULL_SIZE[0]))
-        arena = KitchenTableArena()
+        spec = self.arena_spec
+        if spec is BUILTIN_ARENA:
+            robot.set_base_xpos(robot.base_xpos_offset["table"](TABLE_FULL_SIZE[0]))
+        else:
+            robot.set_base_xpos(list(spec.robot_base))
+        arena = spec.make()
         arena.set_origin([0, 0, 0])
         rng = np.random.default_rng(self.layout_seed)
         self._objects.clear()
         self._fixture_footprints = []
         for decl in self.problem.declarations:
-            if is_workspace(decl.name, decl.category):
+            if self._is_workspace(decl.name, decl.category):
                 continue
             provider = registry.find(decl.category, self._provider_name)
             obj = provider.build(decl.category, decl.name, fixture=decl.fixture)
@@ -271,9 +279,33 @@ class TabletopScene(ManipulationEnv):
             raise SceneError(f"fixture {name!r} has no (On {name} <table region>) in :init")
         region = self._table_region(pred.args[1], name)
         info = provider.info(category)
+        if self.arena_spec.placement == "libero":
+            self._place_fixture_libero(obj, region)
+            return
         x, y, yaw = placement.place(name, region, info.footprint, self._fixture_footprints, rng)
         obj.set_pos([x, y, TABLE_TOP_Z - float(obj.bottom_offset[2])])
         obj.set_euler([0.0, 0.0, yaw])
+
+    def _place_fixture_libero(self, obj: MujocoObject, region: Region) -> None:
+        """LIBERO's fixture placement at the centre of its (centimetre-wide) region.
+
+        LIBERO draws a fixture anew in its region at every reset (regions are 1-2 cm
+        wide); occbench fixes it at the region's centre and the middle of its yaw range,
+        so the model and its hash stay fixed.
+        """
+        spec = self.arena_spec
+        xmin, ymin, xmax, ymax = region.ranges[0]
+        yaw = float(np.mean(region.yaw_rotation[0])) if region.yaw_rotation else 0.0
+        x = spec.origin[0] + (xmin + xmax) / 2.0
+        y = spec.origin[1] + (ymin + ymax) / 2.0
+        z = spec.origin[2] + spec.fixture_z - float(obj.bottom_offset[2])
+        obj.set_pos([x, y, z])
+        obj.set_euler([0.0, 0.0, yaw])
+
+    def _is_workspace(self, name: str, category: str) -> bool:
+        """True for the surface the task happens on in this arena: it is not an object."""
+        names = self.arena_spec.workspace_names
+        return name in names or category in names
 
     def _table_region(self, key: str, instance: str) -> Region:
         try:
@@ -282,7 +314,7 @@ class TabletopScene(ManipulationEnv):
             raise SceneError(
                 f"{instance!r} is placed on {key!r}, which is not a declared region"
             ) from None
-        if region.is_site or not is_workspace(region.target, region.target):
+        if region.is_site or not self._is_workspace(region.target, region.target):
             raise SceneError(f"{instance!r}: region {key!r} is not a table region")
         return region
 
@@ -304,11 +336,12 @@ class TabletopScene(ManipulationEnv):
     def _build_index(self, m: mujoco.MjModel) -> SceneIndex:
         owner = np.full(m.ngeom, -1, dtype=np.int64)
         instances: dict[str, InstanceIndex] = {}
+        spec = self.arena_spec
         workspace = next(
-            (d.name for d in self.problem.fixtures if is_workspace(d.name, d.category)),
-            "kitchen_table",
+            (d.name for d in self.problem.fixtures if self._is_workspace(d.name, d.category)),
+            spec.workspace if spec is not BUILTIN_ARENA else "kitchen_table",
         )
-        table = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "kitchen_table")
+        table = name2id(m, mujoco.mjtObj.mjOBJ_BODY, spec.workspace)
         instances[workspace] = InstanceIndex(
             workspace, "table", True, 0, table, subtree_bodies(m, table)
         )
@@ -347,9 +380,10 @@ class TabletopScene(ManipulationEnv):
         table_regions = {
             r.key: r
             for r in self.problem.regions
-            if not r.is_site and is_workspace(r.target, r.target)
+            if not r.is_site and self._is_workspace(r.target, r.target)
         }
-        aliases = {n: workspace for n in WORKSPACE_NAMES | {"kitchen_table"} if n != workspace}
+        names = spec.workspace_names | {spec.workspace}
+        aliases = {n: workspace for n in names if n != workspace}
         return SceneIndex(instances, owner, sites, tuple(joints), table_regions, workspace, aliases)
 
     # -- reset -----------------------------------------------------------------
@@ -384,13 +418,18 @@ class TabletopScene(ManipulationEnv):
                     lo, hi = j.articulation.on_range if want_on else j.articulation.off_range
                     d.qpos[j.qpos] = rng.uniform(lo, hi)
         mujoco.mj_forward(m, d)
-        # fixtures as they are now (an open drawer or door reaches beyond the closed footprint)
-        occupied = [
-            box
-            for inst in self.index.instances.values()
-            if inst.fixture and inst.name != self.index.workspace
-            for box in geom_footprints(m, d, inst)
-        ]
+        libero = self.arena_spec.placement == "libero"
+        occupied: list[Any]
+        if libero:
+            occupied = [(n, self._disc(n, m, d)) for n, (*_, fx) in self._objects.items() if fx]
+        else:
+            # fixtures as they are now (an open drawer or door reaches beyond the closed footprint)
+            occupied = [
+                box
+                for inst in self.index.instances.values()
+                if inst.fixture and inst.name != self.index.workspace
+                for box in geom_footprints(m, d, inst)
+            ]
         placed: set[str] = set()
         pending = [
             p
@@ -404,7 +443,10 @@ class TabletopScene(ManipulationEnv):
                     "circular placement in :init: " + ", ".join(str(p) for p in pending)
                 )
             for p in ready:
-                self._place_movable(p, occupied, rng, m, d)
+                if libero:
+                    self._place_movable_libero(p, occupied, rng, m, d)
+                else:
+                    self._place_movable(p, occupied, rng, m, d)
                 placed.add(p.args[0])
                 pending.remove(p)
                 mujoco.mj_forward(m, d)
@@ -447,6 +489,86 @@ class TabletopScene(ManipulationEnv):
         d.qpos[inst.free_qpos : inst.free_qpos + 7] = [x, y, z + DROP_HEIGHT, *quat]
         d.qvel[inst.free_qvel : inst.free_qvel + 6] = 0.0
 
+    def _disc(self, name: str, m: mujoco.MjModel, d: mujoco.MjData) -> placement.Disc:
+        """An instance as LIBERO's samplers see it, where it is now."""
+        assert self.index is not None
+        obj = self._objects[name][0]
+        x, y, z = d.xpos[self.index.instance(name).root_body]
+        return placement.Disc(
+            float(x), float(y), float(obj.horizontal_radius), float(z), float(obj.top_offset[2])
+        )
+
+    def _place_movable_libero(
+        self,
+        p: Predicate,
+        occupied: list[tuple[str, placement.Disc]],
+        rng: np.random.Generator,
+        m: mujoco.MjModel,
+        d: mujoco.MjData,
+    ) -> None:
+        """Place one movable as LIBERO's samplers do (libero/envs/regions).
+
+        On a table region: a range picked uniformly, x/y uniform in it, the bottom
+        ``object_z`` above the workspace top, rejected while its disc meets a placed
+        one. On a site: x/y within half the site's extent around its centre, the bottom
+        on the site's top face (``In``: at the site's centre). On an object: centred on
+        it, the bottom 1 cm above its top. The rotation is the category's LIBERO rotation.
+        """
+        assert self.index is not None
+        name, support = p.args
+        inst = self.index.instance(name)
+        assert inst.info is not None
+        obj = self._objects[name][0]
+        radius = float(obj.horizontal_radius)
+        bottom = float(obj.bottom_offset[2])
+        spec = self.arena_spec
+        skip = ""
+        if support in self.index.table_regions:
+            region = self.index.table_regions[support]
+
+            def draw() -> tuple[float, float, float]:
+                x, y = placement.libero_region_xy(
+                    region, rng, spec.origin, radius, spec.keep_inside
+                )
+                return x, y, spec.origin[2] + spec.object_z - bottom
+
+        elif support in self.index.sites:
+            site = self.index.sites[support]
+            skip = site.owner
+            centre = d.site_xpos[site.site_id]
+            half = np.abs(d.site_xmat[site.site_id].reshape(3, 3)) @ m.site_size[site.site_id]
+            inside = p.name == "In"
+
+            def draw() -> tuple[float, float, float]:
+                if inside:
+                    return float(centre[0]), float(centre[1]), float(centre[2]) - bottom
+                hx, hy = half[0] / 2.0 - radius, half[1] / 2.0 - radius
+                x = centre[0] + (rng.uniform(-hx, hx) if hx > 0 else 0.0)
+                y = centre[1] + (rng.uniform(-hy, hy) if hy > 0 else 0.0)
+                return float(x), float(y), float(centre[2] + half[2]) - bottom
+
+        else:
+            base = self.index.instance(support)
+            skip = base.name
+            top = float(self._objects[base.name][0].top_offset[2])
+            bx, by, bz = d.xpos[base.root_body]
+
+            def draw() -> tuple[float, float, float]:
+                return float(bx), float(by), float(bz) + top + 0.01 - bottom
+
+        others = [disc for owner, disc in occupied if owner != skip]
+        check = support in self.index.table_regions or support in self.index.sites
+        for _ in range(placement.MAX_TRIES * 5):
+            x, y, z = draw()
+            if not check or not any(o.blocks(x, y, radius, z, bottom) for o in others):
+                break
+        else:
+            raise placement.PlacementError(name, support, placement.MAX_TRIES * 5)
+        quat = placement.libero_quat(inst.info.rotation, rng)
+        d.qpos[inst.free_qpos : inst.free_qpos + 7] = [x, y, z, *quat]
+        d.qvel[inst.free_qvel : inst.free_qvel + 6] = 0.0
+        occupied.append((name, placement.Disc(x, y, radius, z, float(obj.top_offset[2]))))
+
     # -- robosuite hooks -------------------------------------------------------
 
     def reward(self, action: np.ndarray | None = None) -> float:
@@ -463,7 +585,7 @@ class TabletopScene(ManipulationEnv):
     # -- occbench API ----------------------------------------------------------
 
     def evaluate(self) -> dict[str, bool]:
-        """The goal's sub-goals and success (see occbench.predicates)."""
+        """The goal's sub-goals and success (see occbench.scene.predicates)."""
         from occbench.scene.predicates import evaluate
 
         assert self.index is not None
