@@ -15,7 +15,6 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from occbench.collectors.spacemouse import VENDOR_ID
 
 STREAM_END = ("idle", "unplug")
 
@@ -76,7 +75,9 @@ class FakeHID:
         on_end: str = "idle",
         present: bool = True,
         open_error: str | None = None,
+        vendor_id: int | None = None,
     ) -> None:
+        self.vendor_id = vendor_id  # None: the device answers whichever vendor is asked for
         self.product_id = product_id
         self.product_string = product_string
         self.present = present
@@ -103,14 +104,14 @@ class FakeHID:
 
     def enumerate(self, vendor_id: int = 0, product_id: int = 0) -> list[dict[str, Any]]:
         """The recorded device, if present and matching."""
-        if not self.present or vendor_id not in (0, VENDOR_ID):
+        if not self.present or self.vendor_id not in (None, vendor_id) and vendor_id != 0:
             return []
         if product_id not in (0, self.product_id):
             return []
         return [
             {
                 "path": b"/dev/hidraw-fake",
-                "vendor_id": VENDOR_ID,
+                "vendor_id": vendor_id if self.vendor_id is None else self.vendor_id,
                 "product_id": self.product_id,
                 "product_string": self.product_string,
                 "interface_number": 0,

@@ -9,15 +9,23 @@ __version__ = "0.1.0"
 
 
 def _register() -> None:
-    """``gymnasium.make("occbench/<task_id>-v0")`` for every shipped task (no env is built)."""
+    """``gymnasium.make("occbench/<task_id>-v0")`` for every shipped task (no env is built).
+
+    Episodes are truncated at the task's max steps (its suite's ``max_steps``).
+    """
     import gymnasium
 
     from occbench import catalog
 
-    for task_id in catalog.task_files():
-        env_id = f"occbench/{task_id}-v0"
+    for task_id, path in catalog.task_files().items():
+        env_id = catalog.gym_id(task_id)
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point="occbench.env:OccEnv", kwargs={"task": task_id})
+            gymnasium.register(
+                env_id,
+                entry_point="occbench.env:OccEnv",
+                kwargs={"task": task_id},
+                max_episode_steps=catalog.max_steps(path),
+            )
 
 
 _register()

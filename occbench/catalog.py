@@ -76,6 +76,16 @@ def suite_meta(suite: str) -> dict[str, Any]:
     return json.loads(path.read_text())
 
 
+def max_steps(task_file: Path) -> int | None:
+    """A shipped task's max steps, from its suite's metadata (None: not calibrated)."""
+    return suite_meta(suite_of(task_file)).get("tasks", {}).get(task_file.stem, {}).get("max_steps")
+
+
+def gym_id(task_id: str) -> str:
+    """The Gymnasium id of a task: ``occbench/<task_id>-v0`` (a ``/`` in the id becomes ``.``)."""
+    return f"occbench/{task_id.replace('/', '.')}-v0"
+
+
 def write_suite_meta(suite: str, meta: dict[str, Any]) -> Path:
     """Write a suite's metadata atomically."""
     path = task_root() / suite / SUITE_FILE
@@ -115,10 +125,9 @@ def task_info(task_id: str) -> TaskInfo:
 
     path = resolve(task_id)
     suite = suite_of(path)
-    meta = suite_meta(suite).get("tasks", {}).get(path.stem, {})
     store = init_states.path_for(path)
     count = 0
     if store.is_file():
         with np.load(store, allow_pickle=False) as z:
             count = int(z["states"].shape[0])
-    return TaskInfo(path.stem, suite, path, parse_file(path), meta.get("max_steps"), count)
+    return TaskInfo(path.stem, suite, path, parse_file(path), max_steps(path), count)

@@ -1,16 +1,21 @@
 """The ``occbench`` command: thin shells over library functions.
 
-Exit codes: 0 ok, 2 bad input (one line per error on stderr, no traceback).
+Exit codes: 0 ok, 2 bad input (one line per error on stderr, no traceback). Every
+error occbench reports derives from ``occbench.errors.OccbenchError`` and is caught
+once, in ``main``. Options of commands with a config dataclass are made from it
+(``occbench.options``), so each default is declared once and ``--help`` shows it.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from collections.abc import Callable, Sequence
 
-EXIT_BAD_INPUT = 2
+from occbench.errors import EXIT_BAD_INPUT, OccbenchError
+from occbench.options import DefaultsFormatter, add_options, from_options
 
 
 def _check(args: argparse.Namespace) -> int:
@@ -39,11 +44,7 @@ def _check(args: argparse.Namespace) -> int:
 def _tasks(args: argparse.Namespace) -> int:
     from occbench import catalog
 
-    try:
-        infos = [catalog.task_info(t) for t in catalog.task_files(args.suite)]
-    except catalog.TaskNotFoundError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    infos = [catalog.task_info(t) for t in catalog.task_files(args.suite)]
     if args.json:
         print(json.dumps([i.as_json() for i in infos], indent=2))
         return 0
@@ -67,15 +68,11 @@ def _task_ids(args: argparse.Namespace) -> list[str]:
 
 
 def _init_states(args: argparse.Namespace) -> int:
-    from occbench import calibrate, catalog
+    from occbench.suite import calibrate
 
-    try:
-        tasks = _task_ids(args)
-        for task in tasks:
-            print(f"{task}: wrote {calibrate.make_init_states(task, args.count)}")
-    except catalog.TaskNotFoundError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    tasks = _task_ids(args)
+    for task in tasks:
+        print(f"{task}: wrote {calibrate.make_init_states(task, args.count)}")
     if args.calibrate:
         for task in tasks:
             run = calibrate.calibrate_task(task)
@@ -88,15 +85,10 @@ def _init_states(args: argparse.Namespace) -> int:
 
 def _certify(args: argparse.Namespace) -> int:
     from occbench import catalog
-    from occbench.init_states import InitStateError
-    from occbench.suite.certify import CertifyError, certify, format_table
+    from occbench.suite.certify import certify, format_table
 
-    try:
-        tasks = args.tasks or list(catalog.task_files(args.suite))
-        certs = certify(tasks, size=args.size, states=args.states, png_dir=args.png)
-    except (catalog.TaskNotFoundError, CertifyError, InitStateError) as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    tasks = args.tasks or list(catalog.task_files(args.suite))
+    certs = certify(tasks, size=args.size, states=args.states, png_dir=args.png)
     if args.json:
         print(json.dumps({"tasks": {t: c.as_json() for t, c in certs.items()}}, indent=2))
     else:
@@ -125,56 +117,29 @@ def _policies(args: argparse.Namespace) -> int:
 
 
 def _score(args: argparse.Namespace) -> int:
-    from occbench import catalog
-    from occbench.eval.runner import RunError
-    from occbench.eval.score import score
-    from occbench.init_states import InitStateError
-    from occbench.policies.registry import PolicyError, parse_policy_args
-
-    try:
-        summary = score(
-            args.policy,
-            policy_args=parse_policy_args(args.policy_arg),
-            tasks=[t for t in (args.tasks or "").split(",") if t] or None,
-            suite=args.suite,
-            episodes=args.episodes,
-            seed=args.seed,
-            workers=args.workers,
-            backend=args.backend,
-            out=args.out,
-            video=args.video,
-            resume=args.resume,
-            step_timeout=args.step_timeout,
-            max_steps=args.max_steps,
-            ray_address=args.ray_address,
-        )
-    except (PolicyError, RunError, InitStateError, catalog.TaskNotFoundError) as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    from occbench.eval.score import ScoreConfig, run_score
     from occbench.eval.summary import table_rows
 
+    config = from_options(ScoreConfig, args)
+    summary = run_score(config)
     print(table_rows([summary], list(summary["tasks"])), end="")
-    print(f"wrote {args.out}/: episodes.jsonl summary.json table.md success.png")
+    print(f"wrote {config.out}/: episodes.jsonl summary.json table.md success.png")
     return 0
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from occbench import leaderboard
+    from occbench.eval import leaderboard
 
     root = Path(args.root) if args.root else None
-    try:
-        if args.action == "add":
-            if not args.run_dir:
-                print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
-                return EXIT_BAD_INPUT
-            path = leaderboard.add(args.run_dir, args.name, root, args.episodes)
-            print(f"added {path}")
-        md, page = leaderboard.build(root)
-    except leaderboard.SubmissionError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    if args.action == "add":
+        if not args.run_dir:
+            print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        path = leaderboard.add(args.run_dir, args.name, root, args.episodes)
+        print(f"added {path}")
+    md, page = leaderboard.build(root)
     print(f"wrote {md} and {page}")
     return 0
 
@@ -182,40 +147,15 @@ def _leaderboard(args: argparse.Namespace) -> int:
 def _collect(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from occbench._logging import quiet_datasets
+    from occbench._logging import quiet_datasets, quiet_libav
 
     quiet_datasets()  # the terminal is the operator's: no progress bars
+    from occbench.collect import CollectConfig, collect
 
-    from occbench import catalog
-    from occbench.collect import CollectConfig, CollectError, collect
-    from occbench.collect.registry import parse_options
-    from occbench.init_states import InitStateError
-
-    try:
-        config = CollectConfig(
-            task=args.task,
-            out=Path(args.out),
-            device=args.device,
-            episodes=args.episodes,
-            device_options=parse_options(args.device_arg),
-            resume=args.resume,
-            init=args.init,
-            seed=args.seed,
-            mcap=None if args.mcap is None else Path(args.mcap or Path(args.out) / "raw"),
-            view=args.view,
-            view_port=args.view_port,
-            realtime=args.realtime,
-            max_steps=args.max_steps,
-            image_size=args.image_size,
-            max_attempts=args.max_attempts,
-        )
-        from occbench._logging import quiet_libav
-
-        quiet_libav()
-        summary = collect(config)
-    except (CollectError, InitStateError, catalog.TaskNotFoundError) as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    mcap = None if args.mcap is None else Path(args.mcap or Path(args.out) / "raw")
+    config = from_options(CollectConfig, args, mcap=mcap)
+    quiet_libav()
+    summary = collect(config)
     if summary.recovered:
         print(f"note: {summary.recovered}")
     print(
@@ -233,71 +173,32 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    if args.format == "calvin":
+        from occbench.calvin.cli import command
 
-    from occbench._logging import quiet_datasets
+        return command(args)
+    from occbench._logging import quiet_datasets, quiet_libav
 
     quiet_datasets()
-    from occbench._logging import quiet_libav
-    from occbench.replay import ReplayConfig, ReplayError, replay
+    from occbench.replay import ReplayConfig, replay
     from occbench.replay.report import format_report
-    from occbench.scene.cameras import CameraError
-    from occbench.scene.ring import parse_ring
 
     quiet_libav()
-    try:
-        config = ReplayConfig(
-            source=Path(args.dataset),
-            out=Path(args.out),
-            cameras=tuple(c for c in args.cameras.split(",") if c),
-            ring=parse_ring(args.ring),
-            size=args.size,
-            workers=args.workers,
-            backend=args.backend,
-            ray_address=args.ray_address,
-            verify=args.verify,
-            visibility=args.visibility,
-            resume=args.resume,
-        )
-        summary = replay(config)
-    except (ReplayError, CameraError) as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    summary = replay(from_options(ReplayConfig, args))
     print(format_report(summary, verbose=args.verify))
     return 1 if summary.failed else 0
 
 
 def _train(args: argparse.Namespace) -> int:
     import os
-    from pathlib import Path
 
     from occbench._logging import quiet_datasets
 
     quiet_datasets()
-    from occbench.policies.univiewvla.errors import UniviewVLAError
-    from occbench.policies.univiewvla.train import TrainConfig, train
+    from occbench.policies.univiewvla.config import TrainConfig
+    from occbench.policies.univiewvla.train import train
 
-    try:
-        config = TrainConfig(
-            policy=args.policy,
-            datasets=tuple(Path(d) for d in args.dataset),
-            stage=args.stage,
-            size=args.config,
-            out=Path(args.out),
-            init=Path(args.init) if args.init else None,
-            steps=args.steps,
-            batch_size=args.batch_size,
-            lr=args.lr,
-            device=args.device,
-            side_view=args.side_view,
-            seed=args.seed,
-            threads=args.threads,
-            codes_cache=Path(args.codes_cache) if args.codes_cache else None,
-        )
-        result = train(config)
-    except UniviewVLAError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    result = train(from_options(TrainConfig, args))
     if int(os.environ.get("RANK", "0")) == 0:
         print(
             f"{args.policy} {args.stage}: {len(result.losses)} steps in {result.seconds:.0f} s "
@@ -319,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(prog="occbench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser = functools.partial(  # type: ignore[method-assign]
+        sub.add_parser, formatter_class=DefaultsFormatter
+    )
 
     p = sub.add_parser("check", help="parse, build and step task files")
     p.add_argument("targets", nargs="+", metavar="FILE_OR_TASK_ID")
@@ -355,21 +259,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_policies)
 
+    from occbench.eval.score import ScoreConfig
+
     p = sub.add_parser("score", help="score a policy on tasks under the fixed protocol")
-    p.add_argument("--policy", required=True, help="a policy name or package.module:Class")
-    p.add_argument("--policy-arg", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--suite", default="occlusion")
-    p.add_argument("--tasks", default=None, help="comma-separated task ids (instead of --suite)")
-    p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: local)")
-    p.add_argument("--out", default="runs/score")
-    p.add_argument("--video", action="store_true", help="an mp4 per episode (agentview | wrist)")
-    p.add_argument("--resume", action="store_true", help="finish the run in --out")
-    p.add_argument("--step-timeout", type=float, default=60.0)
-    p.add_argument("--max-steps", type=int, default=None, help="override every task's max steps")
+    add_options(p, ScoreConfig)
     p.set_defaults(func=_score)
 
     p = sub.add_parser("leaderboard", help="add a validated run; build the leaderboard pages")
@@ -387,101 +280,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_leaderboard)
 
+    from occbench.collect.session import CollectConfig
+
     p = sub.add_parser("collect", help="record teleoperated demonstrations into a LeRobot dataset")
-    p.add_argument("--task", required=True, help="a task id or .bddl path")
-    p.add_argument(
-        "--device", default="keyboard", help="spacemouse, keyboard, web, scripted or module:Class"
-    )
-    p.add_argument("--device-arg", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--episodes", type=int, default=1, help="episodes to keep")
-    p.add_argument("--out", required=True, metavar="DATASET_DIR")
-    p.add_argument("--resume", action="store_true", help="add episodes to the dataset in --out")
-    p.add_argument(
-        "--mcap",
-        nargs="?",
-        const="",
-        default=None,
-        metavar="PATH",
-        help="write the session's raw MCAP log (default: DATASET_DIR/raw/session-<time>.mcap)",
-    )
-    p.add_argument(
-        "--init",
-        choices=("fixed", "sampled"),
-        default="fixed",
-        help="the task's stored init states in turn, or freshly sampled ones",
-    )
-    p.add_argument("--seed", type=int, default=0, help="first seed with --init sampled")
-    p.add_argument(
-        "--view",
-        choices=("auto", "viser", "window", "terminal", "none"),
-        default="auto",
-        help="live view (auto: the web page, a window, or a line)",
-    )
-    p.add_argument("--view-port", type=int, default=8080, help="port of a viser live view")
-    p.add_argument(
-        "--realtime",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="hold the loop to 20 Hz (default: yes for people, no for scripted)",
-    )
-    p.add_argument("--max-steps", type=int, default=None, help="steps before an episode times out")
-    p.add_argument("--image-size", type=int, default=128)
-    p.add_argument(
-        "--max-attempts",
-        type=int,
-        default=None,
-        help="episodes to try before giving up (default: no limit for people, "
-        "3 per wanted episode for scripted)",
-    )
+    add_options(p, CollectConfig)
     p.set_defaults(func=_collect)
+
+    from occbench.replay.run import ReplayConfig
 
     p = sub.add_parser(
         "replay", help="re-render a demonstration dataset from a ring of extra cameras"
     )
-    p.add_argument("dataset", metavar="DATASET_DIR")
-    p.add_argument("--out", required=True, metavar="NEW_DATASET_DIR")
-    p.add_argument(
-        "--cameras",
-        default="ring",
-        help="cameras to add: ring (all of --ring) and/or names such as ring_060,overhead",
-    )
-    p.add_argument("--ring", default="libero", help="libero, calvin or degrees like 30,150,270")
-    p.add_argument("--size", type=int, default=None, help="image size of the added cameras")
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--ray-address", default=None, help="an existing Ray cluster (--backend ray)")
-    p.add_argument(
-        "--verify",
-        action="store_true",
-        help="fail episodes whose recorded images or success do not reproduce bit for bit",
-    )
-    p.add_argument(
-        "--visibility",
-        action="store_true",
-        help="add observation.visibility.<camera>: the critical object's visible fraction",
-    )
-    p.add_argument("--resume", action="store_true", help="finish an interrupted replay")
+    add_options(p, ReplayConfig)
+    from occbench.calvin.cli import add_options as add_calvin_options
+
+    add_calvin_options(p)
     p.set_defaults(func=_replay)
 
+    from occbench.policies.univiewvla.config import TrainConfig
+
     p = sub.add_parser("train", help="train UniviewVLA or a baseline, one stage at a time")
-    p.add_argument("--policy", required=True, choices=("univiewvla", "two_camera", "three_camera"))
-    p.add_argument(
-        "--dataset", action="append", required=True, help="a ring-replayed dataset (repeatable)"
-    )
-    p.add_argument("--stage", required=True, choices=("tokenizer", "world", "action"))
-    p.add_argument("--config", default="tiny", choices=("tiny", "base"))
-    p.add_argument("--out", required=True, metavar="CKPT_DIR")
-    p.add_argument("--init", default=None, help="checkpoint to start from (default: --out)")
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--batch-size", type=int, default=4)
-    p.add_argument("--lr", type=float, default=3e-4)
-    p.add_argument("--device", default="cpu", help="cpu or cuda")
-    p.add_argument("--side-view", default="ring_120", help="three_camera's physical ring camera")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
-    p.add_argument(
-        "--codes-cache", default=None, help="keep every frame's VQ codes here for later stages"
-    )
+    add_options(p, TrainConfig)
     p.set_defaults(func=_train)
 
     from occbench.view import command as view_command
@@ -505,6 +324,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
+    except OccbenchError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
     except BrokenPipeError:  # `occbench tasks | head`: the reader left, nothing is wrong
         sys.stderr.close()
         return 0

@@ -47,7 +47,7 @@ def run_demo(out: str | Path, size: int = 128, steps: int = DEMO_STEPS) -> Path:
 
 def run_score_demo(out: str | Path, episodes: int = 2, workers: int = 2) -> dict:
     """The main job, small: the scripted expert on the occlusion suite, then the leaderboard."""
-    from occbench import leaderboard
+    from occbench.eval import leaderboard
     from occbench.eval.score import score
     from occbench.eval.summary import table_rows
 

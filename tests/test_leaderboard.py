@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from occbench import catalog, leaderboard
+from occbench import catalog
+from occbench.eval import leaderboard
 from occbench.eval.episode import EpisodeRecord
 from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
 from occbench.eval.score import manifest

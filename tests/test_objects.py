@@ -106,13 +106,13 @@ def named_geoms(model, category: str, *names: str) -> list[int]:
 
 
 def in_site(model, data, site: str, point) -> bool:
-    """LIBERO's In rule (occbench.predicates), geometry only."""
+    """LIBERO's In rule (occbench.scene.predicates), geometry only."""
     s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
     return inside_site(offset_in_site(data, s, point), model.site_size[s])
 
 
 def on_site(model, data, site: str, point) -> bool:
-    """LIBERO's On rule for sites (occbench.predicates), geometry only (contact not checked)."""
+    """LIBERO's On rule for sites (occbench.scene.predicates), geometry only (contact not checked)."""
     s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
     return rests_on_site(offset_in_site(data, s, point), model.site_size[s])
 

@@ -2,7 +2,8 @@
 
 Usage: ``python tools/import_graph.py [--edges]``. Reads the source tree with ``ast``
 (no imports run); maps ``collectors/``, ``policies/`` and ``tasks/`` to their installed
-``occbench.*`` names. Every import counts, also those inside functions.
+``occbench.*`` names. Every import counts, also those inside functions, except those
+under ``if TYPE_CHECKING:`` (annotations only; never run).
 """
 
 from __future__ import annotations
@@ -33,7 +34,17 @@ def imports(name: str, path: Path, known: set[str]) -> set[str]:
     """The tree's modules that ``name`` imports (the longest known prefix of each import)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    typing_only = {
+        id(n)
+        for block in ast.walk(tree)
+        if isinstance(block, ast.If) and "TYPE_CHECKING" in ast.unparse(block.test)
+        for stmt in block.body
+        for n in ast.walk(stmt)
+    }
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         targets = []
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]

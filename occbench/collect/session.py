@@ -49,14 +49,17 @@ class CollectConfig:
     Attributes:
         task: task id (or ``.bddl`` path).
         out: the dataset folder.
-        device: a device name (entry point of ``occbench.devices``) or ``package.module:Class``.
+        device: spacemouse, keyboard, web, scripted (entry points of ``occbench.devices``)
+            or ``package.module:Class``.
         episodes: episodes to keep in this session.
-        device_options: ``KEY=VALUE`` options of the device's ``Config``.
+        device_options: ``KEY=VALUE`` options of the device's ``Config`` (repeatable).
         resume: add to the dataset at ``out``; without it ``out`` must not exist.
         init: ``fixed`` (the task's stored init states, in turn) or ``sampled`` (fresh seeds).
         seed: the first seed when ``init`` is ``sampled``.
-        mcap: write the session's raw MCAP log here (None: no log; a folder: a new file in it).
-        view: live view: ``auto``, ``viser``, ``window``, ``terminal`` or ``none``.
+        mcap: write the session's raw MCAP log here (None: no log; a folder: a new file in
+            it; the option alone: DATASET_DIR/raw/session-<time>.mcap).
+        view: live view: ``auto``, ``viser`` (or ``web``: the 3D page), ``window``, ``terminal``
+            or ``none``.
         view_port: port of a viser live view the session starts itself.
         realtime: hold the loop to 20 Hz (None: what the device prefers; the expert runs unpaced).
         max_steps: steps after which an episode times out (None: the task's max steps for an
@@ -69,21 +72,23 @@ class CollectConfig:
     """
 
     task: str
-    out: Path
+    out: Path = field(metadata={"metavar": "DATASET_DIR"})
     device: str = "keyboard"
     episodes: int = 1
-    device_options: dict[str, str] = field(default_factory=dict)
+    device_options: dict[str, str] = field(default_factory=dict, metadata={"flag": "--device-arg"})
     resume: bool = False
-    init: str = "fixed"
+    init: str = field(default="fixed", metadata={"choices": ("fixed", "sampled")})
     seed: int = 0
-    mcap: Path | None = None
-    view: str = "auto"
+    mcap: Path | None = field(default=None, metadata={"const": "", "metavar": "PATH"})
+    view: str = field(
+        default="auto", metadata={"choices": ("auto", "viser", "web", "window", "terminal", "none")}
+    )
     view_port: int = 8080
     realtime: bool | None = None
     max_steps: int | None = None
-    keep_timeouts: bool = False
+    keep_timeouts: bool = field(default=False, metadata={"cli": False})
     image_size: int = 128
-    hold_steps: int = HOLD_STEPS
+    hold_steps: int = field(default=HOLD_STEPS, metadata={"cli": False})
     max_attempts: int | None = None
 
 
@@ -297,6 +302,7 @@ def collect(
                     CAMERAS,
                     server=getattr(device, "server", None),
                     port=config.view_port,
+                    env=env,
                 )
             except ValueError as exc:
                 raise CollectError(str(exc)) from None

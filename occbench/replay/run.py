@@ -37,7 +37,7 @@ from occbench.replay.render import RenderPlan
 from occbench.replay.source import Source
 from occbench.replay.worker import Job, ReplayWorker, init_process, run_in_process
 from occbench.scene.cameras import CameraSpec
-from occbench.scene.ring import ring
+from occbench.scene.ring import parse_ring, ring
 
 REPLAY_FILE = "replay.json"
 SETTINGS_FILE = "settings.json"
@@ -51,9 +51,10 @@ class ReplayConfig:
     Attributes:
         source: the demonstration dataset (written by ``occbench collect`` or a replay).
         out: the new dataset's folder (must not exist).
-        cameras: cameras to add: ``ring`` (every camera of ``ring``) and/or camera names.
+        cameras: cameras to add: ``ring`` (every camera of ``ring``) and/or camera names
+            such as ring_060,overhead (comma-separated).
             The recorded cameras are always kept (re-rendered and checked).
-        ring: the ring: ``libero``, ``calvin`` or azimuths in degrees.
+        ring: the ring: ``libero``, ``calvin`` or azimuths in degrees like 30,150,270.
         size: image size of the added cameras (None: the recorded size).
         workers: episodes replayed at once.
         backend: ``local`` (processes on this machine) or ``ray``.
@@ -66,18 +67,18 @@ class ReplayConfig:
             then run episodes in parallel; the codec's default, every core, with one).
     """
 
-    source: Path
-    out: Path
+    source: Path = field(metadata={"positional": True, "metavar": "DATASET_DIR"})
+    out: Path = field(metadata={"metavar": "NEW_DATASET_DIR"})
     cameras: tuple[str, ...] = ("ring",)
-    ring: str | tuple[float, ...] = "libero"
+    ring: str | tuple[float, ...] = field(default="libero", metadata={"parse": parse_ring})
     size: int | None = None
     workers: int = 1
-    backend: str = "local"
+    backend: str = field(default="local", metadata={"choices": ("local", "ray")})
     ray_address: str | None = None
     verify: bool = False
     visibility: bool = False
     resume: bool = False
-    encoder_threads: int | None = None
+    encoder_threads: int | None = field(default=None, metadata={"cli": False})
 
     def settings(self) -> dict[str, Any]:
         """The settings the output depends on (a resume must repeat them)."""

@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from occbench import catalog
+from occbench import catalog, protocol
 from occbench.bddl import BDDLError, BDDLErrors, Problem, SourceSpan, parse_file
+from occbench.errors import OccbenchError
 from occbench.objects.base import ObjectLibraryError
 from occbench.scene.index import SceneError
 from occbench.scene.placement import PlacementError
@@ -90,11 +91,10 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
         env = OccEnv(problem, cameras=("agentview", "wrist"))
         built = time.perf_counter() - t0
         try:
+            gymnasium_check(env)
             env.reset(seed=0)
-            action = np.zeros(7)
-            action[6] = -1.0
             for _ in range(steps):
-                obs, _, _, _, info = env.step(action)
+                obs, _, _, _, info = env.step(protocol.WARMUP_ACTION)
             report.summary.update(
                 model_hash=env.model_hash,
                 cameras=[s.name for s in env.scene.camera_specs] + ["wrist"],
@@ -110,7 +110,27 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
         report.errors.append(f"{_where(where, _span_of(problem, exc.instance))}: {exc}")
     except (SceneError, BDDLError) as exc:
         report.errors.append(f"{where}: {exc}")
+    except GymnasiumCheckError as exc:
+        report.errors.append(f"{where}: {exc}")
     return report
+
+
+class GymnasiumCheckError(OccbenchError, AssertionError):
+    """An env that Gymnasium's own ``check_env`` refuses."""
+
+
+def gymnasium_check(env: Any) -> None:
+    """Gymnasium's own ``check_env`` (spaces, reset/step API, seeding), its warnings quiet."""
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            check_env(env, skip_render_check=True)
+        except AssertionError as exc:
+            raise GymnasiumCheckError(f"gymnasium check_env: {exc}") from None
 
 
 def format_report(report: CheckReport) -> str:
@@ -167,10 +187,8 @@ def check_task(task: str | Path, steps: int = 10) -> None:
         assert info["success"] is False, f"{task}: goal already holds at reset: {info}"
         for cam in ("agentview", "wrist"):
             assert obs[cam].std() > 5.0, f"{task}: {cam} image is blank"
-        hold = np.zeros(7)
-        hold[6] = -1.0
         for _ in range(steps):
-            obs, reward, terminated, truncated, info = env.step(hold)
+            obs, reward, terminated, truncated, info = env.step(protocol.WARMUP_ACTION)
         assert env.observation_space.contains(obs), "step observation outside observation_space"
         touched = robot_contacts(env)
         assert not touched, f"{task}: the robot touches {sorted(touched)} at rest after reset"

@@ -31,6 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from occbench.policies.univiewvla.compression import CompactTokens
+from occbench.policies.univiewvla.config import VIEW_INPUTS
 from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
 from occbench.policies.univiewvla.fast import FASTTokenizer
 from occbench.policies.univiewvla.saliency import saliency_loss, top_positions
@@ -53,7 +54,6 @@ from occbench.policies.univiewvla.transformer import (
 )
 from occbench.policies.univiewvla.vocab import Vocabulary
 
-VIEW_INPUTS = ("two_camera", "three_camera", "univiewvla")
 LIBERO_VIEWS = ("ring_060", "ring_120", "ring_240", "ring_300", "overhead")
 
 

@@ -32,6 +32,7 @@ from tqdm import tqdm
 
 from occbench.policies.univiewvla.checkpoint import load_checkpoint, save_checkpoint
 from occbench.policies.univiewvla.compression import compress
+from occbench.policies.univiewvla.config import TrainConfig
 from occbench.policies.univiewvla.data import (
     Episode,
     action_chunk,
@@ -45,75 +46,12 @@ from occbench.policies.univiewvla.data import (
 )
 from occbench.policies.univiewvla.errors import UniviewVLAError
 from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
-from occbench.policies.univiewvla.model import (
-    VIEW_INPUTS,
-    UniviewVLA,
-    UniviewVLAConfig,
-)
+from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
 from occbench.policies.univiewvla.sequence import ActionExample, Context, WorldExample
 from occbench.policies.univiewvla.vocab import Vocabulary
 from occbench.policies.univiewvla.vq import VQVAE, VQConfig
 
-STAGES = ("tokenizer", "world", "action")
-SIZES = ("tiny", "base")
-DEFAULT_STEPS = {"tiny": {"tokenizer": 300, "world": 200, "action": 300},
-                 "base": {"tokenizer": 20000, "world": 50000, "action": 50000}}  # fmt: skip
 TRAINING_FILE = "training.json"
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """One training stage.
-
-    Attributes:
-        policy: ``univiewvla``, ``two_camera`` or ``three_camera``.
-        datasets: ring-replayed occbench datasets to train on.
-        stage: ``tokenizer``, ``world`` or ``action``.
-        size: model size preset, ``tiny`` or ``base``.
-        out: the checkpoint folder written.
-        init: the checkpoint the stage starts from (None: ``out``; ignored by ``tokenizer``).
-        steps: optimiser steps (None: the preset's default for the stage).
-        batch_size: examples per step (per process).
-        lr: AdamW learning rate.
-        device: ``cpu`` or ``cuda``.
-        side_view: the physical third camera of ``three_camera``.
-        views: candidate ring views (None: every ring camera the datasets have).
-        seed: seed of initialisation and example sampling.
-        threads: torch CPU threads (0: torch's default).
-        codes_cache: a folder keeping every frame's VQ codes per (datasets, cameras, VQ
-            weights), so later stages skip decoding and encoding (None: no cache).
-    """
-
-    policy: str
-    datasets: tuple[Path, ...]
-    stage: str
-    size: str = "tiny"
-    out: Path = Path("checkpoints/univiewvla")
-    init: Path | None = None
-    steps: int | None = None
-    batch_size: int = 4
-    lr: float = 3e-4
-    device: str = "cpu"
-    side_view: str = "ring_120"
-    views: tuple[str, ...] | None = None
-    seed: int = 0
-    threads: int = 0
-    codes_cache: Path | None = None
-
-    def __post_init__(self) -> None:
-        if self.policy not in VIEW_INPUTS:
-            raise UniviewVLAError(f"--policy must be one of {', '.join(VIEW_INPUTS)}")
-        if self.stage not in STAGES:
-            raise UniviewVLAError(f"--stage must be one of {', '.join(STAGES)}")
-        if self.size not in SIZES:
-            raise UniviewVLAError(f"--config must be one of {', '.join(SIZES)}")
-        if not self.datasets:
-            raise UniviewVLAError("no --dataset given")
-
-    @property
-    def n_steps(self) -> int:
-        """The steps this stage runs."""
-        return self.steps if self.steps is not None else DEFAULT_STEPS[self.size][self.stage]
 
 
 @dataclass
