@@ -26,11 +26,11 @@ from occbench.scene.ring import PRESETS, ring_name
 
 Vec3 = tuple[float, float, float]
 
-RING_DISTANCE = 1.6
+RING_DISTANCE = 1.3
 """Metres from the static camera's look-at point to each ring camera."""
 RING_FOV = 45.0
 """Vertical field of view of the ring cameras, degrees."""
-OVERHEAD_HEIGHT = 1.6
+OVERHEAD_HEIGHT = 1.4
 """Metres above the look-at point of the overhead camera."""
 OVERHEAD_FOV = 45.0
 CONVENTION = "OpenCV (x right, y down, z forward); pixel centres at +0.5"
@@ -100,8 +100,7 @@ class BulletCamera:
 
     def intrinsics(self) -> np.ndarray:
         """The 3x3 pinhole matrix of the rendered image (pixel centres at +0.5)."""
-        f = 0.5 * self.height / math.tan(math.radians(self.fov) / 2.0)
-        return np.array([[f, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0, 0, 1.0]])
+        return intrinsics(self.fov, self.width, self.height)
 
     def extrinsics(self) -> np.ndarray:
         """World-to-camera 4x4 in OpenCV axes (PyBullet's view matrix has y up, looks along -z)."""
@@ -122,6 +121,12 @@ class BulletCamera:
             "extrinsics": self.extrinsics().tolist(),
             "convention": CONVENTION,
         }
+
+
+def intrinsics(fov: float, width: int, height: int) -> np.ndarray:
+    """The 3x3 pinhole matrix of a PyBullet image with vertical field of view ``fov`` (degrees)."""
+    f = 0.5 * height / math.tan(math.radians(fov) / 2.0)
+    return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
 
 
 def azimuth_zero(static: BulletCamera) -> float:

@@ -1,0 +1,97 @@
+"""``occbench replay ... --format calvin``: the options CALVIN adds to ``replay``, and its command.
+
+``occbench.cli`` adds these options to its ``replay`` parser and hands a parsed
+namespace with ``--format calvin`` to ``command``; the replay's own options
+(``--out``, ``--cameras``, ``--ring``, ``--size``, ``--workers``, ``--backend``,
+``--ray-address``, ``--verify``, ``--resume``) keep their meaning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from occbench.calvin.errors import CalvinError
+
+FORMATS = ("occbench", "calvin")
+
+
+def add_options(parser: argparse.ArgumentParser) -> None:
+    """``--format``, ``--calvin-env``, ``--scene`` and ``--renderer`` on ``replay``."""
+    from occbench.calvin.scene import RENDERERS, SCENES
+
+    group = parser.add_argument_group("CALVIN splits (--format calvin; needs occbench[calvin])")
+    group.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="occbench",
+        help="the input: an occbench dataset, or a CALVIN split (episode_XXXXXXX.npz frames)",
+    )
+    group.add_argument(
+        "--calvin-env", type=Path, default=None, metavar="PATH", help="your calvin_env checkout"
+    )
+    group.add_argument("--scene", choices=SCENES, default=None, help="the split's CALVIN scene")
+    group.add_argument(
+        "--renderer",
+        choices=RENDERERS,
+        default="auto",
+        help="PyBullet renderer: EGL where its plugin loads (auto), egl or tiny (CPU)",
+    )
+
+
+def config_from(args: argparse.Namespace):  # noqa: ANN201  (CalvinReplayConfig, imported late)
+    """The ``CalvinReplayConfig`` of a parsed ``replay --format calvin`` command line."""
+    from occbench.calvin.run import CalvinReplayConfig
+    from occbench.scene.cameras import CameraError
+    from occbench.scene.ring import parse_ring
+
+    if args.calvin_env is None:
+        raise CalvinError("--format calvin needs --calvin-env PATH (your calvin_env checkout)")
+    if args.scene is None:
+        raise CalvinError("--format calvin needs --scene A, B, C or D (the split's scene)")
+    if getattr(args, "visibility", False):
+        raise CalvinError("--visibility is not available with --format calvin")
+    source = getattr(args, "source", None) or getattr(args, "dataset", None)
+    cameras = args.cameras if isinstance(args.cameras, (list, tuple)) else str(args.cameras)
+    if isinstance(cameras, str):
+        cameras = [c for c in cameras.split(",") if c]
+    try:
+        ring = args.ring if isinstance(args.ring, tuple) else parse_ring(str(args.ring))
+    except CameraError as exc:
+        raise CalvinError(str(exc)) from None
+    return CalvinReplayConfig(
+        source=Path(source),
+        out=Path(args.out),
+        calvin_env=Path(args.calvin_env),
+        scene=args.scene,
+        cameras=tuple(cameras),
+        ring=ring,
+        size=args.size,
+        renderer=args.renderer,
+        workers=args.workers,
+        backend=args.backend,
+        ray_address=args.ray_address,
+        verify=args.verify,
+        resume=args.resume,
+    )
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run the replay: 0 when every episode was written, 1 when some were left out,
+    2 (one line on stderr, nothing written) for bad input."""
+    from occbench._logging import quiet_datasets, quiet_libav
+
+    quiet_datasets()
+    quiet_libav()
+    from occbench.calvin.run import replay_calvin
+    from occbench.errors import EXIT_BAD_INPUT
+    from occbench.replay.report import format_report
+
+    try:
+        summary = replay_calvin(config_from(args))
+    except CalvinError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(format_report(summary, verbose=args.verify))
+    return 1 if summary.failed else 0

@@ -1,0 +1,341 @@
+"""``occbench replay SPLIT --format calvin``: a CALVIN split in, a LeRobot dataset with the
+CALVIN camera ring out.
+
+The replay contract is occbench's own (``occbench.replay.run``): episodes are
+independent; each is replayed by a worker (this process with one worker, spawned
+processes with several, or Ray actors) into a fragment under ``.<out>.parts/``; when
+all are done LeRobot's ``aggregate_datasets`` joins them into ``<out>`` in episode
+order, with occbench's sidecar: one record per episode (every ring frame's sha256, the
+restore checks), ``meta/occbench/replay.json`` (settings, every camera's intrinsics and
+extrinsics, the ring's convention, the report) and a preview. An interrupted replay
+resumes from its whole fragments; an episode that cannot be replayed is reported and
+left out; the split and the checkout are only read.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
+from occbench.calvin.errors import CalvinError
+from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
+from occbench.calvin.source import CalvinSplit
+from occbench.calvin.worker import (
+    GRIPPER,
+    STATIC,
+    CalvinJob,
+    CalvinWorker,
+    init_process,
+    output_features,
+    run_in_process,
+)
+from occbench.collect import sidecar
+from occbench.collect.dataset import repo_id
+from occbench.replay.fragment import PREVIEW_FILE, assemble, fragment_dir, read_fragment_record
+from occbench.replay.run import REPLAY_FILE, SETTINGS_FILE, ReplaySummary, parts_dir
+
+BACKENDS = ("local", "ray")
+FPS = 30
+"""CALVIN's control rate (``control_freq``), the rate its splits are recorded at."""
+FORMAT = "calvin"
+
+
+@dataclass(frozen=True)
+class CalvinReplayConfig:
+    """One CALVIN replay.
+
+    Attributes:
+        source: the CALVIN split folder (``.../task_D_D/training``).
+        out: the new dataset's folder (must not exist).
+        calvin_env: the user's ``calvin_env`` checkout (URDFs and configs are read from it).
+        scene: ``A``, ``B``, ``C`` or ``D`` (the split's scene).
+        cameras: ``ring`` (every camera of ``ring``) and/or ring camera names.
+        ring: ``calvin`` (30/216/288 + overhead), ``libero`` or azimuths in degrees.
+        size: image size of the ring cameras (None: the recorded static camera's).
+        renderer: ``auto`` (EGL where PyBullet's plugin loads, TinyRenderer otherwise),
+            ``egl`` or ``tiny``.
+        workers: episodes replayed at once.
+        backend: ``local`` or ``ray``.
+        ray_address: an existing Ray cluster (None: ``RAY_ADDRESS`` or a local one).
+        verify: fail an episode whose restored state is off the record by more than 1e-5,
+            or whose re-rendered static image is under 35 dB PSNR from the recorded one.
+        resume: finish an interrupted replay into the same ``out``.
+        encoder_threads: threads per video encoder (None: 1 with several workers).
+    """
+
+    source: Path
+    out: Path
+    calvin_env: Path
+    scene: str
+    cameras: tuple[str, ...] = ("ring",)
+    ring: str | tuple[float, ...] = "calvin"
+    size: int | None = None
+    renderer: str = "auto"
+    workers: int = 1
+    backend: str = "local"
+    ray_address: str | None = None
+    verify: bool = False
+    resume: bool = False
+    encoder_threads: int | None = None
+
+    def settings(self, renderer: str) -> dict[str, Any]:
+        """The settings the output depends on (a resume must repeat them)."""
+        d = asdict(self)
+        for key in ("out", "workers", "backend", "ray_address", "resume", "encoder_threads"):
+            d.pop(key)
+        d["source"] = str(Path(self.source).resolve())
+        d["calvin_env"] = str(Path(self.calvin_env).resolve())
+        d["renderer"] = renderer
+        d["format"] = FORMAT
+        return json.loads(json.dumps(d))
+
+
+def resolve_renderer(requested: str) -> str:
+    """``egl`` or ``tiny``: what ``auto`` gives on this machine (EGL where it loads)."""
+    if requested not in RENDERERS:
+        raise CalvinError(f"--renderer must be one of {', '.join(RENDERERS)}, got {requested!r}")
+    if requested != "auto":
+        return requested
+    import pybullet as p
+
+    from occbench.calvin.scene import egl_plugin
+
+    plugin = egl_plugin()
+    if plugin is None:
+        return "tiny"
+    cid = p.connect(p.DIRECT)
+    try:
+        ok = p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=cid) >= 0
+    finally:
+        p.disconnect(physicsClientId=cid)
+    return "egl" if ok else "tiny"
+
+
+def plan_cameras(config: CalvinReplayConfig, static_size: tuple[int, int], setup: Any) -> tuple:
+    """The ring cameras the replay renders, at their size, in output order."""
+    size = config.size or static_size[0]
+    ring = calvin_ring(setup.static_camera, config.ring, size)
+    by_name = {c.name: c for c in ring}
+    wanted: list[str] = []
+    for name in config.cameras:
+        wanted.extend(by_name if name == "ring" else [name])
+    unknown = [c for c in wanted if c not in by_name and c not in (STATIC, GRIPPER)]
+    if unknown:
+        raise CalvinError(
+            f"unknown cameras {unknown}: name ring or a camera of the ring ({', '.join(by_name)})"
+        )
+    return tuple(by_name[c] for c in dict.fromkeys(wanted) if c in by_name)
+
+
+def _prepare(config: CalvinReplayConfig, settings: dict[str, Any]) -> Path:
+    out, parts = Path(config.out), parts_dir(Path(config.out))
+    src = Path(config.source).resolve()
+    if out.resolve() == src or src in out.resolve().parents:
+        raise CalvinError("--out is inside the CALVIN split: a replay never writes into its input")
+    if out.exists():
+        raise CalvinError(f"{out} already exists; choose another --out")
+    path = parts / SETTINGS_FILE
+    if parts.exists():
+        if not config.resume:
+            raise CalvinError(
+                f"an interrupted replay into {out} is at {parts}: pass --resume to finish it, "
+                "or delete that folder"
+            )
+        if path.is_file() and json.loads(path.read_text()) != settings:
+            raise CalvinError(f"--resume with other settings than the replay at {parts}")
+    parts.mkdir(parents=True, exist_ok=True)
+    sidecar.write_atomic(path, json.dumps(settings, indent=2) + "\n")
+    return parts
+
+
+def _local(job: CalvinJob, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
+    if workers <= 1:
+        worker = CalvinWorker(job)
+        try:
+            for row in todo:
+                yield worker.run(row)
+        finally:
+            worker.close()
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")  # one PyBullet client (and GL context) per fresh process
+    with ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=init_process, initargs=(job,)
+    ) as pool:
+        futures = {pool.submit(run_in_process, r): r for r in todo}
+        for future in as_completed(futures):
+            try:
+                yield future.result()
+            except BrokenProcessPool as exc:
+                yield {
+                    "episode": futures[future],
+                    "status": "failed",
+                    "frames": 0,
+                    "reason": f"its worker died ({exc})",
+                }
+
+
+def _ray(job: CalvinJob, todo: list[int], workers: int, address: str | None):
+    from occbench.parallel import connect, run_on_actors
+
+    def failed(row: int, exc: Exception) -> dict[str, Any]:
+        why = f"its Ray worker failed ({type(exc).__name__})"
+        return {"episode": row, "status": "failed", "frames": 0, "reason": why}
+
+    ray = connect(address, CalvinError)
+    yield from run_on_actors(ray, (CalvinWorker, (job,)), todo, workers, failed)
+
+
+def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySummary:
+    """Replay every episode of the CALVIN split ``config.source`` into ``config.out``."""
+    if config.backend not in BACKENDS:
+        raise CalvinError(f"--backend must be one of {', '.join(BACKENDS)}, got {config.backend!r}")
+    if config.scene not in SCENES:
+        raise CalvinError(f"--scene must be one of {', '.join(SCENES)}, got {config.scene!r}")
+    if config.workers < 1:
+        raise CalvinError(f"--workers must be at least 1, got {config.workers}")
+    try:
+        import pybullet  # noqa: F401
+    except ImportError:
+        raise CalvinError("--format calvin needs PyBullet: pip install 'occbench[calvin]'") from None
+    setup = load_setup(config.calvin_env, config.scene)
+    split = CalvinSplit(config.source)
+    cameras = plan_cameras(config, split.static_size, setup)
+    n_scene = len(setup.scene_obs_labels())
+    if len(split.first.scene_obs) != n_scene:
+        raise CalvinError(
+            f"{split.root}: scene_obs has {len(split.first.scene_obs)} values, scene "
+            f"{config.scene} has {n_scene}: is it the split's scene?"
+        )
+    renderer = resolve_renderer(config.renderer)
+    settings = config.settings(renderer)
+    parts = _prepare(config, settings)
+    features = output_features(
+        split, setup.robot_obs_labels(), setup.scene_obs_labels(), cameras
+    )
+    threads = config.encoder_threads or (1 if config.workers > 1 else None)
+    job = CalvinJob(
+        str(split.root), str(config.calvin_env), config.scene, str(parts), cameras, renderer,
+        features, FPS, config.verify, threads,
+    )
+    rows = list(range(len(split)))
+    done = {r: read_fragment_record(fragment_dir(parts, r)) for r in rows}
+    results = {
+        r: {"episode": r, "status": "ok", "frames": rec["length"], "resumed": True}
+        for r, rec in done.items()
+        if rec is not None
+    }
+    todo = [r for r in rows if done[r] is None]
+    started = time.perf_counter()
+    if todo:
+        run = (
+            _ray(job, todo, config.workers, config.ray_address)
+            if config.backend == "ray"
+            else _local(job, todo, config.workers)
+        )
+        frames = 0
+        with tqdm(total=len(todo), desc="calvin replay", unit="ep", disable=not progress) as bar:
+            for result in run:
+                results[result["episode"]] = result
+                frames += result["frames"]
+                bar.set_postfix(
+                    frames=frames, failed=sum(r["status"] != "ok" for r in results.values())
+                )
+                bar.update()
+    ordered = [results[r] for r in rows]
+    whole = [r for r in rows if results[r]["status"] == "ok"]
+    replay_s = time.perf_counter() - started
+    if not whole:
+        return ReplaySummary(None, ordered, replay_s)
+    _finish(config, setup, settings, parts, whole, cameras, ordered)
+    return ReplaySummary(
+        Path(config.out), ordered, replay_s, time.perf_counter() - started - replay_s
+    )
+
+
+def _checkout_version(root: Path) -> str | None:
+    snap = root / "SNAPSHOT"
+    if snap.is_file():
+        return snap.read_text().split()[0]
+    head = root / ".git" / "HEAD"
+    return head.read_text().strip() if head.is_file() else None
+
+
+def _finish(
+    config: CalvinReplayConfig,
+    setup: Any,
+    settings: dict[str, Any],
+    parts: Path,
+    whole: list[int],
+    cameras: tuple,
+    results: list[dict[str, Any]],
+) -> None:
+    """Join the fragments, write the sidecar, move the dataset into place, drop the parts."""
+    from occbench import versions
+
+    out = Path(config.out)
+    staging = out.with_name(f".{out.name}.assembling")
+    fragments = [fragment_dir(parts, r) for r in whole]
+    assemble(fragments, staging, repo_id(out))
+    for new_index, folder in enumerate(fragments):
+        record = read_fragment_record(folder)
+        assert record is not None
+        record["episode_index"] = new_index
+        sidecar.write_episode(staging, record)
+    static = setup.static_camera
+    described = {STATIC: static.describe()}
+    gripper = setup.cameras.get(GRIPPER)
+    if gripper is not None:
+        described[GRIPPER] = {
+            "name": GRIPPER,
+            "fov": float(gripper["fov"]),
+            "width": int(gripper["width"]),
+            "height": int(gripper["height"]),
+            "intrinsics": intrinsics(
+                float(gripper["fov"]), int(gripper["width"]), int(gripper["height"])
+            ).tolist(),
+            "extrinsics": None,
+            "mounted_on": "gripper_cam",
+            "convention": CONVENTION,
+        }
+    described.update({c.name: c.describe() for c in cameras})
+    info = {
+        "format": FORMAT,
+        "settings": settings,
+        "created_with": versions.manifest(),
+        "calvin_env": {
+            "path": str(Path(config.calvin_env).resolve()),
+            "version": _checkout_version(Path(config.calvin_env)),
+            "robot": setup.robot_name,
+        },
+        "ring": {
+            "preset": config.ring if isinstance(config.ring, str) else list(config.ring),
+            "convention": (
+                "azimuth 0 is the static camera's horizontal direction from its look_at; "
+                "counter-clockwise seen from above; ring cameras look at the static camera's "
+                "look_at from its elevation; overhead has image-up towards azimuth 0"
+            ),
+        },
+        "cameras": described,
+        "episodes": results,
+    }
+    sidecar.write_atomic(staging / sidecar.SIDECAR / REPLAY_FILE, json.dumps(info, indent=2) + "\n")
+    preview = fragments[0] / PREVIEW_FILE
+    if preview.is_file():
+        shutil.copyfile(preview, staging / sidecar.SIDECAR / PREVIEW_FILE)
+    staging.rename(out)
+    shutil.rmtree(parts, ignore_errors=True)
+
+
+__all__ = ["CalvinReplayConfig", "CalvinScene", "replay_calvin", "resolve_renderer"]
