@@ -4,11 +4,12 @@ PYTHON ?= $(shell for p in python3.12 $$HOME/.pyenv/versions/3.12.*/bin/python3.
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.occbench-installed
+CALVIN_STAMP := $(VENV)/.occbench-calvin-installed
 # Headless rendering: EGL (default) and OSMesa, both Mesa llvmpipe; FFmpeg's
 # shared libraries for torchcodec, which lerobot uses to decode videos.
 DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg
 
-.PHONY: setup system-deps demo test test-slow bench lint clean
+.PHONY: setup setup-calvin system-deps demo test test-slow bench lint clean
 
 # LIBERO's task files and init states, as data: the hf-libero wheel is downloaded,
 # never installed (it pins robosuite 1.4); occbench.libero.data extracts it.
@@ -38,13 +39,25 @@ $(STAMP): pyproject.toml | system-deps
 	$(BIN)/python -m pip install -q -e ".[dev,libero]"
 	touch $(STAMP)
 
+# --format calvin: PyBullet has no 3.12 wheel, so it is built from source (~5 min on 2 cores)
+# against the venv's numpy (no build isolation), which turns its numpy support on; then
+# calvin_env's own requirements (calvin-ref), which the tests' CALVIN-made data needs.
+setup-calvin: $(CALVIN_STAMP)
+
+$(CALVIN_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q setuptools wheel
+	$(BIN)/python -m pip install -q --no-build-isolation --no-binary pybullet "pybullet==3.2.7"
+	$(BIN)/python -m pip install -q -e ".[dev,libero,calvin,calvin-ref]"
+	$(BIN)/python -c "import pybullet; assert pybullet.isNumpyEnabled(), 'pybullet built without numpy'"
+	touch $(CALVIN_STAMP)
+
 demo: system-deps setup
 	$(BIN)/occbench demo --out demo_out
 
-test: system-deps setup
+test: system-deps setup setup-calvin
 	$(BIN)/python -m pytest -q
 
-test-slow: system-deps setup
+test-slow: system-deps setup setup-calvin
 	$(BIN)/python -m pytest -q -m slow
 
 bench: system-deps setup
