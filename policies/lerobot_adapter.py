@@ -5,7 +5,10 @@ pipelines (``policy_preprocessor.json``, ``policy_postprocessor.json`` and their
 files). The policy's input features name the observations it reads; each is mapped to
 one occbench gives (``observation.images.<camera>`` to that camera, ``observation.state``
 to the 8-D state, ``observation.sim_state`` to the MuJoCo state), and a policy that reads
-anything else is refused when it is built. Loading never reaches the network: the Hub is
+anything else is refused when it is built. A policy trained on LeRobot's LIBERO datasets
+(``observation.images.image``/``image2``) is fed through the ``libero`` conventions
+(``occbench.libero.conventions``): the same cameras, renamed and oriented as LeRobot's
+LIBERO env presents them. Loading never reaches the network: the Hub is
 switched off while it runs and torchvision backbone weights are not fetched (the saved
 weights replace them). Inference is LeRobot's own: preprocessor, ``select_action`` (with
 its action queue), postprocessor; all three are reset at the start of each episode.
@@ -21,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from occbench.libero import conventions as obs_conventions
+from occbench.libero.conventions import Conventions
 from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
 from occbench.protocol import EpisodeContext
@@ -47,18 +52,34 @@ def provided_keys() -> tuple[str, ...]:
     return (*(IMAGE_PREFIX + c for c in task_cameras()), *ring, *VECTOR_SOURCES)
 
 
-def observation_sources(keys: list[str], where: Path) -> dict[str, str]:
+def can_render(camera: str) -> bool:
+    """Whether the runner can give a policy this camera (the task's, or a ring camera)."""
+    from occbench.scene.ring import named
+
+    return camera in task_cameras() or bool(named((camera,)))  # ring cameras: added on demand
+
+
+def pick_conventions(name: str, keys: list[str]) -> Conventions:
+    """The conventions named (``auto``: the first whose image keys occbench can all fill)."""
+    if name == "auto":
+        return obs_conventions.detect(keys, can_render)
+    try:
+        return obs_conventions.get(name)
+    except obs_conventions.ConventionsError as exc:
+        raise PolicyError(str(exc)) from None
+
+
+def observation_sources(
+    keys: list[str], where: Path, conventions: Conventions = obs_conventions.OCCBENCH
+) -> dict[str, str]:
     """For each LeRobot input key, the occbench observation key that fills it.
 
     Raises PolicyError naming every key occbench cannot fill.
     """
-    from occbench.scene.ring import named
-
-    cameras = set(task_cameras())
     sources, missing = {}, []
     for key in keys:
-        camera = key.removeprefix(IMAGE_PREFIX) if key.startswith(IMAGE_PREFIX) else None
-        if camera in cameras or (camera and named((camera,))):  # ring cameras are added on demand
+        camera = conventions.camera_of(key)
+        if camera and can_render(camera):
             sources[key] = camera
         elif key in VECTOR_SOURCES:
             sources[key] = VECTOR_SOURCES[key]
@@ -67,7 +88,8 @@ def observation_sources(keys: list[str], where: Path) -> dict[str, str]:
     if missing:
         raise PolicyError(
             f"{where}: the policy needs inputs occbench tasks cannot provide: "
-            f"{', '.join(missing)} (occbench provides {', '.join(provided_keys())})"
+            f"{', '.join(missing)} (occbench provides {', '.join(provided_keys())}), "
+            "or LeRobot's LIBERO keys observation.images.image and observation.images.image2"
         )
     return sources
 
@@ -128,12 +150,16 @@ class LeRobotPolicy:
             instruction: language passed to the policy as ``task`` (default: the task's
                 BDDL ``:language``).
             strict: refuse weights that do not match the model's parameters exactly.
+            conventions: how the policy's inputs are named and oriented: ``occbench``,
+                ``libero`` (LeRobot's LIBERO datasets: ``image``/``image2``, rotated), or
+                ``auto``: the first whose image keys all name a camera occbench renders.
         """
 
         path: Path | None = None
         device: str = "cpu"
         instruction: str | None = None
         strict: bool = True
+        conventions: str = "auto"
 
     def __init__(self, config: Config | None = None) -> None:
         self.config = config or self.Config()
@@ -147,7 +173,8 @@ class LeRobotPolicy:
             self.preprocessor, self.postprocessor = _load_processors(config, self.path)
             self.features = dict(config.input_features)
             raw_keys = [_unrenamed(self.preprocessor).get(k, k) for k in self.features]
-            self.sources = observation_sources(raw_keys, self.path)
+            self.conventions = pick_conventions(self.config.conventions, raw_keys)
+            self.sources = observation_sources(raw_keys, self.path, self.conventions)
             self.shapes = {
                 raw: tuple(ft.shape)
                 for raw, ft in zip(raw_keys, self.features.values(), strict=True)
@@ -182,7 +209,7 @@ class LeRobotPolicy:
         for key, source in self.sources.items():
             value = np.array(observation[source])
             if key.startswith(IMAGE_PREFIX):
-                frame[key] = value
+                frame[key] = self.conventions.present(value)
                 continue
             if value.shape != self.shapes[key]:
                 raise PolicyError(
