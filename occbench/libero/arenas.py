@@ -122,6 +122,8 @@ TABLETOP_CAMERA_QUAT = (
 )
 LOW_CAMERA_QUAT = (0.6182166934013367, 0.3432307541370392, 0.3432314395904541, 0.6182177066802979)
 TABLE_SIZE = (1.0, 1.2, 0.05)
+PANDA_INIT_QPOS = (0.0, -0.161037389, 0.0, -2.44459747, 0.0, 2.2267522, 0.7853981633974483)
+"""LIBERO's ``MountedPanda``/``OnTheGroundPanda`` arm pose at reset."""
 
 ARENAS: dict[str, ArenaSpec] = {
     "libero_kitchen_tabletop_manipulation": ArenaSpec(
@@ -139,6 +141,7 @@ ARENAS: dict[str, ArenaSpec] = {
         robot_base=(-0.16 - TABLE_SIZE[0] / 2, 0.0, 0.0),
         agentview=_camera((0.6586131746834771, 0.0, 1.6103500240372423), TABLETOP_CAMERA_QUAT),
         placement="libero",
+        robot_init_qpos=PANDA_INIT_QPOS,
         fixture_z=0.01 - TABLE_SIZE[2],
         object_z=0.01,
     ),
@@ -157,6 +160,7 @@ ARENAS: dict[str, ArenaSpec] = {
         robot_base=(-0.16 - TABLE_SIZE[0] / 2, 0.0, 0.0),
         agentview=_camera((0.6586131746834771, 0.0, 1.6103500240372423), TABLETOP_CAMERA_QUAT),
         placement="libero",
+        robot_init_qpos=PANDA_INIT_QPOS,
         fixture_z=0.01 - TABLE_SIZE[2],
         object_z=0.01,
         keep_inside=True,
@@ -172,6 +176,7 @@ ARENAS: dict[str, ArenaSpec] = {
         robot_base=(-0.25 - TABLE_SIZE[0] / 2, 0.0, 0.0),
         agentview=_camera((0.4586131746834771, 0.0, 1.6103500240372423), TABLETOP_CAMERA_QUAT),
         placement="libero",
+        robot_init_qpos=PANDA_INIT_QPOS,
         fixture_z=0.01 - TABLE_SIZE[2],
         object_z=0.01,
     ),
@@ -187,8 +192,10 @@ ARENAS: dict[str, ArenaSpec] = {
         workspace_names=frozenset({"living_room_table"}),
         origin=(0.0, 0.0, 0.41),
         robot_base=(-0.16 - 0.70 / 2, 0.0, 0.42),
+        robot_mount="NullMount",
         agentview=_camera((0.6065773716836134, 0.0, 0.96), LOW_CAMERA_QUAT),
         placement="libero",
+        robot_init_qpos=PANDA_INIT_QPOS,
         fixture_z=0.01 - 0.024,
         object_z=0.01,
     ),
@@ -201,8 +208,10 @@ ARENAS: dict[str, ArenaSpec] = {
         workspace_names=frozenset({"floor"}),
         origin=(0.0, 0.0, -0.035),
         robot_base=(-0.6, 0.0, 0.0),
+        robot_mount="NullMount",
         agentview=_camera((0.8965773716836134, 5.216182733499864e-07, 0.65), LOW_CAMERA_QUAT),
         placement="libero",
+        robot_init_qpos=PANDA_INIT_QPOS,
         fixture_z=-0.025,
         object_z=0.01,
         keep_inside=True,

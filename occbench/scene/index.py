@@ -80,6 +80,8 @@ class SceneIndex:
     table_regions: Mapping[str, Region]
     workspace: str
     aliases: Mapping[str, str] = field(default_factory=dict)
+    workspace_origin: tuple[float, float, float] = (0.0, 0.0, TABLE_TOP_Z)
+    """Where table regions' ranges start (x, y) and the workspace surface's height (z)."""
 
     def instance(self, name: str) -> InstanceIndex:
         """The instance called ``name`` (workspace aliases such as ``main_table`` included)."""

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from occbench.bddl import Predicate
-from occbench.scene.index import TABLE_TOP_Z, SceneError, SceneIndex
+from occbench.scene.index import SceneError, SceneIndex
 
 ON_CENTRE_DISTANCE = 0.03
 ON_SITE_BELOW = 0.005
@@ -90,13 +90,14 @@ def on(ph: Physics, a: str, b: str) -> bool:
     index = ph.index
     if b in index.table_regions:
         ranges = np.asarray(index.table_regions[b].ranges, dtype=float).reshape(-1, 4)
+        ox, oy, top = index.workspace_origin
         inside = (
-            (ranges[:, 0] < p[0])
-            & (p[0] < ranges[:, 2])
-            & (ranges[:, 1] < p[1])
-            & (p[1] < ranges[:, 3])
+            (ranges[:, 0] < p[0] - ox)
+            & (p[0] - ox < ranges[:, 2])
+            & (ranges[:, 1] < p[1] - oy)
+            & (p[1] - oy < ranges[:, 3])
         )
-        dz = p[2] - TABLE_TOP_Z
+        dz = p[2] - top
         return (
             bool(inside.any())
             and -ON_SITE_BELOW < dz < ON_SITE_ABOVE

@@ -213,6 +213,8 @@ class TabletopScene(ManipulationEnv):
             control_freq=CONTROL_HZ,
             horizon=10**9,
         )
+        if self.arena_spec.robot_mount is not None:
+            options["base_types"] = self.arena_spec.robot_mount
         options.update(kwargs)
         super().__init__(**options)
 
@@ -226,6 +228,8 @@ class TabletopScene(ManipulationEnv):
             robot.set_base_xpos(robot.base_xpos_offset["table"](TABLE_FULL_SIZE[0]))
         else:
             robot.set_base_xpos(list(spec.robot_base))
+        if spec.robot_init_qpos is not None:
+            self.robots[0].init_qpos = np.array(spec.robot_init_qpos)
         arena = spec.make()
         arena.set_origin([0, 0, 0])
         rng = np.random.default_rng(self.layout_seed)
@@ -384,7 +388,16 @@ class TabletopScene(ManipulationEnv):
         }
         names = spec.workspace_names | {spec.workspace}
         aliases = {n: workspace for n in names if n != workspace}
-        return SceneIndex(instances, owner, sites, tuple(joints), table_regions, workspace, aliases)
+        return SceneIndex(
+            instances,
+            owner,
+            sites,
+            tuple(joints),
+            table_regions,
+            workspace,
+            aliases,
+            spec.origin,
+        )
 
     # -- reset -----------------------------------------------------------------
 

@@ -7,9 +7,16 @@ provider's name), loads a mapping from lower-cased problem name to an
 :class:`ArenaSpec`. The built-in world has one arena, occbench's flat kitchen table,
 for every problem name.
 
-Which world a problem gets (``choose_world``): the one asked for; otherwise the first
-provider, in entry-point order, that knows every category the problem declares
-(``builtin`` first, so occbench's own tasks keep their models and init states).
+Which world a problem gets (``choose_world``), first match wins:
+
+1. the provider asked for;
+2. the provider of the task suite whose file it is: a suite registered under
+   ``occbench.task_suites`` that has a ``provider`` attribute (LIBERO's suites:
+   ``libero``) claims its own files, so LIBERO's 130 files build in LIBERO's world even
+   when they use only categories the built-in library also has;
+3. the first provider, in entry-point order, that knows every category the problem
+   declares (``builtin`` first, so occbench's own tasks keep their models and init
+   states).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Literal
 
 from robosuite.models.arenas import Arena
@@ -28,6 +36,8 @@ from occbench.objects.base import ObjectLibraryError
 from occbench.scene.cameras import AGENTVIEW, CameraSpec
 from occbench.scene.index import TABLE_TOP_Z, SceneError
 
+SUITES_GROUP = "occbench.task_suites"
+"""Task suites; one with a ``provider`` attribute claims its task files for that world."""
 GROUP = "occbench.arenas"
 """The entry-point group arenas register under (name: the world; value: a mapping)."""
 BUILTIN = "builtin"
@@ -56,6 +66,9 @@ class ArenaSpec:
         object_z: added to ``origin`` z for a movable object's bottom on a table region.
         keep_inside: objects' horizontal radius kept inside a table region's ranges
             (LIBERO's ``TableRegionSampler``), not only their centre.
+        robot_mount: robosuite base type of the robot (``NullMount``: the arm on the
+            floor, as LIBERO's ``OnTheGroundPanda``); None: the robot's default mount.
+        robot_init_qpos: the arm's joint positions at reset; None: robosuite's.
     """
 
     name: str
@@ -69,6 +82,8 @@ class ArenaSpec:
     fixture_z: float = 0.0
     object_z: float = 0.0
     keep_inside: bool = False
+    robot_mount: str | None = None
+    robot_init_qpos: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -108,6 +123,24 @@ def _registered() -> Mapping[str, Mapping[str, ArenaSpec]]:
     return found
 
 
+@lru_cache(maxsize=1)
+def _suite_providers() -> Mapping[str, str]:
+    """``{resolved task file: provider}`` for every suite that names its provider."""
+    found: dict[str, str] = {}
+    for ep in entry_points(group=SUITES_GROUP):
+        try:
+            suite = ep.load()()
+            wanted = getattr(suite, "provider", None)
+            if wanted is None:
+                continue
+            files = suite.task_files()
+        except Exception:  # a suite whose data is not on this machine claims nothing
+            continue
+        for path in files.values():
+            found.setdefault(str(Path(path).resolve()), wanted)
+    return found
+
+
 def arena_for(world: str, problem_name: str) -> ArenaSpec:
     """The arena of ``world`` for a problem name; the built-in table for the built-in world."""
     arenas = _registered().get(world)
@@ -130,6 +163,8 @@ def is_workspace_name(name: str, arena: ArenaSpec) -> bool:
 
 def choose_world(problem: Problem, provider: str | None = None) -> World:
     """The world a problem is built in: ``provider``'s, or the first that knows all its objects."""
+    if provider is None and problem.path:
+        provider = _suite_providers().get(str(Path(problem.path).resolve()))
     if provider is not None:
         if all(p.name != provider for p in registry.providers()):
             registry.find("", provider)  # raises the unknown-provider message
