@@ -20,7 +20,6 @@ from gymnasium import spaces
 from robosuite.utils.transform_utils import quat2axisangle
 
 from occbench import catalog
-from occbench import init_states as init_store
 from occbench.bddl import Problem
 from occbench.init_states import InitStateError
 from occbench.protocol import CONTROL_HZ
@@ -75,6 +74,7 @@ class OccEnv(gymnasium.Env):
         provider: str | None = None,
     ) -> None:
         self.problem = task if isinstance(task, Problem) else catalog.load(task)
+        self.task = task if isinstance(task, str) else self.problem.path
         self.scene = TabletopScene(
             self.problem,
             cameras=extra_cameras,
@@ -164,9 +164,9 @@ class OccEnv(gymnasium.Env):
 
     def load_init_states(self) -> np.ndarray:
         """The task's stored init states, refused if they belong to another model."""
-        if self.problem.path is None:
+        if self.task is None:
             raise InitStateError("init_state given as an index but this env has no init_states")
-        return init_store.load(init_store.path_for(self.problem.path), self.model_hash).states
+        return catalog.init_states(self.task, self)
 
     def step(
         self, action: np.ndarray

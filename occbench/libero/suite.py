@@ -106,6 +106,17 @@ class LiberoSuite:
         return smap.apply(self.raw_init_states(task_id), base, origin=origin)
 
 
+    # -- occbench.catalog.TaskSuite -------------------------------------------
+
+    def load_init_states(self, task_id: str, env: object) -> np.ndarray:
+        """LIBERO's init states of the task as flattened states of ``env``'s model."""
+        return self.init_states_for(task_id, env.model)  # type: ignore[attr-defined]
+
+    def count_init_states(self, task_id: str) -> int:
+        """How many init states LIBERO has for the task."""
+        return int(len(self.raw_init_states(task_id)))
+
+
 def libero_spatial() -> LiberoSuite:
     """LIBERO-Spatial: 10 tasks, one bowl among look-alikes."""
     return LiberoSuite("libero_spatial")
