@@ -49,3 +49,47 @@ def test_raw_init_states_are_liberos_fifty():
 def test_a_task_of_another_suite_is_refused():
     with pytest.raises(data.LiberoDataError, match="is not a task of libero_10"):
         libero_10().max_steps("libero_spatial/anything")
+
+
+# LIBERO's own model of this task (rpent-libero 0.2.0 on robosuite 1.5.2, measured by
+# bench/libero_compare.py --joints): joints in qpos order, with their qpos addresses
+GOAL_TASK = "libero_goal/put_the_bowl_on_the_plate"
+GOAL_LAYOUT = [
+    *((f"robot0_joint{i}", i - 1) for i in range(1, 8)),
+    ("gripper0_right_finger_joint1", 7), ("gripper0_right_finger_joint2", 8),
+    ("akita_black_bowl_1_joint0", 9), ("cream_cheese_1_joint0", 16),
+    ("wine_bottle_1_joint0", 23), ("plate_1_joint0", 30),
+    ("wooden_cabinet_1_top_level", 37), ("wooden_cabinet_1_middle_level", 38),
+    ("wooden_cabinet_1_bottom_level", 39), ("flat_stove_1_button", 40),
+]
+
+
+@needs_data
+def test_init_states_land_in_occbenchs_model_by_joint_name():
+    from occbench.libero import assets
+
+    if not assets.available():
+        pytest.skip("LIBERO assets not installed")
+    from occbench.env import OccEnv
+    from occbench.libero.suite import libero_goal
+
+    suite = libero_goal()
+    env = OccEnv(suite.task_files()[GOAL_TASK], cameras=())
+    smap = suite.state_map(GOAL_TASK, env.model)
+    assert [(n, q) for n, q, _ in smap.qpos_layout(env.model)] == GOAL_LAYOUT
+    raw = suite.raw_init_states(GOAL_TASK)
+    assert raw.shape == (50, 79) == (50, smap.source_size)
+    env.reset(seed=0)
+    states = suite.init_states_for(GOAL_TASK, env.model, base=env.get_state())
+    env.set_state(states[3])
+    nq = 41
+    for name, adr in GOAL_LAYOUT:
+        j = env.model.joint(name)
+        width = 7 if name.endswith("_joint0") else 1
+        got = env.data.qpos[j.qposadr[0] : j.qposadr[0] + width]
+        np.testing.assert_array_equal(got, raw[3, 1 + adr : 1 + adr + width], err_msg=name)
+    bowl = env.model.joint("akita_black_bowl_1_joint0")
+    np.testing.assert_array_equal(env.data.qvel[bowl.dofadr[0] : bowl.dofadr[0] + 6],
+                                  raw[3, 1 + nq + 9 : 1 + nq + 15])
+    assert env.data.time == raw[3, 0]
+    env.close()
