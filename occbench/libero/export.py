@@ -1,0 +1,130 @@
+"""An occbench dataset (from ``collect`` or ``replay``) rewritten in another convention's layout.
+
+``python -m occbench.libero.export SRC DST [--conventions libero] [--keep-sim-state]``
+
+With the ``libero`` conventions the result is laid out as LeRobot's LIBERO datasets:
+``observation.images.image`` (agent view) and ``observation.images.image2`` (wrist), in
+their orientation (:mod:`occbench.libero.conventions`), ``observation.state`` (the same 8
+numbers) and ``action``; other cameras (ring views) keep their occbench names, oriented the
+same way. ``observation.sim_state`` is dropped unless asked for: LeRobot takes every
+``observation.*`` key as a policy input. Images keep their size; they are decoded and
+re-encoded (mp4 is lossy, so a frame moves by a few grey levels).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occbench.errors import OccbenchError
+from occbench.libero.conventions import IMAGE_PREFIX, OCCBENCH, Conventions, get
+
+
+class ExportError(OccbenchError, ValueError):
+    """A dataset that cannot be exported as asked."""
+
+
+def _key_map(features: dict[str, Any], conv: Conventions) -> dict[str, str]:
+    """Source key -> exported key, for the keys that are kept."""
+    out = {}
+    for key in features:
+        camera = OCCBENCH.camera_of(key)
+        if camera is not None:
+            try:
+                out[key] = conv.image_key(camera)
+            except OccbenchError:  # a camera this convention has no name for: occbench's name
+                out[key] = key
+        elif key in ("observation.state", "action", "observation.sim_state"):
+            out[key] = key
+    return out
+
+
+def _uint8_hwc(value: Any) -> np.ndarray:
+    """A LeRobot image tensor (C, H, W floats in [0, 1]) as uint8 H x W x C."""
+    array = value.numpy() if hasattr(value, "numpy") else np.asarray(value)
+    return np.clip(np.round(array.transpose(1, 2, 0) * 255.0), 0, 255).astype(np.uint8)
+
+
+def export(
+    src: str | Path,
+    dst: str | Path,
+    conventions: str | Conventions = "libero",
+    keep_sim_state: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Write the dataset at ``src`` to ``dst`` in ``conventions``' keys and orientation."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from tqdm import tqdm
+
+    from occbench.collect.dataset import ROBOT_TYPE, open_lerobot, rgb_encoder
+
+    src, dst = Path(src), Path(dst)
+    conv = get(conventions)
+    if dst.exists():
+        raise ExportError(f"{dst} already exists; choose another destination")
+    try:
+        source = open_lerobot(src)
+    except Exception as e:  # LeRobot raises many kinds for a folder that is not a dataset
+        raise ExportError(f"{src}: not a LeRobot dataset ({type(e).__name__}: {e})") from None
+    keys = _key_map(source.meta.features, conv)
+    if not keep_sim_state:
+        keys.pop("observation.sim_state", None)
+    if not any(k.startswith(IMAGE_PREFIX) for k in keys):
+        raise ExportError(f"{src}: no observation.images.* feature to export")
+    features = {new: dict(source.meta.features[old]) for old, new in keys.items()}
+    staging = dst.with_name(f".{dst.name}.exporting")
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        out = LeRobotDataset.create(
+            f"occbench/{dst.name}", fps=source.fps, features=features, root=staging,
+            robot_type=ROBOT_TYPE, use_videos=True, rgb_encoder=rgb_encoder(),
+        )
+        episodes = source.meta.episodes
+        bar = tqdm(total=source.num_frames, desc=f"export {conv.name}", disable=not progress)
+        for ep in range(source.num_episodes):
+            lo = int(episodes[ep]["dataset_from_index"])
+            hi = int(episodes[ep]["dataset_to_index"])
+            for i in range(lo, hi):
+                item = source[i]
+                frame: dict[str, Any] = {"task": item["task"]}
+                for old, new in keys.items():
+                    if old.startswith(IMAGE_PREFIX):
+                        frame[new] = conv.present(_uint8_hwc(item[old]))
+                    else:
+                        frame[new] = item[old].numpy().astype(features[new]["dtype"])
+                out.add_frame(frame)
+                bar.update()
+            out.save_episode()
+        bar.close()
+        out.finalize()
+        staging.rename(dst)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return dst
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m occbench.libero.export SRC DST``: one line and exit 2 on bad input."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("src", type=Path, help="an occbench dataset (collect or replay output)")
+    p.add_argument("dst", type=Path, help="the new dataset's folder (must not exist)")
+    p.add_argument("--conventions", default="libero", help="registered conventions (libero)")
+    p.add_argument("--keep-sim-state", action="store_true", help="keep observation.sim_state")
+    args = p.parse_args(argv)
+    try:
+        export(args.src, args.dst, args.conventions, args.keep_sim_state)
+    except OccbenchError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.dst}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
