@@ -1,9 +1,14 @@
 """Keyboard teleoperation from the terminal itself: works over SSH and without a display.
 
 The terminal is put in cbreak mode (keys arrive one by one, unechoed; Ctrl-C still
-interrupts) and read without blocking through ``select``. A terminal reports key
-presses, not releases: a press moves the arm along its axis for ``hold_steps``
-control steps, and the terminal's key repeat keeps a held key moving.
+interrupts) and read without blocking through ``select``. Every key press is one
+action: presses that arrive within one control step are queued and taken one per
+step, never merged (two gripper presses toggle twice, ``w`` then ``a`` is two moves).
+A terminal reports presses, not releases: a motion press moves the arm along its
+axis for ``hold_steps`` control steps (a new motion press replaces it), and the
+terminal's key repeat keeps a held key moving. The queue holds at most
+``max_backlog`` presses; beyond that the oldest motion presses are dropped (key
+repeat outpaces 20 Hz), so a released key stops within a few steps.
 
 Directions are those of the agentview camera, which looks at the robot from the
 front of the table: ``w`` moves away from the camera (towards the robot's base,
@@ -15,6 +20,7 @@ from __future__ import annotations
 import os
 import select
 import sys
+from collections import deque
 from dataclasses import dataclass
 from typing import IO, Any, ClassVar
 
@@ -111,10 +117,12 @@ class Keyboard:
         Attributes:
             speed: fraction of the largest step (0.05 m, 0.5 rad) a pressed key moves.
             hold_steps: control steps a key press keeps moving (covers the key repeat gap).
+            max_backlog: key presses queued at most (older motion presses are dropped).
         """
 
         speed: float = 0.5
         hold_steps: int = 3
+        max_backlog: int = 4
 
     paced: ClassVar[bool] = True
 
@@ -126,6 +134,7 @@ class Keyboard:
         self._held = np.zeros(6)
         self._left = np.zeros(6, dtype=np.int64)
         self._gripper = GripperToggle()
+        self._queue: deque[str] = deque()
 
     def open(self) -> None:
         """Read keys from the stream (stdin by default); a terminal goes into cbreak mode."""
@@ -150,26 +159,39 @@ class Keyboard:
         self._held[:] = 0.0
         self._left[:] = 0
         self._gripper.reset()
+        self._queue.clear()
 
     def read(self) -> DeviceInput:
-        """Keys pressed since the last call, and the motion still held from earlier presses."""
-        keys = self._pending_keys()
+        """This step's key press (the oldest queued), and the motion still held from earlier."""
+        self._queue.extend(self._pending_keys())
+        self._trim()
+        key = self._queue.popleft() if self._queue else None
         events: set[str] = set()
-        for key in keys:
-            if key in MOTION_KEYS:
-                axis, sign = MOTION_KEYS[key]
-                self._held[axis] = sign
-                self._left[axis] = self.config.hold_steps
-            elif key == GRIPPER_KEY:
-                self._gripper.toggle()
-            elif key in EVENT_KEYS:
-                events.add(EVENT_KEYS[key])
+        if key in MOTION_KEYS:
+            axis, sign = MOTION_KEYS[key]
+            self._held[:] = 0.0
+            self._left[:] = 0
+            self._held[axis] = sign
+            self._left[axis] = self.config.hold_steps
+        elif key == GRIPPER_KEY:
+            self._gripper.toggle()
+        elif key in EVENT_KEYS:
+            events.add(EVENT_KEYS[key])
         moving = self._left > 0
         action = np.zeros(7)
         action[:6] = np.where(moving, self._held * self.config.speed, 0.0)
         action[6] = self._gripper.value
         self._left[moving] -= 1
-        return DeviceInput(np.clip(action, -1.0, 1.0), frozenset(events), {"keys": keys})
+        raw = {"keys": [key] if key is not None else [], "queued": len(self._queue)}
+        return DeviceInput(np.clip(action, -1.0, 1.0), frozenset(events), raw)
+
+    def _trim(self) -> None:
+        """Drop the oldest motion presses beyond ``max_backlog`` (never buttons or events)."""
+        while len(self._queue) > max(1, self.config.max_backlog):
+            motion = next((i for i, k in enumerate(self._queue) if k in MOTION_KEYS), None)
+            if motion is None:
+                return
+            del self._queue[motion]
 
     def _pending_keys(self) -> list[str]:
         if self._fd < 0:

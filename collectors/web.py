@@ -1,17 +1,23 @@
 """Teleoperation from a browser page served by viser (127.0.0.1 by default).
 
-The page shows the table, the gripper's current pose and a gizmo: drag or rotate
-the gizmo to where the gripper should go. Each control step the action is the
-difference between the gizmo's pose and the gripper's, in units of the largest
-OSC_POSE step (0.05 m, 0.5 rad), clipped to [-1, 1], so the arm follows the gizmo
-at up to full speed. Buttons: gripper (open / close), keep, discard, restart, quit.
-The live view (``occbench.collect.live.ViserView``) adds the camera images to the
-same page.
+The page shows the gripper's current pose and a gizmo: drag or rotate the gizmo to
+where the gripper should go. Each control step the action is the difference between
+the gizmo's pose and the gripper's, in units of the largest OSC_POSE step (0.05 m,
+0.5 rad), clipped to [-1, 1], so the arm follows the gizmo at up to full speed.
+Buttons: gripper (open / close), keep, discard, restart, quit. The live view
+(``occbench.collect.live.ViserView``) adds the scene in 3D (robot and objects, posed
+every step), the camera images and the sub-goals to the same page.
+
+Nothing steps while no browser tab is connected: ``read()`` waits for one (at the
+start, and whenever the last tab closes), so an episode never runs unwatched.
+Reloading the page or opening more tabs is safe: viser sends each new tab the whole
+scene and every control's state.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -28,8 +34,6 @@ from occbench.collectors.base import (
     GripperToggle,
 )
 from occbench.protocol import EpisodeContext
-from occbench.scene.index import TABLE_TOP_Z
-from occbench.scene.scene import TABLE_FULL_SIZE
 from occbench.scene.view import SceneView
 
 MAX_STEP_M = 0.05
@@ -73,11 +77,13 @@ class WebDevice:
                 elsewhere through an SSH tunnel, ``ssh -L 8080:127.0.0.1:8080``).
             port: port to serve on (the next free one if taken).
             gain: how fast the arm closes the gap to the gizmo (1: at most one full step).
+            wait_for_client: hold the control loop while no browser tab is connected.
         """
 
         host: str = "127.0.0.1"
         port: int = 8080
         gain: float = 1.0
+        wait_for_client: bool = True
 
     paced: ClassVar[bool] = True
 
@@ -115,12 +121,6 @@ class WebDevice:
                 "pass --device-arg port=<another port>"
             ) from None
         scene = self.server.scene
-        scene.add_box(
-            "/table",
-            dimensions=TABLE_FULL_SIZE,
-            color=(200, 190, 170),
-            position=(0.0, 0.0, TABLE_TOP_Z - TABLE_FULL_SIZE[2] / 2),
-        )
         self._eef = scene.add_frame("/gripper", axes_length=0.08, axes_radius=0.004)
         self._gizmo = scene.add_transform_controls("/target", scale=0.2)
         with self.server.gui.add_folder("Controls"):
@@ -160,10 +160,26 @@ class WebDevice:
         mujoco.mju_mat2Quat(quat, view.eef_rot.reshape(9))
         return quat
 
+    @property
+    def clients(self) -> int:
+        """Browser tabs connected now."""
+        return len(self.server.get_clients()) if self.server is not None else 0
+
+    def wait_for_client(self, poll_s: float = 0.05) -> float:
+        """Block until a tab is connected (Ctrl-C still interrupts); seconds waited."""
+        start = time.monotonic()
+        while self.config.wait_for_client and self.clients == 0:
+            time.sleep(poll_s)
+        return time.monotonic() - start
+
     def read(self) -> DeviceInput:
-        """The step towards the gizmo, and the buttons pressed since the last step."""
+        """The step towards the gizmo, and the buttons pressed since the last step.
+
+        Waits first while no browser tab is connected.
+        """
         if self._view is None:
             raise DeviceError("web: read() before reset()")
+        self.wait_for_client()
         with self._lock:
             pressed, self._pressed = self._pressed, set()
         if "gripper" in pressed:

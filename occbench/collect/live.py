@@ -1,8 +1,10 @@
 """The live view: the camera images and the success sub-goals while an episode runs.
 
 Where it goes depends on what the session has: a viser page (the ``web`` device's
-own, or one of its own on 127.0.0.1), an OpenCV window when a display exists, or
-else a one-line status in the terminal. Views see each control step through
+own, or one of its own on 127.0.0.1, ``--view web``), an OpenCV window when a display
+exists, or else a one-line status in the terminal. The viser page draws the scene in
+3D (``occbench.view.scene3d``: the robot and every object, posed live) beside the two
+camera images and the sub-goals. Views see each control step through
 ``on_step`` (the recorder's step sink) and are told about episodes through ``status``.
 """
 
@@ -17,7 +19,8 @@ import numpy as np
 
 from occbench.collect.recorder import StepInfo
 
-VIEWS = ("auto", "viser", "window", "terminal", "none")
+VIEWS = ("auto", "viser", "web", "window", "terminal", "none")
+"""``web`` is ``viser``: the same page, by the name the web device has."""
 
 
 class LiveView(Protocol):
@@ -132,7 +135,17 @@ class WindowView:
 
 
 class ViserView:
-    """The cameras and sub-goals on a viser page (the web device's, or a new one)."""
+    """The scene in 3D, the cameras and the sub-goals on a viser page (the web device's, or new).
+
+    Args:
+        cameras: the cameras whose images are shown.
+        server: the web device's server (None: start one on ``host:port``).
+        host: address of a server started here.
+        port: its port (the next free one if taken).
+        jpeg_quality: of the camera images sent.
+        env: the session's env; when given, its scene is drawn in 3D and posed every step.
+        robot_look: the robot's look in the 3D view.
+    """
 
     def __init__(
         self,
@@ -141,12 +154,21 @@ class ViserView:
         host: str = "127.0.0.1",
         port: int = 8080,
         jpeg_quality: int = 80,
+        env: Any = None,
+        robot_look: str = "simple",
     ) -> None:
         import viser
 
         self._own = server is None
         self.server = server or viser.ViserServer(host=host, port=port, verbose=False)
         self.url = f"http://{host}:{self.server.get_port()}"
+        self.env = env
+        self.drawing: Any = None
+        if env is not None:
+            from occbench.view.scene3d import SceneDrawing
+
+            self.drawing = SceneDrawing(self.server, env.model, robot_look=robot_look)
+            self.drawing.update(env.data, force=True)
         blank = np.zeros((8, 8, 3), np.uint8)
         with self.server.gui.add_folder("Live view"):
             self._status = self.server.gui.add_markdown("waiting for the first episode")
@@ -159,13 +181,16 @@ class ViserView:
             self._goals = self.server.gui.add_markdown("")
 
     def on_step(self, step: StepInfo) -> None:
-        """Send the images and the sub-goals."""
-        for cam, handle in self._images.items():
-            handle.image = step.observation[cam]
+        """Pose the scene, send the images and the sub-goals (one batched message)."""
         goals = "  \n".join(f"{'✅' if ok else '⬜'} `{n}`" for n, ok in step.subgoals.items())
-        self._goals.content = (
-            f"step {step.step}, success held {step.streak}/{step.hold_steps}  \n{goals}"
-        )
+        with self.server.atomic():
+            if self.drawing is not None:
+                self.drawing.update(self.env.data)
+            for cam, handle in self._images.items():
+                handle.image = step.observation[cam]
+            self._goals.content = (
+                f"step {step.step}, success held {step.streak}/{step.hold_steps}  \n{goals}"
+            )
 
     def status(self, text: str) -> None:
         """Shown above the images."""
@@ -196,14 +221,18 @@ def open_view(
     server: Any = None,
     port: int = 8080,
     stream: IO[str] | None = None,
+    env: Any = None,
 ) -> LiveView:
-    """The live view of ``kind`` (``auto``: the device's page, else a window, else a line)."""
+    """The live view of ``kind`` (``auto``: the device's page, else a window, else a line).
+
+    ``env``: the session's env, drawn in 3D on a viser page.
+    """
     if kind not in VIEWS:
         raise ValueError(f"unknown live view {kind!r}; one of {', '.join(VIEWS)}")
     if kind == "auto":
         kind = "viser" if server is not None else "window" if has_display() else "terminal"
-    if kind == "viser":
-        return ViserView(cameras, server=server, port=port)
+    if kind in ("viser", "web"):
+        return ViserView(cameras, server=server, port=port, env=env)
     if kind == "window":
         if not has_display():
             raise ValueError("no display for a window here; use --view viser or --view terminal")
