@@ -1,7 +1,6 @@
 """The web teleop page: the scene in 3D posed live, no stepping without a tab, several tabs."""
 
 import threading
-import time
 
 import numpy as np
 import pytest
