@@ -103,9 +103,23 @@ class BulletCamera:
         return intrinsics(self.fov, self.width, self.height)
 
     def extrinsics(self) -> np.ndarray:
-        """World-to-camera 4x4 in OpenCV axes (PyBullet's view matrix has y up, looks along -z)."""
-        gl = np.asarray(self.view_matrix(), dtype=float).reshape(4, 4).T
-        return np.diag([1.0, -1.0, -1.0, 1.0]) @ gl
+        """World-to-camera 4x4 in OpenCV axes, in float64.
+
+        PyBullet's view matrix is gluLookAt's (x right, y up, looking along -z), in
+        float32; this is the same transform with y and z flipped, computed in float64.
+        """
+        eye = np.asarray(self.look_from, dtype=float)
+        forward = np.asarray(self.look_at, dtype=float) - eye
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, np.asarray(self.up, dtype=float))
+        if np.linalg.norm(right) < 1e-9:
+            raise CalvinError(f"camera {self.name!r}: its up vector is along its view")
+        right /= np.linalg.norm(right)
+        down = np.cross(forward, right)
+        t = np.eye(4)
+        t[:3, :3] = np.stack([right, down, forward])
+        t[:3, 3] = -t[:3, :3] @ eye
+        return t
 
     def project(self, point: Sequence[float]) -> tuple[float, float, float]:
         """Pixel (u, v) of a world point in the rendered image, and its depth along the view."""

@@ -3,7 +3,9 @@
 ``occbench.cli`` adds these options to its ``replay`` parser and hands a parsed
 namespace with ``--format calvin`` to ``command``; the replay's own options
 (``--out``, ``--cameras``, ``--ring``, ``--size``, ``--workers``, ``--backend``,
-``--ray-address``, ``--verify``, ``--resume``) keep their meaning.
+``--ray-address``, ``--verify``, ``--resume``) keep their meaning, except that
+``--ring`` means ``calvin`` for CALVIN splits when it is left at ``replay``'s default
+(``libero``; give the LIBERO angles as degrees, ``--ring 60,120,240,300``, to use them).
 """
 
 from __future__ import annotations
@@ -40,6 +42,14 @@ def add_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _replay_default_ring() -> object:
+    import dataclasses
+
+    from occbench.replay.run import ReplayConfig
+
+    return next(f.default for f in dataclasses.fields(ReplayConfig) if f.name == "ring")
+
+
 def config_from(args: argparse.Namespace):  # noqa: ANN201  (CalvinReplayConfig, imported late)
     """The ``CalvinReplayConfig`` of a parsed ``replay --format calvin`` command line."""
     from occbench.calvin.run import CalvinReplayConfig
@@ -58,6 +68,8 @@ def config_from(args: argparse.Namespace):  # noqa: ANN201  (CalvinReplayConfig,
         cameras = [c for c in cameras.split(",") if c]
     try:
         ring = args.ring if isinstance(args.ring, tuple) else parse_ring(str(args.ring))
+        if ring == _replay_default_ring():
+            ring = "calvin"
     except CameraError as exc:
         raise CalvinError(str(exc)) from None
     return CalvinReplayConfig(

@@ -178,7 +178,8 @@ def make_split(
         half = max(1, length // 2)
         windows.append((start, start + half - 1))
         anns.append(f"episode {e}: push the block")
-        windows.append((start + half // 2, frame - 1))  # overlaps the first one
+        windows.append((start + half // 2, frame - 2))  # overlaps the first; the last frame
+        # of the episode is left without an instruction
         anns.append(f"episode {e}: open the drawer")
         frame += 5  # CALVIN's frame numbers have gaps between episodes
     np.save(out / "ep_start_end_ids.npy", np.array(ids, dtype=np.int64))
@@ -210,8 +211,17 @@ def render(
     static = next(c for c in env.cameras if c.name == "static")
     extra = [
         StaticCamera(
-            c["fov"], c["width"] / c["height"], c["near"], c["far"], c["width"], c["height"],
-            c["look_at"], c["look_from"], c["up"], env.cid, c["name"],
+            c["fov"],
+            c["width"] / c["height"],
+            c["near"],
+            c["far"],
+            c["width"],
+            c["height"],
+            c["look_at"],
+            c["look_from"],
+            c["up"],
+            env.cid,
+            c["name"],
         )
         for c in cameras
     ]
@@ -258,14 +268,24 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.cmd == "make-split":
         info = make_split(
-            args.checkout, args.out, args.scene, args.episodes, args.length, args.seed,
+            args.checkout,
+            args.out,
+            args.scene,
+            args.episodes,
+            args.length,
+            args.seed,
             args.renderer,
         )
         print(json.dumps(info))
     else:
         frames = [int(f) for f in args.frames.split(",") if f]
         render(
-            args.checkout, args.split, args.out, args.scene, args.renderer, frames,
+            args.checkout,
+            args.split,
+            args.out,
+            args.scene,
+            args.renderer,
+            frames,
             json.loads(args.cameras),
         )
     return 0

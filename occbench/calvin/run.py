@@ -208,7 +208,9 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
     try:
         import pybullet  # noqa: F401
     except ImportError:
-        raise CalvinError("--format calvin needs PyBullet: pip install 'occbench[calvin]'") from None
+        raise CalvinError(
+            "--format calvin needs PyBullet: pip install 'occbench[calvin]'"
+        ) from None
     setup = load_setup(config.calvin_env, config.scene)
     split = CalvinSplit(config.source)
     cameras = plan_cameras(config, split.static_size, setup)
@@ -221,13 +223,19 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
     renderer = resolve_renderer(config.renderer)
     settings = config.settings(renderer)
     parts = _prepare(config, settings)
-    features = output_features(
-        split, setup.robot_obs_labels(), setup.scene_obs_labels(), cameras
-    )
+    features = output_features(split, setup.robot_obs_labels(), setup.scene_obs_labels(), cameras)
     threads = config.encoder_threads or (1 if config.workers > 1 else None)
     job = CalvinJob(
-        str(split.root), str(config.calvin_env), config.scene, str(parts), cameras, renderer,
-        features, FPS, config.verify, threads,
+        str(split.root),
+        str(config.calvin_env),
+        config.scene,
+        str(parts),
+        cameras,
+        renderer,
+        features,
+        FPS,
+        config.verify,
+        threads,
     )
     rows = list(range(len(split)))
     done = {r: read_fragment_record(fragment_dir(parts, r)) for r in rows}

@@ -324,13 +324,17 @@ class CalvinScene:
         """Set the robot's and the scene's state from CALVIN's vectors (no physics step)."""
         p, cid = self.p, self.cid
         if len(scene_obs) != self.scene_obs_size:
-            raise ValueError(f"scene_obs has {len(scene_obs)} values, the scene {self.scene_obs_size}")
+            raise ValueError(
+                f"scene_obs has {len(scene_obs)} values, the scene {self.scene_obs_size}"
+            )
         if len(robot_obs) != ROBOT_OBS_SIZE:
             raise ValueError(f"robot_obs has {len(robot_obs)} values, CALVIN's {ROBOT_OBS_SIZE}")
         n = len(self.joints)
         for (uid, j), value in zip(self.joints, scene_obs[:n], strict=True):
             p.resetJointState(uid, j, float(value), physicsClientId=cid)
-        for (uid, link, on), state in zip(self.lights, scene_obs[n : n + len(self.lights)], strict=True):
+        for (uid, link, on), state in zip(
+            self.lights, scene_obs[n : n + len(self.lights)], strict=True
+        ):
             if state not in (0, 1):
                 raise ValueError(f"a light's state is {state}, not 0 or 1")
             colour = list(on) if state == 1 else list(LIGHT_OFF)
@@ -355,9 +359,13 @@ class CalvinScene:
         tcp_pos, tcp_orn = p.getLinkState(
             self.robot_uid, self.tcp_link, computeForwardKinematics=1, physicsClientId=cid
         )[:2]
-        width = sum(p.getJointState(self.robot_uid, j, physicsClientId=cid)[0] for j in self.gripper_joints)
+        width = sum(
+            p.getJointState(self.robot_uid, j, physicsClientId=cid)[0] for j in self.gripper_joints
+        )
         arm = [p.getJointState(self.robot_uid, j, physicsClientId=cid)[0] for j in self.arm_joints]
-        robot = np.array([*tcp_pos, *p.getEulerFromQuaternion(tcp_orn), width, *arm, gripper_action])
+        robot = np.array(
+            [*tcp_pos, *p.getEulerFromQuaternion(tcp_orn), width, *arm, gripper_action]
+        )
         scene = [p.getJointState(uid, j, physicsClientId=cid)[0] for uid, j in self.joints]
         for uid, link, on in self.lights:
             rgba = p.getVisualShapeData(uid, physicsClientId=cid)

@@ -120,9 +120,8 @@ class CalvinWorker:
             scene = CalvinScene(self.setup, self.job.renderer, max(sizes))
             if scene.renderer != self.job.renderer:
                 scene.close()
-                raise CalvinError(
-                    f"this worker renders with {scene.renderer}, the replay with {self.job.renderer}"
-                )
+                got, want = scene.renderer, self.job.renderer
+                raise CalvinError(f"this worker renders with {got}, the replay with {want}")
             self.renderer = FrameRenderer(scene, self.job.cameras)
         return self.renderer
 
