@@ -224,6 +224,7 @@ class CalvinScene:
                 self.close()
                 raise CalvinError("PyBullet's EGL plugin does not load here: use --renderer tiny")
         self._load()
+        self.light_states = [0.0] * len(self.lights)
         self._warm = self.renderer == "tiny"
 
     def _load(self) -> None:
@@ -339,6 +340,7 @@ class CalvinScene:
                 raise ValueError(f"a light's state is {state}, not 0 or 1")
             colour = list(on) if state == 1 else list(LIGHT_OFF)
             p.changeVisualShape(uid, link, rgbaColor=colour, physicsClientId=cid)
+        self.light_states = [float(v) for v in scene_obs[n : n + len(self.lights)]]
         poses = np.asarray(scene_obs[n + len(self.lights) :], dtype=float).reshape(-1, 6)
         for uid, pose in zip(self.blocks, poses, strict=True):
             orn = p.getQuaternionFromEuler(pose[3:])
@@ -353,7 +355,10 @@ class CalvinScene:
         """``(robot_obs, scene_obs)`` read back from PyBullet in CALVIN's layout.
 
         The TCP pose comes from forward kinematics at the restored joints; CALVIN's own
-        recorded TCP fields lag the joints by one substep (field facts, section 8).
+        recorded TCP fields lag the joints by one substep (field facts, section 8). Lights
+        are read from their colours with TinyRenderer; PyBullet's EGL plugin does not
+        report colours back, so there they are the states last set (as CALVIN's ``Light``
+        keeps them).
         """
         p, cid = self.p, self.cid
         tcp_pos, tcp_orn = p.getLinkState(
@@ -367,10 +372,13 @@ class CalvinScene:
             [*tcp_pos, *p.getEulerFromQuaternion(tcp_orn), width, *arm, gripper_action]
         )
         scene = [p.getJointState(uid, j, physicsClientId=cid)[0] for uid, j in self.joints]
-        for uid, link, on in self.lights:
-            rgba = p.getVisualShapeData(uid, physicsClientId=cid)
-            colour = next(tuple(v[7]) for v in rgba if v[1] == link)
-            scene.append(1.0 if np.allclose(colour, on) else 0.0)
+        if self.renderer == "tiny":
+            for uid, link, on in self.lights:
+                rgba = p.getVisualShapeData(uid, physicsClientId=cid)
+                colour = next(tuple(v[7]) for v in rgba if v[1] == link)
+                scene.append(1.0 if np.allclose(colour, on) else 0.0)
+        else:  # EGL's plugin keeps the colours: the states set, as CALVIN's Light keeps them
+            scene.extend(self.light_states)
         for uid in self.blocks:
             pos, orn = p.getBasePositionAndOrientation(uid, physicsClientId=cid)
             scene.extend([*pos, *p.getEulerFromQuaternion(orn)])

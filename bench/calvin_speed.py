@@ -1,0 +1,191 @@
+"""CALVIN ring replay speed: occbench's frame loop against a bare PyBullet loop, per renderer,
+and 1 -> 2 worker scaling of the whole replay.
+
+    .venv/bin/python bench/calvin_speed.py [--checkout PATH] [--frames 40] [--size 200]
+
+Needs ``make setup-calvin`` (pybullet, and calvin_env's requirements: the states are
+recorded by CALVIN's own ``PlayTableSimEnv`` first, into a temporary folder).
+
+1. Ring frames/s. On the same CALVIN states and the same four ring cameras
+   (30/216/288/overhead), in one process per renderer (EGL, once loaded, renders
+   everything in its process): occbench's ``FrameRenderer.frame`` (restore, render
+   the ring, read the state back and check it) against a bare loop (the same
+   restore, then ``p.getCameraImage`` per camera with matrices computed once, as
+   CALVIN's ``StaticCamera`` calls it, and with the segmentation mask turned off as
+   occbench does). Runs alternate and the best of ``--repeats`` is kept (the machine
+   is shared). Goal: occbench at least 0.9x the bare loop.
+2. Worker scaling: ``replay_calvin`` end to end (render, encode, assemble) with 1 and
+   2 workers on the same split; frames/s over the replay.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+DEFAULT_CHECKOUT = REPO.parent / "shared" / "third_party" / "calvin_env"
+
+
+def make_split(checkout: Path, work: Path, episodes: int, length: int) -> Path:
+    from occbench.calvin.reference import git_copy, run_child
+
+    repo = git_copy(checkout, work)
+    out = work / "split"
+    run_child(
+        repo,
+        "make-split",
+        str(repo),
+        str(out),
+        "--scene",
+        "D",
+        "--episodes",
+        str(episodes),
+        "--length",
+        str(length),
+        "--seed",
+        "3",
+    )
+    return out
+
+
+def frame_loop(checkout: Path, split: Path, renderer: str, size: int, repeats: int) -> dict:
+    """Child process: occbench's frame loop against the bare loop, best of ``repeats``."""
+    import numpy as np
+
+    from occbench.calvin.cameras import calvin_ring
+    from occbench.calvin.render import FrameRenderer
+    from occbench.calvin.scene import CalvinScene, load_setup
+    from occbench.calvin.source import CalvinSplit
+
+    setup = load_setup(checkout, "D")
+    data = CalvinSplit(split)
+    frames = [f for row in range(len(data)) for f in data.frames(data.episode(row))]
+    scene = CalvinScene(setup, renderer, size)
+    ring = calvin_ring(setup.static_camera, "calvin", size)
+    ours = FrameRenderer(scene, ring)
+    p, cid = scene.p, scene.cid
+    mats = [(c.width, c.height, c.view_matrix(), c.projection_matrix()) for c in ring]
+    ours.frame(frames[0])  # EGL's first renders (no shadows) are discarded inside
+
+    def run_ours() -> float:
+        t = time.perf_counter()
+        for f in frames:
+            ours.frame(f)
+        return time.perf_counter() - t
+
+    def run_bare(flags: int | None) -> float:
+        t = time.perf_counter()
+        for f in frames:
+            scene.restore(f.robot_obs, f.scene_obs)
+            for w, h, view, proj in mats:
+                if flags is None:
+                    img = p.getCameraImage(w, h, view, proj, physicsClientId=cid)
+                else:
+                    img = p.getCameraImage(w, h, view, proj, flags=flags, physicsClientId=cid)
+                np.reshape(img[2], (h, w, 4))[:, :, :3]
+        return time.perf_counter() - t
+
+    best = {"ours": 1e9, "bare": 1e9, "bare_with_mask": 1e9}
+    for _ in range(repeats):
+        best["ours"] = min(best["ours"], run_ours())
+        best["bare"] = min(best["bare"], run_bare(p.ER_NO_SEGMENTATION_MASK))
+        best["bare_with_mask"] = min(best["bare_with_mask"], run_bare(None))
+    scene.close()
+    n = len(frames)
+    return {
+        "renderer": scene.renderer,
+        "frames": n,
+        "cameras": len(ring),
+        "size": size,
+        **{f"{k}_frames_per_s": n / v for k, v in best.items()},
+        "ratio": best["bare"] / best["ours"],
+        "ratio_vs_bare_with_mask": best["bare_with_mask"] / best["ours"],
+    }
+
+
+def scaling(checkout: Path, split: Path, work: Path, size: int) -> dict:
+    from occbench.calvin import CalvinReplayConfig, replay_calvin
+
+    out = {}
+    for workers in (1, 2):
+        dest = work / f"out_{workers}"
+        shutil.rmtree(dest, ignore_errors=True)
+        s = replay_calvin(
+            CalvinReplayConfig(
+                split, dest, checkout, "D", size=size, renderer="tiny", workers=workers
+            ),
+            progress=False,
+        )
+        frames = sum(r["frames"] for r in s.results)
+        assert not s.failed, s.failed
+        out[workers] = {"frames": frames, "replay_s": s.replay_s, "fps": frames / s.replay_s}
+    out["speedup"] = out[2]["fps"] / out[1]["fps"]
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkout", type=Path, default=DEFAULT_CHECKOUT)
+    ap.add_argument("--frames", type=int, default=40, help="frames of the speed loop")
+    ap.add_argument("--size", type=int, default=200, help="ring image size")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--renderers", default="tiny,egl")
+    ap.add_argument("--scaling-episodes", type=int, default=4, help="0: skip the scaling run")
+    ap.add_argument("--scaling-length", type=int, default=20)
+    ap.add_argument("--child", nargs=2, metavar=("SPLIT", "RENDERER"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        split, renderer = args.child
+        print(json.dumps(frame_loop(args.checkout, Path(split), renderer, args.size, args.repeats)))
+        return 0
+    with tempfile.TemporaryDirectory(prefix="calvin_speed.") as tmp:
+        work = Path(tmp)
+        split = make_split(args.checkout, work, 2, args.frames // 2)
+        for renderer in args.renderers.split(","):
+            cmd = [
+                sys.executable,
+                __file__,
+                "--checkout",
+                str(args.checkout),
+                "--size",
+                str(args.size),
+                "--repeats",
+                str(args.repeats),
+                "--child",
+                str(split),
+                renderer,
+            ]
+            done = subprocess.run(cmd, capture_output=True, text=True)
+            if done.returncode != 0:
+                print(f"{renderer}: failed\n{done.stderr[-2000:]}")
+                continue
+            r = json.loads(done.stdout.strip().splitlines()[-1])
+            print(
+                f"ring frames/s ({r['renderer']}, {r['cameras']} cameras at {r['size']}, "
+                f"{r['frames']} frames): occbench {r['ours_frames_per_s']:.2f}, bare loop "
+                f"{r['bare_frames_per_s']:.2f} -> {r['ratio']:.2f}x (goal >= 0.9x); bare loop "
+                f"with the segmentation mask {r['bare_with_mask_frames_per_s']:.2f} -> "
+                f"{r['ratio_vs_bare_with_mask']:.2f}x"
+            )
+        if args.scaling_episodes:
+            (work / "scaling").mkdir()
+            big = make_split(
+                args.checkout, work / "scaling", args.scaling_episodes, args.scaling_length
+            )
+            s = scaling(args.checkout, big, work, args.size)
+            print(
+                f"replay (tiny, {s[1]['frames']} frames, encode included): 1 worker "
+                f"{s[1]['fps']:.2f} frames/s, 2 workers {s[2]['fps']:.2f} -> {s['speedup']:.2f}x"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
