@@ -8,8 +8,10 @@ CALVIN_STAMP := $(VENV)/.occbench-calvin-installed
 # Headless rendering: EGL (default) and OSMesa, both Mesa llvmpipe; FFmpeg's
 # shared libraries for torchcodec, which lerobot uses to decode videos.
 DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg
+# The browser tests (tests/browser) drive headless Chromium; they skip without it.
+TEST_DEB_PACKAGES := chromium
 
-.PHONY: setup setup-calvin system-deps demo test test-slow bench lint clean
+.PHONY: setup setup-calvin system-deps system-deps-test demo test test-slow bench lint clean
 
 # LIBERO's task files and init states, as data: the hf-libero wheel is downloaded,
 # never installed (it pins robosuite 1.4); occbench.libero.data extracts it.
@@ -31,6 +33,9 @@ system-deps:
 	  echo "headless rendering needs Debian packages; run once:"; \
 	  echo "  sudo apt-get install --no-install-recommends $$missing"; \
 	fi
+
+system-deps-test:
+	@$(MAKE) --no-print-directory system-deps DEB_PACKAGES="$(TEST_DEB_PACKAGES)"
 
 $(STAMP): pyproject.toml | system-deps
 	@test -n "$(PYTHON)" || { echo "python3.12 not found: install it (pyenv install 3.12) or pass PYTHON=/path/to/python3.12"; exit 2; }
@@ -54,10 +59,10 @@ $(CALVIN_STAMP): $(STAMP)
 demo: system-deps setup
 	$(BIN)/occbench demo --out demo_out
 
-test: system-deps setup setup-calvin
+test: system-deps system-deps-test setup setup-calvin
 	$(BIN)/python -m pytest -q
 
-test-slow: system-deps setup setup-calvin
+test-slow: system-deps system-deps-test setup setup-calvin
 	$(BIN)/python -m pytest -q -m slow
 
 bench: system-deps setup

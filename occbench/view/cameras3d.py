@@ -79,8 +79,9 @@ class CameraRig:
                     format="jpeg",
                     jpeg_quality=80,
                 )
+                shown = "wrist" if name == "robot0_eye_in_hand" else name
                 self.labels[name] = server.scene.add_label(
-                    f"{root}/{name}/label", name, position=(0.0, -0.02, 0.0)
+                    f"{root}/{name}/label", shown, position=(0.0, -0.02, 0.0)
                 )
 
     def update_poses(self, data: mujoco.MjData) -> None:
@@ -104,7 +105,8 @@ class CameraRig:
         with self.server.atomic():
             for name, frac in fractions.items():
                 if name in self.labels:
-                    self.labels[name].text = f"{name}: {frac:.2f} of {cue}"
+                    shown = "wrist" if name == "robot0_eye_in_hand" else name
+                    self.labels[name].text = f"{shown}: {frac:.2f} of {cue}"
 
 
 def measure(

@@ -2,7 +2,9 @@
 
 GUI callbacks run on viser's threads; the simulation belongs to the thread that runs
 the page. Callbacks therefore only queue commands (``post``), and ``run`` executes them
-between frames, so physics, rendering and pose updates never race.
+between frames, so physics, rendering and pose updates never race. Build, run and
+close a page in one thread: its offscreen GL context is current in the thread that
+made it.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 
 from occbench.errors import OccbenchError
 from occbench.view.cameras3d import CameraRig, measure, visibility_api
-from occbench.view.scene3d import SceneDrawing
+from occbench.view.scene3d import SceneDrawing, frame_table, objects_markdown
 
 WRIST = "robot0_eye_in_hand"
 SHOWN_NAMES = {WRIST: "wrist"}
@@ -70,6 +72,7 @@ class ScenePage:
             self.server, env.model, robot_look=robot_look, highlight=highlight
         )
         self.rig = CameraRig(self.server, env.model, self.cameras)
+        frame_table(self.server)
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
         self._stop = threading.Event()
         self.clients = 0
@@ -79,6 +82,9 @@ class ScenePage:
             self.highlight_box = self.server.gui.add_checkbox("Highlight critical cue", True)
             self.images_box = self.server.gui.add_checkbox("Camera images", True)
             self.visibility_md = self.server.gui.add_markdown("")
+            self.objects_md = self.server.gui.add_markdown(
+                objects_markdown(env.scene.index, self.cue)
+            )
         self.highlight_box.on_update(lambda _e: self.post(self._toggle_highlight))
         self.images_box.on_update(lambda _e: self.post(self.refresh_cameras))
 
@@ -156,10 +162,15 @@ class ScenePage:
         self._stop.set()
 
     def close(self) -> None:
-        """Stop the server (if this page started it)."""
+        """Stop the server (if this page started it) and free the env (GL contexts included).
+
+        Call it from the thread that built and ran the page: a GL context belongs to one
+        thread.
+        """
         self.stop()
         if self._own_server:
             self.server.stop()
+        self.env.close()
 
 
 def scene_cameras(model: Any, wanted: Sequence[str] | None = None) -> list[str]:

@@ -39,6 +39,27 @@ class GeomMesh:
     texture: np.ndarray | None = None
 
 
+VIEW_FROM = (1.6, -1.2, 1.75)  # the page's first viewpoint: front left of the table, above
+VIEW_AT = (0.0, 0.0, 0.9)
+
+
+def frame_table(server: Any) -> None:
+    """Start every new tab's camera looking at the table top, z up."""
+    server.initial_camera.up = (0.0, 0.0, 1.0)
+    server.initial_camera.position = VIEW_FROM
+    server.initial_camera.look_at = VIEW_AT
+
+
+def objects_markdown(index: Any, cue: str = "") -> str:
+    """The scene's object instances as a markdown list (the critical cue marked)."""
+    lines = ["**Objects**", ""]
+    for inst in index.instances.values():
+        kind = "fixture" if inst.fixture else "movable"
+        mark = " (critical cue)" if cue and cue.split(".")[0] == inst.name else ""
+        lines.append(f"- `{inst.name}`: {inst.category}, {kind}{mark}")
+    return "\n".join(lines)
+
+
 def geom_color(model: mujoco.MjModel, g: int) -> tuple[tuple[int, int, int], float]:
     """The colour MuJoCo draws a geom in: its material's unless the geom sets its own."""
     rgba = model.geom_rgba[g]
@@ -178,6 +199,7 @@ class SceneDrawing:
         self._sent_pos = np.full((model.nbody, 3), np.nan)
         self._sent_quat = np.full((model.nbody, 4), np.nan)
         self.sent_updates = 0
+        self._placed = False
         self._build()
 
     def body_path(self, b: int) -> str:
@@ -229,7 +251,13 @@ class SceneDrawing:
                 handle.color = HIGHLIGHT if on else geom_color(self.model, g)[0]
 
     def update(self, data: mujoco.MjData, force: bool = False) -> int:
-        """Send the poses of the bodies that moved since the last update; how many were sent."""
+        """Send the poses of the bodies that moved since the last update; how many were sent.
+
+        The first update sends every body (static ones too); later ones only the bodies
+        that can move and did.
+        """
+        force = force or not self._placed
+        self._placed = True
         bodies = self.bodies if force else self.moving
         if not len(bodies):
             return 0

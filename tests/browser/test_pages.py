@@ -1,0 +1,210 @@
+"""The pages people look at, loaded in a real browser (headless Chromium).
+
+Each test keeps its screenshot under ``out/browser/`` (the path is printed) and checks
+what a person would: the 3D canvas shows the scene (many colours where the scene is
+drawn, the critical cue in its highlight colour), the scene's objects are listed on
+the page, and a click on the teleop page's button reaches the recorder (the stored
+episode's gripper command changes, the episode is kept).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from chromium import INSTALL_HINT, Chromium, find_chromium  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+SHOTS = REPO / "out" / "browser"
+OBJECTS = ("akita_black_bowl_1", "plate_1", "plate_2", "wooden_cabinet_1")
+PANEL_X = 900  # viser's control panel starts about here at 1280 px; the canvas is left of it
+
+
+@pytest.fixture(scope="module")
+def browser():
+    binary = find_chromium()
+    if binary is None:
+        pytest.skip(INSTALL_HINT)
+    chromium = Chromium(binary)
+    yield chromium
+    chromium.close()
+
+
+def shot(browser: Chromium, name: str) -> np.ndarray:
+    path = SHOTS / f"{name}.png"
+    image = browser.screenshot(path)
+    print(f"screenshot: {path}")
+    return image
+
+
+def canvas_region(image: np.ndarray) -> np.ndarray:
+    """The 3D canvas below the top-left notice and left of the control panel."""
+    return image[200:, :PANEL_X]
+
+
+def colours(region: np.ndarray) -> int:
+    return len(np.unique(region.reshape(-1, 3), axis=0))
+
+
+def highlighted_pixels(region: np.ndarray) -> int:
+    """Pixels in the critical cue's magenta (shaded: red and blue high, green low)."""
+    r, g, b = (region[..., i].astype(int) for i in range(3))
+    return int(((r > 170) & (g < 110) & (b > 100) & (r - g > 90)).sum())
+
+
+def wait_for_drawing(browser: Chromium, name: str, timeout_s: float = 120.0) -> np.ndarray:
+    """Screenshots until the canvas is drawn and still.
+
+    The page fades in from white over seconds (longer with WebGL in software on a busy
+    machine): wait for contrast (pixel spread) and two equal screenshots in a row.
+    """
+    end = time.monotonic() + timeout_s
+    last = None
+    while True:
+        image = shot(browser, name)
+        region = canvas_region(image).astype(np.int16)
+        still = last is not None and np.abs(region - last).mean() < 0.5
+        if (still and region.std() > 15) or time.monotonic() > end:
+            return image
+        last = region
+        time.sleep(2.0)
+
+
+def wait_for_client(server, timeout_s: float = 60.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not server.get_clients():
+        assert time.monotonic() < end, "the page never connected to its server"
+        time.sleep(0.1)
+
+
+def serve_in_thread(make):
+    """Build, run and close a page in one thread (its GL context lives there); the page."""
+    made: dict = {}
+    ready = threading.Event()
+
+    def body() -> None:
+        try:
+            made["page"] = page = make()
+        finally:
+            ready.set()
+        try:
+            page.run()
+        finally:
+            page.close()
+
+    threading.Thread(target=body, daemon=True).start()
+    ready.wait(120)
+    assert "page" in made, "the page could not be built"
+    return made["page"]
+
+
+def test_viewer_page_draws_the_scene_with_the_cue_and_lists_objects(browser):
+    from occbench.view.task import TaskViewer
+
+    viewer = serve_in_thread(lambda: TaskViewer("scene2_bowl", port=8710))
+    try:
+        browser.goto(viewer.url)
+        wait_for_client(viewer.server)
+        text = browser.wait_for(
+            "document.body.innerText.includes('Visible fraction') && document.body.innerText"
+        )
+        for obj in OBJECTS:
+            assert obj in text
+        assert "plate_1" in text and "ring_120" in text
+        image = wait_for_drawing(browser, "viewer_scene2_bowl")
+        region = canvas_region(image)
+        assert colours(region) > 300 and region.std() > 15, "the 3D canvas is blank"
+        assert highlighted_pixels(region) > 30, "the critical cue is not drawn highlighted"
+        browser.click_button("Step expert")
+        end = time.monotonic() + 20
+        while viewer.step_count < 1 and time.monotonic() < end:
+            time.sleep(0.1)
+        assert viewer.step_count == 1  # the click reached the page's simulation
+    finally:
+        viewer.stop()
+
+
+@pytest.mark.slow  # about 45 s: a live session at 20 Hz and WebGL in software
+def test_teleop_page_shows_the_scene_and_a_click_reaches_the_recorder(browser, tmp_path):
+    from occbench.collect.session import CollectConfig, collect
+    from occbench.collect.sidecar import read_episodes
+    from occbench.replay.source import Source
+
+    config = CollectConfig(
+        task="scene2_bowl",
+        out=tmp_path / "web",
+        device="web",
+        episodes=1,
+        device_options={"port": "8720"},
+        image_size=64,
+    )
+    result: dict = {}
+
+    def run() -> None:
+        try:
+            result["summary"] = collect(config, stream=open("/dev/null", "w"))
+        except BaseException as exc:  # noqa: BLE001  (reported by the test)
+            result["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    url = "http://127.0.0.1:8720"
+    end = time.monotonic() + 120
+    while True:  # the session builds its env before serving
+        try:
+            browser.goto(url)
+            if browser.eval("document.title") is not None and browser.eval(
+                "document.querySelector('#root') !== null"
+            ):
+                break
+        except Exception:  # noqa: BLE001
+            pass
+        assert time.monotonic() < end and "error" not in result, result.get("error")
+        time.sleep(1.0)
+    text = browser.wait_for(
+        "document.body.innerText.includes('Keep episode') &&"
+        " document.body.innerText.includes('step ') && document.body.innerText"
+    )
+    for obj in OBJECTS:
+        assert obj in text  # the page lists the scene's objects
+    assert "agentview" in text and "wrist" in text
+    image = wait_for_drawing(browser, "teleop_scene2_bowl")
+    region = canvas_region(image)
+    assert colours(region) > 300 and region.std() > 15, "the 3D canvas is blank"
+    time.sleep(1.0)
+    browser.click_button("Gripper open / close")
+    time.sleep(1.5)
+    browser.click_button("Keep episode")
+    thread.join(60)
+    assert "error" not in result, result.get("error")
+    summary = result["summary"]
+    assert summary.kept == 1
+    (record,) = read_episodes(tmp_path / "web")
+    assert record["device"] == "web" and record["outcome"] == "kept"
+    actions = Source(tmp_path / "web").episode(0).columns["action"]
+    gripper = actions[:, 6]
+    assert gripper[0] == -1.0 and gripper[-1] == 1.0  # the click closed the gripper mid-episode
+
+
+def test_leaderboard_page_loads_with_its_table_and_chart(browser):
+    page = REPO / "leaderboard" / "index.html"
+    if not page.is_file():
+        pytest.skip("leaderboard/index.html is not built (occbench leaderboard build)")
+    browser.goto(page.as_uri())
+    text = browser.text()
+    assert "occbench leaderboard" in text
+    for task in ("scene1_bowl", "scene2_bowl", "scene7_mug"):
+        assert task in text
+    broken = browser.eval(
+        "[...document.images].filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.src)"
+    )
+    assert broken == [], f"images that do not load: {broken}"
+    image = shot(browser, "leaderboard")
+    assert colours(image) > 50 and image.std() > 5  # not a blank page
