@@ -165,10 +165,11 @@ class ViserView:
         self.env = env
         self.drawing: Any = None
         if env is not None:
-            from occbench.view.scene3d import SceneDrawing
+            from occbench.view.scene3d import SceneDrawing, frame_table, objects_markdown
 
             self.drawing = SceneDrawing(self.server, env.model, robot_look=robot_look)
             self.drawing.update(env.data, force=True)
+            frame_table(self.server)
         blank = np.zeros((8, 8, 3), np.uint8)
         with self.server.gui.add_folder("Live view"):
             self._status = self.server.gui.add_markdown("waiting for the first episode")
@@ -179,6 +180,8 @@ class ViserView:
                 for c in cameras
             }
             self._goals = self.server.gui.add_markdown("")
+            if env is not None:
+                self.server.gui.add_markdown(objects_markdown(env.scene.index))
 
     def on_step(self, step: StepInfo) -> None:
         """Pose the scene, send the images and the sub-goals (one batched message)."""
