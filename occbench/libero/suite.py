@@ -37,6 +37,9 @@ class LiberoSuite:
             ``libero_90``.
     """
 
+    provider = "libero"
+    """The object provider (world) its files are built with, even where ``builtin`` knows them."""
+
     def __init__(self, name: str) -> None:
         if name not in MAX_STEPS:
             raise data.LiberoDataError(

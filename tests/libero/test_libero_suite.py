@@ -15,6 +15,10 @@ def test_the_five_suites_are_registered_as_entry_points():
         assert eps.get(name) == f"occbench.libero.suite:{name}"
 
 
+def test_suites_claim_their_files_for_the_libero_world():
+    assert libero_spatial().provider == "libero"
+
+
 def test_unknown_suite_is_refused():
     with pytest.raises(data.LiberoDataError, match="unknown LIBERO suite 'libero_11'"):
         LiberoSuite("libero_11")
