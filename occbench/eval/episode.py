@@ -21,6 +21,7 @@ import numpy as np
 
 from occbench import protocol
 from occbench.env import OccEnv
+from occbench.eval.video import VideoFrame, capture
 from occbench.protocol import EpisodeContext
 
 
@@ -128,7 +129,7 @@ def run_episode(
     *,
     step_timeout: float = 60.0,
     on_step: Callable[[], None] | None = None,
-    frames: list[np.ndarray] | None = None,
+    frames: list[VideoFrame] | None = None,
 ) -> EpisodeRecord:
     """Run one episode under LIBERO's protocol and return its record, errors included."""
     t0 = time.perf_counter()
@@ -156,7 +157,7 @@ def run_episode(
             steps += 1
             success = bool(terminated)
             if frames is not None:
-                frames.append(_video_frame(env))
+                frames.append(capture(env, obs, info, steps))
             if on_step is not None:
                 on_step()
             why = unstable(env.data)
@@ -182,11 +183,6 @@ def run_episode(
         clipped,
         extra,
     )
-
-
-def _video_frame(env: OccEnv) -> np.ndarray:
-    images = env.render_cameras(("agentview", "wrist"))
-    return np.concatenate([images["agentview"], images["wrist"]], axis=1)
 
 
 def rollout(
