@@ -42,6 +42,7 @@ $(STAMP): pyproject.toml | system-deps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e ".[dev,libero]"
+	$(BIN)/python -m occbench.libero.look  # decimated meshes for LIBERO's default look, cached once
 	touch $(STAMP)
 
 # --format calvin: PyBullet has no 3.12 wheel, so it is built from source (~5 min on 2 cores)

@@ -48,7 +48,8 @@ class OccEnv(gymnasium.Env):
         init_states: flattened states that ``reset(options={"init_state": i})`` picks from.
         render_mode: ``"rgb_array"`` makes ``render()`` return the agent view.
         robot_look: ``"simple"`` (the robot's collision meshes: fast on a CPU) or
-            ``"mesh"`` (its detailed visual meshes).
+            ``"mesh"`` (its detailed visual meshes); default: the arena's (``simple`` for
+            occbench's table, ``mesh`` in LIBERO's arenas, as LIBERO draws it).
         model_xml: compile this stored model (from a recorded dataset) instead of
             building one from the task; ``extra_cameras`` are injected into it.
         provider: the world to build in, by object provider name (``libero``: LIBERO's
@@ -69,7 +70,7 @@ class OccEnv(gymnasium.Env):
         layout_seed: int = 0,
         init_states: np.ndarray | None = None,
         render_mode: str | None = None,
-        robot_look: str = "simple",
+        robot_look: str | None = None,
         model_xml: str | None = None,
         provider: str | None = None,
     ) -> None:
@@ -94,7 +95,7 @@ class OccEnv(gymnasium.Env):
         self.max_steps = max_steps
         self.init_states = init_states
         self.render_mode = render_mode
-        self.robot_look = robot_look
+        self.robot_look = robot_look or self.scene.arena_spec.robot_look
         self._renderer: CameraRenderer | None = None
         self._state_size = mujoco.mj_stateSize(self.model, STATE_SPEC)
         eef_body = self.scene.robots[0].robot_model.eef_name["right"]

@@ -11,13 +11,14 @@ the ``libero`` world.
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 from robosuite.models.arenas import Arena
 
-from occbench.libero import assets
+from occbench.libero import assets, look
 from occbench.libero.provider import HIDDEN_GROUP
 from occbench.scene.cameras import CameraSpec
 from occbench.scene.world import ArenaSpec
@@ -106,6 +107,11 @@ class LiberoArena(Arena):
             leg.set("size", _fmt((0.025, z)))
 
 
+def _finish(root: ET.Element) -> None:
+    """Draw the assembled model in the chosen look (``OCCBENCH_LIBERO_LOOK``)."""
+    look.apply(root)
+
+
 def _fmt(values: object) -> str:
     return " ".join(f"{float(v):.8g}" for v in np.asarray(values, dtype=float).ravel())
 
@@ -142,6 +148,8 @@ ARENAS: dict[str, ArenaSpec] = {
         agentview=_camera((0.6586131746834771, 0.0, 1.6103500240372423), TABLETOP_CAMERA_QUAT),
         placement="libero",
         robot_init_qpos=PANDA_INIT_QPOS,
+        finish=_finish,
+        robot_look="mesh",
         fixture_z=0.01 - TABLE_SIZE[2],
         object_z=0.01,
     ),
@@ -161,6 +169,8 @@ ARENAS: dict[str, ArenaSpec] = {
         agentview=_camera((0.6586131746834771, 0.0, 1.6103500240372423), TABLETOP_CAMERA_QUAT),
         placement="libero",
         robot_init_qpos=PANDA_INIT_QPOS,
+        finish=_finish,
+        robot_look="mesh",
         fixture_z=0.01 - TABLE_SIZE[2],
         object_z=0.01,
         keep_inside=True,
@@ -177,6 +187,8 @@ ARENAS: dict[str, ArenaSpec] = {
         agentview=_camera((0.4586131746834771, 0.0, 1.6103500240372423), TABLETOP_CAMERA_QUAT),
         placement="libero",
         robot_init_qpos=PANDA_INIT_QPOS,
+        finish=_finish,
+        robot_look="mesh",
         fixture_z=0.01 - TABLE_SIZE[2],
         object_z=0.01,
     ),
@@ -196,6 +208,8 @@ ARENAS: dict[str, ArenaSpec] = {
         agentview=_camera((0.6065773716836134, 0.0, 0.96), LOW_CAMERA_QUAT),
         placement="libero",
         robot_init_qpos=PANDA_INIT_QPOS,
+        finish=_finish,
+        robot_look="mesh",
         fixture_z=0.01 - 0.024,
         object_z=0.01,
     ),
@@ -212,6 +226,8 @@ ARENAS: dict[str, ArenaSpec] = {
         agentview=_camera((0.8965773716836134, 5.216182733499864e-07, 0.65), LOW_CAMERA_QUAT),
         placement="libero",
         robot_init_qpos=PANDA_INIT_QPOS,
+        finish=_finish,
+        robot_look="mesh",
         fixture_z=-0.025,
         object_z=0.01,
         keep_inside=True,

@@ -258,6 +258,8 @@ class TabletopScene(ManipulationEnv):
             visual.append(quality)
         quality.set("offsamples", "0")  # llvmpipe: multisampling costs more than it shows
         quality.set("shadowsize", "0")
+        if self.arena_spec.finish is not None:
+            self.arena_spec.finish(task.root)
         # mjData.userdata carries the gripper's command ramp (robosuite keeps it in Python),
         # so the flattened MuJoCo state is the whole state of the env.
         size = task.root.find("size")

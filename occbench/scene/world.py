@@ -21,6 +21,7 @@ Which world a problem gets (``choose_world``), first match wins:
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -69,6 +70,10 @@ class ArenaSpec:
         robot_mount: robosuite base type of the robot (``NullMount``: the arm on the
             floor, as LIBERO's ``OnTheGroundPanda``); None: the robot's default mount.
         robot_init_qpos: the arm's joint positions at reset; None: robosuite's.
+        robot_look: how the robot is drawn unless the env is told (``simple``: its
+            collision meshes, ``mesh``: its visual meshes, as LIBERO draws it).
+        finish: edits the whole model's XML (``<mujoco>``) once it is assembled: how
+            the world is drawn (LIBERO's: ``occbench.libero.look.apply``); None: nothing.
     """
 
     name: str
@@ -84,6 +89,8 @@ class ArenaSpec:
     keep_inside: bool = False
     robot_mount: str | None = None
     robot_init_qpos: tuple[float, ...] | None = None
+    robot_look: str = "simple"
+    finish: Callable[[ET.Element], None] | None = None
 
 
 @dataclass(frozen=True)
