@@ -28,19 +28,9 @@ RING = ("ring_060", "ring_120", "ring_240", "ring_300", "overhead")
 
 
 def make_dataset(root: Path, task: str, episodes: int, steps: int) -> Path:
-    from occbench.collect import CollectConfig, collect
+    from occbench.collect import scripted_demos
 
-    collect(
-        CollectConfig(
-            task=task,
-            out=root,
-            device="scripted",
-            episodes=episodes,
-            view="none",
-            max_steps=steps,
-            keep_timeouts=True,
-        )
-    )
+    scripted_demos(root, task, episodes, max_steps=steps)
     return root
 
 

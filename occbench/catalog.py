@@ -258,6 +258,16 @@ def init_state_file(task: str | Path) -> Path | None:
     return s.init_state_file(task_id)
 
 
+def init_state_sha256(task: str | Path) -> str | None:
+    """sha256 of the file that pins a task's init states (None: no such file)."""
+    import hashlib
+
+    path = init_state_file(task)
+    if path is None or not Path(path).is_file():
+        return None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def gym_id(task_id: str) -> str:
     """The Gymnasium id of a task: ``occbench/<task_id>-v0`` (a ``/`` in the id becomes ``.``)."""
     return f"occbench/{task_id.replace('/', '.')}-v0"

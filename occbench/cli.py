@@ -17,6 +17,9 @@ from collections.abc import Callable, Sequence
 from occbench.errors import EXIT_BAD_INPUT, OccbenchError
 from occbench.options import DefaultsFormatter, add_options, from_options
 
+EXIT_INTERRUPTED = 130
+"""Exit status of a command stopped by Ctrl-C or SIGTERM (what it wrote is kept)."""
+
 
 def _check(args: argparse.Namespace) -> int:
     from occbench.suite.check import check_paths, format_report
@@ -121,10 +124,45 @@ def _score(args: argparse.Namespace) -> int:
     from occbench.eval.summary import table_rows
 
     config = from_options(ScoreConfig, args)
-    summary = run_score(config)
+    try:
+        summary = run_score(config)
+    except KeyboardInterrupt:
+        from occbench.eval.runner import read_records
+
+        done = len(read_records(config.out))
+        print(
+            f"interrupted: {done} episodes are recorded in {config.out}; "
+            "continue with --resume"
+        )
+        return EXIT_INTERRUPTED
     print(table_rows([summary], list(summary["tasks"])), end="")
     print(f"wrote {config.out}/: episodes.jsonl summary.json table.md success.png")
-    return 0
+    errors = error_report(config.out)
+    if errors:
+        print(errors, file=sys.stderr)
+    total = sum(t["episodes"] for t in summary["tasks"].values())
+    failed = sum(t["errors"] for t in summary["tasks"].values())
+    return 1 if total and failed == total else 0
+
+
+def error_report(out: object, most: int = 3) -> str:
+    """How many episodes of a run ended in errors, and their first distinct reasons."""
+    from occbench.eval.runner import read_records
+
+    errors = [r for r in read_records(out) if r.error]  # type: ignore[arg-type]
+    if not errors:
+        return ""
+    reasons: list[str] = []
+    for r in errors:
+        if r.error not in reasons:
+            reasons.append(r.error)
+    lines = [f"{len(errors)} episodes ended in errors (counted as failures):"]
+    for why in reasons[:most]:
+        n = sum(r.error == why for r in errors)
+        lines.append(f"  {n} x {why}")
+    if len(reasons) > most:
+        lines.append(f"  ... and {len(reasons) - most} other reasons (see episodes.jsonl)")
+    return "\n".join(lines)
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
@@ -137,7 +175,7 @@ def _leaderboard(args: argparse.Namespace) -> int:
         if not args.run_dir:
             print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
             return EXIT_BAD_INPUT
-        path = leaderboard.add(args.run_dir, args.name, root, args.episodes)
+        path = leaderboard.add(args.run_dir, args.name, root, args.episodes, args.replace)
         print(f"added {path}")
     md, page = leaderboard.build(root)
     print(f"wrote {md} and {page}")
@@ -168,7 +206,7 @@ def _collect(args: argparse.Namespace) -> int:
         print(f"raw log: {summary.mcap}")
     if summary.interrupted:
         print("interrupted: the episode in progress was dropped; continue with --resume")
-        return 130
+        return EXIT_INTERRUPTED
     return 0
 
 
@@ -184,7 +222,12 @@ def _replay(args: argparse.Namespace) -> int:
     from occbench.replay.report import format_report
 
     quiet_libav()
-    summary = replay(from_options(ReplayConfig, args))
+    config = from_options(ReplayConfig, args)
+    try:
+        summary = replay(config)
+    except KeyboardInterrupt:
+        print("interrupted: the episodes replayed so far are kept; continue with --resume")
+        return EXIT_INTERRUPTED
     print(format_report(summary, verbose=args.verify))
     return 1 if summary.failed else 0
 
@@ -269,6 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=("add", "build"))
     p.add_argument("run_dir", nargs="?", default=None)
     p.add_argument("--name", default=None, help="row label (default: the policy name)")
+    p.add_argument("--replace", action="store_true", help="replace the row of the same name")
     p.add_argument(
         "--root", default=None, help="another board's folder (default: the official leaderboard/)"
     )
@@ -318,10 +362,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM (``timeout``, batch schedulers) ends a command the way Ctrl-C does."""
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``occbench`` command."""
+    import signal
+    import threading
+
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
         return func(args)
     except OccbenchError as exc:
@@ -330,6 +384,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # `occbench tasks | head`: the reader left, nothing is wrong
         sys.stderr.close()
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import re
 import types
 import typing
@@ -36,6 +37,35 @@ from occbench.errors import OccbenchError
 
 class OptionError(OccbenchError, ValueError):
     """A command-line value that does not fit its option."""
+
+
+def check_range(
+    flag: str, value: float | None, low: float, high: float, *, optional: bool = False
+) -> None:
+    """Refuse ``value`` outside ``[low, high]`` (or not finite) with a line naming ``flag``."""
+    if value is None and optional:
+        return
+    if value is None or not math.isfinite(value) or not low <= value <= high:
+        raise OptionError(f"{flag} must be between {low:g} and {high:g}, got {value}")
+
+
+def check_out(flag: str, out: Path, *, resume: bool, marker: str | None = None) -> None:
+    """Refuse an output folder that is a file or cannot be written, or a resume of nothing.
+
+    ``marker``: the file that a folder to resume must hold.
+    """
+    import os
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OptionError(f"{flag} {out} is a file, not a folder")
+    if resume and (not out.is_dir() or (marker is not None and not (out / marker).exists())):
+        raise OptionError(f"--resume: {out} holds nothing to resume; run without --resume")
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OptionError(f"{flag} {out}: {probe} is not writable")
 
 
 def field_docs(cls: type) -> dict[str, str]:

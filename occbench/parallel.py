@@ -7,8 +7,32 @@ that dies. Install Ray with ``pip install 'occbench[ray]'``.
 
 from __future__ import annotations
 
+import ctypes
+import signal
+import sys
 from collections.abc import Callable, Iterator
 from typing import Any
+
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> None:
+    """Have the kernel kill this process when its parent dies (Linux; elsewhere nothing).
+
+    Called first in every worker process occbench spawns, so a ``kill -9`` of a run
+    leaves no worker behind to hold memory or write into a folder a resume reuses.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+
+def stop_now(executor: Any) -> None:
+    """Cancel what a ``ProcessPoolExecutor`` has not started and kill its processes."""
+    executor.shutdown(wait=False, cancel_futures=True)
+    for proc in list(getattr(executor, "_processes", {}).values()):
+        proc.kill()
 
 
 def connect(address: str | None, error: type[Exception]) -> Any:

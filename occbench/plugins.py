@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
 import types
 import typing
 from importlib import metadata
@@ -27,16 +28,23 @@ def find(group: str, name: str, kind: str, error: type[Exception]) -> type:
     if ":" in name:
         module, _, attr = name.partition(":")
         try:
-            return getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
-            raise error(f"cannot import {kind} {name!r}: {exc}") from None
-    eps = entry_points(group)
-    if name not in eps:
-        raise error(
-            f"unknown {kind} {name!r}; installed: {', '.join(sorted(eps)) or '(none)'} "
-            "(or give an import path package.module:ClassName)"
-        )
-    return eps[name].load()
+            found = getattr(importlib.import_module(module), attr)
+        except Exception as exc:  # a module that fails to import names itself
+            raise error(f"cannot import {kind} {name!r}: {type(exc).__name__}: {exc}") from None
+    else:
+        eps = entry_points(group)
+        if name not in eps:
+            raise error(
+                f"unknown {kind} {name!r}; installed: {', '.join(sorted(eps)) or '(none)'} "
+                "(or give an import path package.module:ClassName)"
+            )
+        try:
+            found = eps[name].load()
+        except Exception as exc:
+            raise error(f"cannot load {kind} {name!r}: {type(exc).__name__}: {exc}") from None
+    if not isinstance(found, type):
+        raise error(f"{kind} {name!r} is a {type(found).__name__}, not a class")
+    return found
 
 
 def convert(value: str, tp: Any, key: str, label: str, kind: str, error: type[Exception]) -> Any:
@@ -52,8 +60,13 @@ def convert(value: str, tp: Any, key: str, label: str, kind: str, error: type[Ex
             raise ValueError(value)
         if tp is int:
             return int(value, 0)
-        if tp in (float, str):
-            return tp(value)
+        if tp is float:
+            number = float(value)
+            if not math.isfinite(number):
+                raise ValueError(value)
+            return number
+        if tp is str:
+            return value
         if tp is Path:
             return Path(value)
         if typing.get_origin(tp) is tuple:

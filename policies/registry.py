@@ -54,10 +54,30 @@ def parse_policy_args(args: list[str]) -> dict[str, str]:
 
 
 def build(name: str, options: dict[str, str] | None = None) -> tuple[Any, Any]:
-    """An instance of the policy and its config."""
+    """An instance of the policy and its config.
+
+    A class without a ``Config`` takes no options and is built with no argument (the
+    minimal policy: ``reset`` and ``act``); one without ``needs`` gets ``Needs()``, the
+    documented defaults (agent view and wrist at 128, the proprioceptive state).
+    """
+    from occbench.policies.base import Needs
+
     cls = find(name)
+    for method in ("reset", "act"):
+        if not callable(getattr(cls, method, None)):
+            raise PolicyError(f"policy {name!r} has no {method}() method")
     config = make_config(cls, options or {}, name)
-    return cls(config), config
+    try:
+        policy = cls(config) if getattr(cls, "Config", None) is not None else cls()
+    except OccbenchError:
+        raise
+    except Exception as exc:
+        raise PolicyError(
+            f"policy {name!r} failed to start: {type(exc).__name__}: {exc}"
+        ) from None
+    if getattr(policy, "needs", None) is None:
+        policy.needs = Needs(cameras=("agentview", "wrist"))
+    return policy, config
 
 
 def describe(name: str) -> dict[str, Any]:

@@ -95,3 +95,39 @@ class Chunks(_Base):
 
     def act(self, obs):
         return np.stack([OPEN] * 3)
+
+
+class Minimal:
+    """The least a third-party policy can be: reset and act, nothing declared."""
+
+    def reset(self, task):
+        self.task = task
+
+    def act(self, observation):
+        assert observation["agentview"].shape == (128, 128, 3)
+        return OPEN
+
+
+class FailsToStart:
+    """A policy whose constructor raises."""
+
+    def __init__(self):
+        raise RuntimeError("no weights here")
+
+    def reset(self, task):
+        pass
+
+    def act(self, observation):
+        return OPEN
+
+
+class NeedsMissingCamera(_Base):
+    """Asks for a camera no scene has."""
+
+    needs = Needs(cameras=("agentview", "the_moon"))
+
+    def act(self, observation):
+        return OPEN
+
+
+not_a_class = print

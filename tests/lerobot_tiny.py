@@ -16,19 +16,9 @@ CHUNK = 10
 
 def collect_dataset(root: Path, episodes: int = 2, max_steps: int = 24) -> Path:
     """Short scripted episodes of ``TASK`` (kept when they time out), at 64 pixels."""
-    from occbench.collect.session import CollectConfig, collect
+    from occbench.collect import scripted_demos
 
-    config = CollectConfig(
-        task=TASK,
-        out=root,
-        device="scripted",
-        episodes=episodes,
-        view="none",
-        max_steps=max_steps,
-        keep_timeouts=True,
-        image_size=IMAGE_SIZE,
-    )
-    collect(config)
+    scripted_demos(root, TASK, episodes, max_steps=max_steps, image_size=IMAGE_SIZE)
     return root
 
 

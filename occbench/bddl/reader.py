@@ -81,6 +81,22 @@ class _Reader:
                 raise self.error(item, f"expected a number in {where}, found {_found(item)}")
         return tuple(float(item.text) for item in items)  # type: ignore[union-attr]
 
+    def check_interval(self, node: Node, key: str, values: tuple[float, ...]) -> None:
+        """A range ``(xmin ymin xmax ymax)`` or a yaw ``(lo hi)`` that can be drawn from."""
+        shown = "(" + " ".join(f"{v:g}" for v in values) + ")"
+        if key == ":ranges":
+            xmin, ymin, xmax, ymax = values
+            if xmin > xmax or ymin > ymax:
+                raise self.error(node, f"inverted range {shown}: needs xmin <= xmax, ymin <= ymax")
+            if max(abs(v) for v in values) > MAX_RANGE_M:
+                raise self.error(node, f"range {shown} reaches beyond {MAX_RANGE_M:g} m")
+        else:
+            lo, hi = values
+            if lo > hi:
+                raise self.error(node, f"inverted yaw range {shown}: needs lo <= hi")
+            if max(abs(lo), abs(hi)) > MAX_YAW_RAD:
+                raise self.error(node, f"yaw {shown} is beyond +-2 pi radians")
+
     def region(self, node: Node) -> Region:
         entry = self.slist(node, "a region like (NAME (:target T) ...)")
         if not entry.items:
@@ -105,6 +121,8 @@ class _Reader:
                 count, shape = (4, "(xmin ymin xmax ymax)") if key == ":ranges" else (2, "(lo hi)")
                 outer = self.slist(items[1], f"a list of {shape} lists after {key}")
                 fields[key] = tuple(self.numbers(n, count, key, shape) for n in outer.items)
+                for n, values in zip(outer.items, fields[key], strict=True):
+                    self.check_interval(n, key, values)
         if ":target" not in fields:
             raise self.error(entry, f"region {name!r} has no :target")
         span = SourceSpan(entry.line, entry.col)
@@ -259,6 +277,13 @@ class _Reader:
         )
 
 
+MAX_FILE_BYTES = 1 << 20
+"""The largest task file read (LIBERO's largest is about 4 KiB)."""
+MAX_RANGE_M = 5.0
+"""How far from its target's centre a region may reach (metres)."""
+MAX_YAW_RAD = 2 * 3.141592653589793 + 1e-9
+
+
 CUE = re.compile(r"critical cue:\s*(?:part\s+(?P<part>\w+)\s+of\s+)?(?P<instance>\w+)", re.I)
 """The sheet's ``Critical cue: [part <part> of] <instance>`` line."""
 
@@ -284,7 +309,11 @@ def parse_file(path: str | os.PathLike[str], *, check: bool = True) -> Problem:
     """Parse the BDDL file at ``path``; ``sha256`` is that of the file's bytes."""
     name = os.fspath(path)
     with open(name, "rb") as f:
-        data = f.read()
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise BDDLSyntaxError(
+            f"file is larger than {MAX_FILE_BYTES // 1024} KiB: not a task file", name, 1, 1
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -9,6 +9,13 @@ restores every recorded state and checks the recorded images and success flags.
 """
 
 from occbench.collect.errors import CollectError, DatasetRefused
-from occbench.collect.session import CollectConfig, CollectSummary, collect
+from occbench.collect.session import CollectConfig, CollectSummary, collect, scripted_demos
 
-__all__ = ["CollectConfig", "CollectError", "CollectSummary", "DatasetRefused", "collect"]
+__all__ = [
+    "CollectConfig",
+    "CollectError",
+    "CollectSummary",
+    "DatasetRefused",
+    "collect",
+    "scripted_demos",
+]

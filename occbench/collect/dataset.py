@@ -1,10 +1,13 @@
 """Demonstrations: LeRobot v3.0 (parquet + mp4) through ``LeRobotDataset``, plus a sidecar.
 
 Features: ``observation.images.<camera>`` (video, H x W x 3), ``observation.state``
-(float32, 8), ``action`` (float32, 7) and ``observation.sim_state`` (float64, the
-flattened MuJoCo state). LeRobot keeps float64 features as parquet doubles, so the
-states are stored exactly; its ``__getitem__`` turns them into float32 tensors, so
-``episode_states`` reads them back through its dataset's arrow view instead.
+(float32, 8), ``action`` (float32, 7) and ``sim_state`` (float64, the flattened
+MuJoCo state). The simulator state is kept outside ``observation.*`` on purpose:
+LeRobot's ``dataset_to_policy_features`` takes every non-image ``observation.*`` key
+as a policy input, and a vision policy must not silently read the simulator.
+LeRobot keeps float64 features as parquet doubles, so the states are stored
+exactly; its ``__getitem__`` turns them into float32 tensors, so the exact read path
+is ``episode_states`` (the dataset's arrow view), never ``dataset[i]``.
 mp4 is lossy: the images a state must reproduce are identified by the sha256 of
 each frame as rendered during collection, kept in the sidecar (``sidecar.py``).
 
@@ -41,6 +44,11 @@ STATE_NAMES = ["eef_x", "eef_y", "eef_z", "eef_rx", "eef_ry", "eef_rz", "finger_
 ACTION_NAMES = ["dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper"]
 
 
+SIM_STATE_KEY = "sim_state"
+"""The exact simulator state's feature: not under ``observation.``, so no LeRobot policy
+takes it as an input."""
+
+
 def image_key(camera: str) -> str:
     """The LeRobot feature name of a camera."""
     return f"observation.images.{camera}"
@@ -58,7 +66,7 @@ def features(spec: DatasetSpec) -> dict[str, dict[str, Any]]:
         for c in spec.cameras
     }
     out["observation.state"] = {"dtype": "float32", "shape": (8,), "names": STATE_NAMES}
-    out["observation.sim_state"] = {"dtype": "float64", "shape": (spec.state_size,), "names": None}
+    out[SIM_STATE_KEY] = {"dtype": "float64", "shape": (spec.state_size,), "names": None}
     out["action"] = {"dtype": "float32", "shape": (7,), "names": ACTION_NAMES}
     return out
 
@@ -247,7 +255,7 @@ class DemoDataset:
     def _frame(self, ep: RecordedEpisode, t: int) -> dict[str, Any]:
         frame: dict[str, Any] = {image_key(c): ep.images[c][t] for c in self.spec.cameras}
         frame["observation.state"] = ep.state[t].astype(np.float32)
-        frame["observation.sim_state"] = ep.sim_state[t].astype(np.float64)
+        frame[SIM_STATE_KEY] = ep.sim_state[t].astype(np.float64)
         frame["action"] = ep.action[t].astype(np.float32)
         frame["task"] = self.spec.instruction
         return frame
@@ -285,6 +293,35 @@ def episode_columns(dataset: Any, episode_index: int, keys: list[str]) -> dict[s
 
 def episode_states(dataset: Any, episode_index: int) -> np.ndarray:
     """(T, S) float64 states of one episode, exactly as stored, from an opened LeRobotDataset."""
-    return episode_columns(dataset, episode_index, ["observation.sim_state"])[
-        "observation.sim_state"
-    ]
+    return episode_columns(dataset, episode_index, [SIM_STATE_KEY])[SIM_STATE_KEY]
+
+
+def decode_range(path: Path, start: float, stop: float, fps: float) -> np.ndarray:
+    """Frames of a video file whose timestamps lie in ``[start, stop)``, as uint8 RGB.
+
+    LeRobot v3 keeps several episodes in one file; an episode is a time range of it.
+    Raises PyAV's ``av.error.FFmpegError`` on a stream that cannot be decoded.
+    """
+    import av
+
+    half = 0.5 / fps
+    frames = []
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        for frame in container.decode(stream):
+            t = float(frame.time)
+            if t < start - half:
+                continue
+            if t >= stop - half:
+                break
+            frames.append(frame.to_ndarray(format="rgb24"))
+    return np.stack(frames) if frames else np.empty((0, 0, 0, 3), np.uint8)
+
+
+def episode_video(dataset: Any, episode_index: int, key: str) -> np.ndarray:
+    """Every frame of one episode's video ``key`` (``observation.images.<camera>``)."""
+    meta = dataset.meta.episodes[episode_index]
+    path = Path(dataset.root) / dataset.meta.get_video_file_path(episode_index, key)
+    start = float(meta[f"videos/{key}/from_timestamp"])
+    stop = float(meta[f"videos/{key}/to_timestamp"])
+    return decode_range(path, start, stop, float(dataset.meta.fps))

@@ -36,6 +36,8 @@ from occbench.collect.recorder import (
 from occbench.collect.sidecar import DatasetSpec
 from occbench.collectors.base import Device, DeviceError
 from occbench.env import STATE_SPEC, OccEnv
+from occbench.options import check_out, check_range
+from occbench.scene.render import MAX_IMAGE_SIZE
 
 CAMERAS = ("agentview", "wrist")
 INIT_MODES = ("fixed", "sampled")
@@ -51,7 +53,8 @@ class CollectConfig:
         out: the dataset folder.
         device: spacemouse, keyboard, web, scripted (entry points of ``occbench.devices``)
             or ``package.module:Class``.
-        episodes: episodes to keep in this session.
+        episodes: episodes the dataset holds when the session ends: with resume, the
+            total to reach (as score's --episodes), not a number to add.
         device_options: ``KEY=VALUE`` options of the device's ``Config`` (repeatable).
         resume: add to the dataset at ``out``; without it ``out`` must not exist.
         init: ``fixed`` (the task's stored init states, in turn) or ``sampled`` (fresh seeds).
@@ -90,6 +93,14 @@ class CollectConfig:
     image_size: int = 128
     hold_steps: int = field(default=HOLD_STEPS, metadata={"cli": False})
     max_attempts: int | None = None
+
+    def __post_init__(self) -> None:
+        check_range("--episodes", self.episodes, 1, 100_000)
+        check_range("--max-steps", self.max_steps, 1, 100_000, optional=True)
+        check_range("--max-attempts", self.max_attempts, 1, 1_000_000, optional=True)
+        check_range("--image-size", self.image_size, 16, MAX_IMAGE_SIZE)
+        check_range("--view-port", self.view_port, 1, 65535)
+        check_out("--out", Path(self.out), resume=self.resume)
 
 
 @dataclass(frozen=True)
@@ -215,17 +226,17 @@ def _episodes(
     """Record until enough episodes are kept, the operator quits or the attempts run out."""
     task_id = _task_id(config.task)
     starts = _starts(config, env, dataset.records)
-    before = dataset.num_episodes
+    wanted = config.episodes  # in the dataset, in total (a resume reaches the same number)
     max_steps, max_attempts = config.max_steps, config.max_attempts
     if not device.paced:  # the expert: a failure repeats, so bound both
         max_steps = max_steps or _default_max_steps(config.task)
-        max_attempts = max_attempts or 3 * config.episodes
+        max_attempts = max_attempts or 3 * max(0, wanted - dataset.num_episodes)
     realtime = device.paced if config.realtime is None else config.realtime
     rconfig = RecorderConfig(
         config.hold_steps, HZ, realtime, max_steps, config.keep_timeouts, CAMERAS
     )
     sinks = tuple(s for s in (view, log) if s is not None)
-    while dataset.num_episodes - before < config.episodes:
+    while dataset.num_episodes < wanted:
         if max_attempts is not None and tally.attempts >= max_attempts:
             view.status(f"giving up after {tally.attempts} attempts")
             return
@@ -236,8 +247,10 @@ def _episodes(
             if start.init_index is not None
             else f"seed {start.seed}"
         )
-        kept = dataset.num_episodes - before
-        text = f"episode attempt {tally.attempts} from {where} ({kept}/{config.episodes} kept)"
+        text = (
+            f"episode attempt {tally.attempts} from {where} "
+            f"({dataset.num_episodes}/{wanted} in the dataset)"
+        )
         view.status(text)
         if log is not None:
             log.begin_episode(tally.attempts, text)
@@ -266,6 +279,34 @@ def _open_dataset(config: CollectConfig, env: OccEnv) -> DemoDataset:
     if config.resume:
         return DemoDataset.resume(config.out, spec, env.scene.model_xml)
     return DemoDataset.create(config.out, spec, env.scene.model_xml)
+
+
+def scripted_demos(
+    out: Path,
+    task: str,
+    episodes: int,
+    *,
+    max_steps: int | None = None,
+    image_size: int = 128,
+    resume: bool = False,
+) -> CollectSummary:
+    """Record ``episodes`` scripted-expert episodes of ``task`` into the dataset ``out``.
+
+    Episodes cut at ``max_steps`` are kept (as unsuccessful): short, real
+    demonstrations for tests and benchmarks.
+    """
+    config = CollectConfig(
+        task=task,
+        out=Path(out),
+        device="scripted",
+        episodes=episodes,
+        view="none",
+        max_steps=max_steps,
+        keep_timeouts=max_steps is not None,
+        image_size=image_size,
+        resume=resume,
+    )
+    return collect(config)
 
 
 def collect(

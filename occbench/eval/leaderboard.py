@@ -16,9 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from occbench import catalog
+from occbench.atomic import write_atomic
 from occbench.errors import OccbenchError
-from occbench.eval.runner import RUN_FILE, read_records
-from occbench.protocol import WARMUP_STEPS
+from occbench.eval.runner import EPISODES_FILE, RUN_FILE, read_records
+from occbench.eval.summary import summarize
+from occbench.protocol import CONTROL_HZ, WARMUP_STEPS
 
 PROTOCOL_EPISODES = 50
 BOARD_FILE = "board.json"
@@ -55,43 +57,110 @@ def board_episodes(root: Path | None = None, episodes: int | None = None) -> int
     return PROTOCOL_EPISODES
 
 
+def _read_json(path: Path, run_dir: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SubmissionError(f"{run_dir}: not a finished occbench run (no {path.name})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SubmissionError(f"{run_dir}: {path.name} is not readable JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise SubmissionError(f"{run_dir}: {path.name} is not a JSON object")
+    return data
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal numbers (floats to 1e-9) or equal values."""
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return abs(float(a) - float(b)) <= 1e-9
+    return a == b
+
+
+def recompute(run_dir: Path, summary: dict[str, Any], tasks: list[str]) -> dict[str, Any]:
+    """The run's summary recomputed from its ``episodes.jsonl``; refuses one that disagrees."""
+    records = read_records(run_dir)
+    fresh = summarize(records, summary.get("policy", "?"), tasks, summary.get("manifest", {}))
+    claimed = summary.get("tasks", {})
+    for task in tasks:
+        for key in ("episodes", "successes", "success_rate", "ci95", "errors"):
+            mine, theirs = fresh["tasks"][task][key], claimed.get(task, {}).get(key)
+            if not _same(mine, theirs):
+                raise SubmissionError(
+                    f"{run_dir}: summary.json says {task} {key} = {theirs}, but its "
+                    f"episodes.jsonl gives {mine}: the summary was not made from these episodes"
+                )
+    if not _same(fresh["average"], summary.get("average")):
+        raise SubmissionError(
+            f"{run_dir}: summary.json's average {summary.get('average')} is not the "
+            f"episodes' {fresh['average']}"
+        )
+    return fresh
+
+
 def validate(
     run_dir: str | Path, suite: str = "occlusion", episodes: int = PROTOCOL_EPISODES
 ) -> dict[str, Any]:
-    """The run's summary if it may enter the leaderboard; SubmissionError otherwise."""
+    """The run's summary, recomputed from its episodes, if it may enter the leaderboard.
+
+    Refused (``SubmissionError``): a folder that is not a finished run; another task
+    set; another episode count, warm-up or control rate; a task file, model or
+    init-state file other than the suite's; other max steps; missing episodes; and a
+    ``summary.json`` that its ``episodes.jsonl`` does not reproduce.
+    """
+    from occbench.eval.score import model_hash
+
     run_dir = Path(run_dir)
-    try:
-        summary = json.loads((run_dir / "summary.json").read_text())
-        settings = json.loads((run_dir / RUN_FILE).read_text())["settings"]
-    except (OSError, json.JSONDecodeError, KeyError) as exc:
-        raise SubmissionError(f"{run_dir}: not a finished occbench run ({exc})") from None
+    summary = _read_json(run_dir / "summary.json", run_dir)
+    run = _read_json(run_dir / RUN_FILE, run_dir)
+    settings, manifest = run.get("settings"), run.get("manifest")
+    if not isinstance(settings, dict) or not isinstance(manifest, dict) or not manifest:
+        raise SubmissionError(f"{run_dir}: {RUN_FILE} has no settings or no manifest")
+    if summary.get("manifest") != manifest:
+        raise SubmissionError(f"{run_dir}: summary.json's manifest is not the run's ({RUN_FILE})")
     tasks = list(catalog.task_files(suite))
-    if sorted(summary["tasks"]) != sorted(tasks):
-        raise SubmissionError(
-            f"{run_dir}: the run covers {sorted(summary['tasks'])}, the {suite} suite is {tasks}"
-        )
-    manifest = summary["manifest"]
+    ran = sorted(settings.get("tasks", ()))
+    if ran != sorted(tasks) or sorted(summary.get("tasks", {})) != sorted(tasks):
+        raise SubmissionError(f"{run_dir}: the run covers {ran}, the {suite} suite is {tasks}")
     protocol = manifest.get("protocol", {})
-    if settings["episodes"] != episodes:
+    if settings.get("episodes") != episodes:
         raise SubmissionError(
-            f"{run_dir}: {settings['episodes']} episodes per task; the protocol is {episodes}"
+            f"{run_dir}: {settings.get('episodes')} episodes per task; the protocol is {episodes}"
         )
     if protocol.get("warmup_steps") != WARMUP_STEPS:
         raise SubmissionError(
             f"{run_dir}: warm-up {protocol.get('warmup_steps')}, protocol {WARMUP_STEPS}"
         )
+    if protocol.get("control_hz") != CONTROL_HZ:
+        raise SubmissionError(
+            f"{run_dir}: control rate {protocol.get('control_hz')} Hz, protocol {CONTROL_HZ} Hz"
+        )
     records = read_records(run_dir)
     for task in tasks:
         info = catalog.task_info(task)
-        if manifest["task_sha256"].get(task) != info.problem.sha256:
+        if manifest.get("task_sha256", {}).get(task) != info.problem.sha256:
             raise SubmissionError(
                 f"{run_dir}: task {task} was scored on file sha256 "
-                f"{str(manifest['task_sha256'].get(task))[:12]}, "
+                f"{str(manifest.get('task_sha256', {}).get(task))[:12]}, "
                 f"the suite's is {info.problem.sha256[:12]}"
             )
-        if settings["max_steps"].get(task) != info.max_steps:
+        want = model_hash(task)
+        if manifest.get("model_hash", {}).get(task) != want:
             raise SubmissionError(
-                f"{run_dir}: {task} ran with max_steps {settings['max_steps'].get(task)}, "
+                f"{run_dir}: task {task} was scored on model "
+                f"{str(manifest.get('model_hash', {}).get(task))[:12]}, the suite's is {want[:12]}"
+            )
+        want = catalog.init_state_sha256(task)
+        if manifest.get("init_state_sha256", {}).get(task) != want:
+            raise SubmissionError(
+                f"{run_dir}: task {task} was scored from init states "
+                f"{str(manifest.get('init_state_sha256', {}).get(task))[:12]}, "
+                f"the suite's are {want[:12]}"
+            )
+        if settings.get("max_steps", {}).get(task) != info.max_steps:
+            raise SubmissionError(
+                f"{run_dir}: {task} ran with max_steps {settings.get('max_steps', {}).get(task)}, "
                 f"the suite's is {info.max_steps}"
             )
         done = {r.episode for r in records if r.task == task}
@@ -101,7 +170,12 @@ def validate(
                 f"{run_dir}: {task} is incomplete: episodes {missing[:5]}... missing; "
                 f"finish it with `occbench score ... --resume --out {run_dir}`"
             )
-    return summary
+    return recompute(run_dir, summary, tasks)
+
+
+def slug(label: str) -> str:
+    """A row's file name stem."""
+    return re.sub(r"[^a-z0-9_.-]+", "-", label.lower()).strip("-") or "run"
 
 
 def add(
@@ -109,23 +183,35 @@ def add(
     name: str | None = None,
     root: Path | None = None,
     episodes: int | None = None,
+    replace: bool = False,
 ) -> Path:
-    """Validate a run and store its summary as a submission (``episodes``: see board_episodes)."""
+    """Validate a run and store it as a row (``episodes``: see board_episodes).
+
+    The row keeps the recomputed summary and a copy of the episodes it came from. A
+    row of the same name is only replaced with ``replace``.
+    """
     root = root or leaderboard_root()
     summary = validate(run_dir, episodes=board_episodes(root, episodes))
     sub = root / "submissions"
-    sub.mkdir(parents=True, exist_ok=True)
     label = name or summary["policy"]
-    slug = re.sub(r"[^a-z0-9_.-]+", "-", label.lower()).strip("-")
-    path = sub / f"{slug}.json"
-    path.write_text(json.dumps({"name": label, **summary}, indent=2, default=str) + "\n")
+    path = sub / f"{slug(label)}.json"
+    if path.exists() and not replace:
+        raise SubmissionError(
+            f"{path}: the board already has a row named {label!r}; pass --replace to replace "
+            "it, or --name for another row"
+        )
+    summary["privileged"] = bool(summary["manifest"].get("policy", {}).get("privileged", False))
+    write_atomic(path.with_suffix(".episodes.jsonl"), (Path(run_dir) / EPISODES_FILE).read_bytes())
+    write_atomic(path, json.dumps({"name": label, **summary}, indent=2, default=str) + "\n")
     return path
 
 
 def submissions(root: Path | None = None) -> list[dict[str, Any]]:
     """Every stored submission, best average first."""
     root = root or leaderboard_root()
-    subs = [json.loads(p.read_text()) for p in sorted((root / "submissions").glob("*.json"))]
+    folder = root / "submissions"
+    paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
+    subs = [json.loads(p.read_text()) for p in paths]
     return sorted(subs, key=lambda s: -s["average"])
 
 
@@ -134,23 +220,53 @@ def _cell(task: dict[str, Any]) -> str:
     return f"{100 * task['success_rate']:.1f} [{100 * lo:.0f}-{100 * hi:.0f}]"
 
 
+PRIVILEGED_NOTE = (
+    "These policies read the simulator's state (object poses, the flattened MuJoCo state): "
+    "they see through every occlusion, so their numbers are not comparable with the "
+    "vision policies above."
+)
+
+
+def is_privileged(sub: dict[str, Any]) -> bool:
+    """Whether a row's policy declared privileged inputs (state, not only cameras)."""
+    policy = sub.get("manifest", {}).get("policy", {})
+    return bool(sub.get("privileged") or policy.get("privileged"))
+
+
+def sections(subs: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
+    """``(title, note, rows)``: vision policies, then privileged ones (sections with rows)."""
+    vision = [s for s in subs if not is_privileged(s)]
+    privileged = [s for s in subs if is_privileged(s)]
+    out = [("Vision policies", "", vision)]
+    if privileged:
+        out.append(("Privileged policies", PRIVILEGED_NOTE, privileged))
+    return out
+
+
 def markdown(
     subs: list[dict[str, Any]], tasks: list[str], episodes: int = PROTOCOL_EPISODES
 ) -> str:
-    """The leaderboard table in Markdown, with each row's manifest below it."""
+    """The leaderboard tables in Markdown (vision, then privileged), each row's manifest below."""
     lines = [
         "# occbench leaderboard: occlusion suite",
         "",
         f"Success rate (%) over {episodes} fixed init states per task, with 95% Wilson "
         "intervals. Built by `occbench leaderboard build`; add a run with "
-        "`occbench leaderboard add RUN_DIR`.",
-        "",
-        "| Policy | " + " | ".join(tasks) + " | Avg. |",
-        "|---|" + "---:|" * (len(tasks) + 1),
+        "`occbench leaderboard add RUN_DIR`. Every row is recomputed from its episodes.",
     ]
-    for s in subs:
-        cells = [_cell(s["tasks"][t]) for t in tasks]
-        lines.append(f"| {s['name']} | " + " | ".join(cells) + f" | {100 * s['average']:.1f} |")
+    for title, note, rows in sections(subs):
+        lines += ["", f"## {title}", ""]
+        if note:
+            lines += [note, ""]
+        lines += [
+            "| Policy | " + " | ".join(tasks) + " | Avg. |",
+            "|---|" + "---:|" * (len(tasks) + 1),
+        ]
+        for s in rows:
+            cells = [_cell(s["tasks"][t]) for t in tasks]
+            lines.append(
+                f"| {s['name']} | " + " | ".join(cells) + f" | {100 * s['average']:.1f} |"
+            )
     lines.append("")
     for s in subs:
         m = s["manifest"]
@@ -164,17 +280,24 @@ def markdown(
 def html_page(
     subs: list[dict[str, Any]], tasks: list[str], episodes: int = PROTOCOL_EPISODES
 ) -> str:
-    """The same table as a standalone HTML page."""
+    """The same tables as a standalone HTML page."""
     esc = html.escape
     head = "".join(f"<th>{esc(t)}</th>" for t in tasks)
-    rows = []
-    for s in subs:
-        cells = "".join(f"<td>{esc(_cell(s['tasks'][t]))}</td>" for t in tasks)
-        manifest = esc(json.dumps(s["manifest"], indent=2, default=str))
-        rows.append(
-            f"<tr><td>{esc(s['name'])}</td>{cells}<td><b>{100 * s['average']:.1f}</b></td></tr>"
-            f"<tr><td colspan='{len(tasks) + 2}'><details><summary>manifest</summary>"
-            f"<pre>{manifest}</pre></details></td></tr>"
+    tables = []
+    for title, note, subset in sections(subs):
+        rows = []
+        for s in subset:
+            cells = "".join(f"<td>{esc(_cell(s['tasks'][t]))}</td>" for t in tasks)
+            manifest = esc(json.dumps(s["manifest"], indent=2, default=str))
+            rows.append(
+                f"<tr><td>{esc(s['name'])}</td>{cells}"
+                f"<td><b>{100 * s['average']:.1f}</b></td></tr>"
+                f"<tr><td colspan='{len(tasks) + 2}'><details><summary>manifest</summary>"
+                f"<pre>{manifest}</pre></details></td></tr>"
+            )
+        tables.append(
+            f"<h2>{esc(title)}</h2>" + (f"<p>{esc(note)}</p>" if note else "")
+            + f"<table><tr><th>Policy</th>{head}<th>Avg.</th></tr>{''.join(rows)}</table>"
         )
     return (
         "<!doctype html><html><head><meta charset='utf-8'><title>occbench leaderboard</title>"
@@ -184,8 +307,9 @@ def html_page(
         "pre{text-align:left;font-size:11px}</style></head><body>"
         "<h1>occbench leaderboard: occlusion suite</h1>"
         f"<p>Success rate (%) over {episodes} "
-        "fixed init states per task, 95% Wilson intervals in brackets.</p>"
-        f"<table><tr><th>Policy</th>{head}<th>Avg.</th></tr>{''.join(rows)}</table></body></html>\n"
+        "fixed init states per task, 95% Wilson intervals in brackets. Every row is "
+        "recomputed from its episodes.</p>"
+        f"{''.join(tables)}</body></html>\n"
     )
 
 
@@ -196,6 +320,6 @@ def build(root: Path | None = None, suite: str = "occlusion") -> tuple[Path, Pat
     subs = submissions(root)
     md, page = root / "README.md", root / "index.html"
     episodes = board_episodes(root)
-    md.write_text(markdown(subs, tasks, episodes) + "\n")
-    page.write_text(html_page(subs, tasks, episodes))
+    write_atomic(md, markdown(subs, tasks, episodes) + "\n")
+    write_atomic(page, html_page(subs, tasks, episodes))
     return md, page

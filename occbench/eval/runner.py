@@ -182,9 +182,15 @@ class EpisodeWorker:
             frames=frames,
         )
         if self.video_dir and frames:
-            from occbench.eval.video import write_mp4
+            from occbench.eval.video import write_episode_video
 
-            write_mp4(Path(self.video_dir) / f"{spec.task}_{spec.episode:03d}.mp4", frames)
+            write_episode_video(
+                Path(self.video_dir) / f"{spec.task}_{spec.episode:03d}.mp4",
+                frames,
+                record.as_json(),
+                instruction=env.problem.language,
+                max_steps=spec.max_steps,
+            )
         return record
 
     def close(self) -> None:
@@ -198,6 +204,9 @@ def _local_worker(
     settings: RunSettings, tasks_q: Any, results_q: Any, beat: Any, video_dir: str | None
 ) -> None:
     """A spawned worker process: episodes from its queue until told to stop."""
+    from occbench.parallel import die_with_parent
+
+    die_with_parent()
     worker = EpisodeWorker(settings, video_dir)
 
     def tick() -> None:
@@ -251,6 +260,10 @@ class _Slot:
         self.spec = None
         self._start()
 
+    def kill(self) -> None:
+        self.proc.kill()
+        self.proc.join(timeout=10)
+
     def stop(self) -> None:
         if self.proc.is_alive():
             self.tq.put(None)
@@ -296,9 +309,12 @@ class LocalPool:
                         lost = s.spec
                         s.replace()
                         yield lost_record(lost, why)
-        finally:
+        except BaseException:  # Ctrl-C, SIGTERM: the episodes in progress are dropped
             for s in slots:
-                s.stop()
+                s.kill()
+            raise
+        for s in slots:
+            s.stop()
 
 
 class RayPool:
@@ -351,8 +367,6 @@ def run(
     if video_dir:
         video_dir.mkdir(exist_ok=True)
     if backend == "ray":
-        from occbench.parallel import RayPool
-
         pool: Any = RayPool(settings, workers, video_dir, ray_address)
     elif backend == "local":
         pool = LocalPool(settings, workers, video_dir)

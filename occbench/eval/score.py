@@ -2,21 +2,31 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from occbench import catalog, protocol, versions
 from occbench.eval import runner, summary
+from occbench.options import check_out, check_range
 from occbench.policies import registry
 
 
-def manifest(settings: runner.RunSettings) -> dict[str, Any]:
-    """What a number depends on: code and library versions, task hashes, protocol, policy."""
+def manifest(settings: runner.RunSettings, needs: Any = None) -> dict[str, Any]:
+    """What a number depends on: code and library versions, every input, protocol, policy.
+
+    ``needs``: the policy's declared inputs (``policies.base.Needs``); a policy that reads
+    the simulator's state (``privileged`` or ``sim_state``) is marked privileged.
+    """
+    inputs = dataclasses.asdict(needs) if needs is not None else {}
+    privileged = bool(inputs.get("privileged") or inputs.get("sim_state"))
     return {
         **versions.manifest(),
         "task_sha256": {t: catalog.load(t).sha256 for t in settings.tasks},
-        "model_hash": {t: _model_hash(t) for t in settings.tasks},
+        "model_hash": {t: model_hash(t) for t in settings.tasks},
+        "init_state_sha256": {t: catalog.init_state_sha256(t) for t in settings.tasks},
         "protocol": {
             "episodes_per_task": settings.episodes,
             "seed": settings.seed,
@@ -26,14 +36,70 @@ def manifest(settings: runner.RunSettings) -> dict[str, Any]:
             "control_hz": protocol.CONTROL_HZ,
             "step_timeout_s": settings.step_timeout,
         },
-        "policy": {"name": settings.policy, "options": settings.policy_args},
+        "policy": {
+            "name": settings.policy,
+            "options": settings.policy_args,
+            "inputs": inputs,
+            "privileged": privileged,
+        },
     }
 
 
-def _model_hash(task: str) -> str:
-    from occbench import init_states
+def check_needs(needs: Any) -> None:
+    """Refuse, before any episode, a policy asking for a camera or image size no env gives."""
+    from occbench.scene.render import MAX_IMAGE_SIZE
+    from occbench.scene.ring import named
 
-    return init_states.load(init_states.path_for(catalog.resolve(task))).model_hash
+    if needs is None:
+        return
+    check_range("the policy's image_size", needs.image_size, 1, MAX_IMAGE_SIZE)
+    ring = {spec.name for spec in named(needs.cameras)}
+    unknown = [c for c in needs.cameras if c not in ("agentview", "wrist") and c not in ring]
+    if unknown:
+        raise runner.RunError(
+            f"the policy needs cameras {unknown} that no occbench scene has; cameras are "
+            "agentview, wrist, ring_<degrees> and overhead"
+        )
+
+
+def _warn_workers(workers: int, episodes: int) -> None:
+    import os
+    import sys
+
+    cores = os.cpu_count() or 1
+    if workers > episodes:
+        print(
+            f"note: {workers} workers for {episodes} episodes: {episodes} will work",
+            file=sys.stderr,
+        )
+    elif workers > cores:
+        print(f"note: {workers} workers on {cores} cores: they will share them", file=sys.stderr)
+
+
+def model_hash(task: str) -> str:
+    """The hash of the model a task's init states belong to (its compiled scene).
+
+    Read from the stored init states of a folder suite; built once otherwise.
+    """
+    found = catalog.find_task(task)
+    if found is not None and isinstance(found[0], catalog.FolderSuite):
+        from occbench import init_states
+
+        path = catalog.init_state_file(task)
+        if path is not None and path.is_file():
+            return init_states.load(path).model_hash
+    return _built_model_hash(str(task))
+
+
+@functools.cache
+def _built_model_hash(task: str) -> str:
+    from occbench.env import OccEnv
+
+    env = OccEnv(task, cameras=())
+    try:
+        return env.model_hash
+    finally:
+        env.close()
 
 
 @dataclass(frozen=True)
@@ -72,6 +138,19 @@ class ScoreConfig:
     step_timeout: float = 60.0
     max_steps: int | None = None
 
+    def __post_init__(self) -> None:
+        check_range("--episodes", self.episodes, 1, MAX_EPISODES)
+        check_range("--workers", self.workers, 1, MAX_WORKERS)
+        check_range("--max-steps", self.max_steps, 1, MAX_STEPS, optional=True)
+        check_range("--step-timeout", self.step_timeout, 1e-3, 86400.0)
+        check_out("--out", self.out, resume=self.resume, marker=runner.RUN_FILE)
+
+
+MAX_EPISODES = 10_000
+"""Episodes per task a run may ask for (the protocol's is 50)."""
+MAX_WORKERS = 256
+MAX_STEPS = 100_000
+
 
 def score(policy: str, *, progress: bool = True, **options: Any) -> dict[str, Any]:
     """Score ``policy`` (``options``: the fields of ``ScoreConfig``); see ``run_score``."""
@@ -81,10 +160,17 @@ def score(policy: str, *, progress: bool = True, **options: Any) -> dict[str, An
 def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
     """Run ``config``; write episodes.jsonl, summary.json, table.md and success.png in its out."""
     policy_args = dict(config.policy_args)
-    registry.build(config.policy, policy_args)  # fail here, once, on a bad policy or option
+    policy, _ = registry.build(config.policy, policy_args)  # fail here, once, on a bad policy
     task_ids = tuple(config.tasks or catalog.task_files(config.suite))
     for t in task_ids:
         catalog.resolve(t)
+    check_needs(getattr(policy, "needs", None))
+    unsupported = getattr(policy, "unsupported", None)
+    for t in task_ids if callable(unsupported) else ():
+        why = unsupported(t)
+        if why:
+            raise runner.RunError(f"--policy {config.policy}: {why}")
+    _warn_workers(config.workers, config.episodes * len(task_ids))
     settings = runner.RunSettings(
         policy=config.policy,
         policy_args=policy_args,
@@ -95,7 +181,7 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
         max_steps=runner.resolve_max_steps(task_ids, config.max_steps),
         video=config.video,
     )
-    info = manifest(settings)
+    info = manifest(settings, getattr(policy, "needs", None))
     records = runner.run(
         settings,
         config.out,

@@ -6,8 +6,7 @@ With the ``libero`` conventions the result is laid out as LeRobot's LIBERO datas
 ``observation.images.image`` (agent view) and ``observation.images.image2`` (wrist), in
 their orientation (:mod:`occbench.libero.conventions`), ``observation.state`` (the same 8
 numbers) and ``action``; other cameras (ring views) keep their occbench names, oriented the
-same way. ``observation.sim_state`` is dropped unless asked for: LeRobot takes every
-``observation.*`` key as a policy input. Images keep their size; they are decoded and
+same way. ``sim_state`` (the exact simulator state) is dropped unless asked for. Images keep their size; they are decoded and
 re-encoded (mp4 is lossy, so a frame moves by a few grey levels).
 """
 
@@ -21,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from occbench.collect.dataset import SIM_STATE_KEY
 from occbench.errors import OccbenchError
 from occbench.libero.conventions import IMAGE_PREFIX, OCCBENCH, Conventions, get
 
@@ -39,7 +39,7 @@ def _key_map(features: dict[str, Any], conv: Conventions) -> dict[str, str]:
                 out[key] = conv.image_key(camera)
             except OccbenchError:  # a camera this convention has no name for: occbench's name
                 out[key] = key
-        elif key in ("observation.state", "action", "observation.sim_state"):
+        elif key in ("observation.state", "action", SIM_STATE_KEY):
             out[key] = key
     return out
 
@@ -73,7 +73,7 @@ def export(
         raise ExportError(f"{src}: not a LeRobot dataset ({type(e).__name__}: {e})") from None
     keys = _key_map(source.meta.features, conv)
     if not keep_sim_state:
-        keys.pop("observation.sim_state", None)
+        keys.pop(SIM_STATE_KEY, None)
     if not any(k.startswith(IMAGE_PREFIX) for k in keys):
         raise ExportError(f"{src}: no observation.images.* feature to export")
     features = {new: dict(source.meta.features[old]) for old, new in keys.items()}
@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("src", type=Path, help="an occbench dataset (collect or replay output)")
     p.add_argument("dst", type=Path, help="the new dataset's folder (must not exist)")
     p.add_argument("--conventions", default="libero", help="registered conventions (libero)")
-    p.add_argument("--keep-sim-state", action="store_true", help="keep observation.sim_state")
+    p.add_argument(
+        "--keep-sim-state", action="store_true", help="keep the exact simulator state (sim_state)"
+    )
     args = p.parse_args(argv)
     try:
         export(args.src, args.dst, args.conventions, args.keep_sim_state)

@@ -25,6 +25,7 @@ from tqdm import tqdm
 from occbench.atomic import write_atomic
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
+from occbench.options import check_out, check_range
 from occbench.replay.errors import ReplayError
 from occbench.replay.fragment import (
     PREVIEW_FILE,
@@ -37,6 +38,7 @@ from occbench.replay.render import RenderPlan
 from occbench.replay.source import Source
 from occbench.replay.worker import Job, ReplayWorker, init_process, run_in_process
 from occbench.scene.cameras import CameraSpec
+from occbench.scene.render import MAX_IMAGE_SIZE
 from occbench.scene.ring import parse_ring, ring
 
 REPLAY_FILE = "replay.json"
@@ -79,6 +81,14 @@ class ReplayConfig:
     visibility: bool = False
     resume: bool = False
     encoder_threads: int | None = field(default=None, metadata={"cli": False})
+
+    def __post_init__(self) -> None:
+        check_range("--size", self.size, 16, MAX_IMAGE_SIZE, optional=True)
+        check_range("--workers", self.workers, 1, 256)
+        out = Path(self.out)
+        if out.exists():
+            raise ReplayError(f"{out} already exists; choose another --out")
+        check_out("--out", out, resume=False)
 
     def settings(self) -> dict[str, Any]:
         """The settings the output depends on (a resume must repeat them)."""
@@ -159,6 +169,8 @@ def _prepare(config: ReplayConfig, source: Source) -> Path:
             )
         if settings.is_file() and json.loads(settings.read_text()) != config.settings():
             raise ReplayError(f"--resume with other settings than the replay at {parts}")
+    elif config.resume:
+        raise ReplayError(f"--resume: no interrupted replay into {out} ({parts} does not exist)")
     parts.mkdir(parents=True, exist_ok=True)
     write_atomic(settings, json.dumps(config.settings(), indent=2) + "\n")
     return parts
@@ -177,10 +189,11 @@ def _local(job: Job, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
+    from occbench.parallel import stop_now
+
     ctx = mp.get_context("spawn")  # a GL context does not survive a fork
-    with ProcessPoolExecutor(
-        workers, mp_context=ctx, initializer=init_process, initargs=(job,)
-    ) as pool:
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=init_process, initargs=(job,))
+    try:
         futures = {pool.submit(run_in_process, i): i for i in todo}
         for future in as_completed(futures):
             try:
@@ -192,6 +205,10 @@ def _local(job: Job, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
                     "frames": 0,
                     "reason": f"its worker died ({exc})",
                 }
+    except BaseException:  # Ctrl-C, SIGTERM: no worker goes on writing fragments
+        stop_now(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _ray(job: Job, todo: list[int], workers: int, address: str | None) -> Iterator[dict[str, Any]]:

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from occbench.collect import sidecar
-from occbench.collect.dataset import episode_columns, open_lerobot
+from occbench.collect.dataset import SIM_STATE_KEY as STATE_KEY
+from occbench.collect.dataset import episode_columns, episode_video, open_lerobot
 from occbench.collect.errors import DatasetRefused
 from occbench.replay.errors import EpisodeError, ReplayError
 
 LEROBOT_INDEX_KEYS = frozenset({"timestamp", "frame_index", "episode_index", "index", "task_index"})
-STATE_KEY = "observation.sim_state"
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,22 @@ class Source:
         if not path.is_file():
             raise ReplayError(f"{path} is missing: the dataset's model was not stored")
         return path.read_text()
+
+    def check_videos(self, index: int, frames: int) -> None:
+        """Decode every stored video of an episode; an ``EpisodeError`` names the first bad one."""
+        import av
+
+        for key, f in self.features.items():
+            if f["dtype"] != "video":
+                continue
+            try:
+                n = len(episode_video(self.dataset, index, key))
+            except (av.error.FFmpegError, OSError, ValueError) as exc:
+                raise EpisodeError(index, f"its {key} video cannot be decoded ({exc})") from None
+            if n != frames:
+                raise EpisodeError(
+                    index, f"its {key} video decodes to {n} frames, the episode has {frames}"
+                )
 
     def episode(self, index: int) -> SourceEpisode:
         """One episode, checked; an ``EpisodeError`` says why it cannot be replayed."""

@@ -109,6 +109,8 @@ class ReplayWorker:
             result["render_s"] = time.perf_counter() - started
             if self.job.verify and not rendered.ok:
                 raise EpisodeError(index, rendered.first_mismatch())
+            if self.job.verify:
+                self.source.check_videos(index, rendered.frames)
             record = {
                 **episode.record,
                 "source_episode_index": index,
@@ -152,8 +154,11 @@ _WORKER: ReplayWorker | None = None
 
 
 def init_process(job: Job) -> None:
-    """Process-pool initializer: this process's worker."""
+    """Process-pool initializer: this process's worker (it dies with its parent)."""
     global _WORKER
+    from occbench.parallel import die_with_parent
+
+    die_with_parent()
     _WORKER = ReplayWorker(job)
 
 

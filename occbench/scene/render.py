@@ -58,6 +58,10 @@ def check_gl_backend() -> None:
         )
 
 
+MAX_IMAGE_SIZE = 2048
+"""The largest image side occbench renders (an offscreen buffer of 2048x2048)."""
+
+
 class CameraRenderer:
     """Renders cameras of one model at fixed sizes; close it before the model goes."""
 
@@ -70,7 +74,14 @@ class CameraRenderer:
 
     def _get(self, cache: dict, height: int, width: int, segmentation: bool) -> mujoco.Renderer:
         key = (height, width)
+        if not (0 < height <= MAX_IMAGE_SIZE and 0 < width <= MAX_IMAGE_SIZE):
+            raise RenderError(
+                f"image size {height}x{width}: sizes go from 1 to {MAX_IMAGE_SIZE} pixels"
+            )
         if key not in cache:
+            # the offscreen buffer is sized by the model: grow it to the largest camera asked for
+            g = self.model.vis.global_
+            g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
             r = mujoco.Renderer(self.model, height=height, width=width)
             if segmentation:
                 r.enable_segmentation_rendering()

@@ -110,8 +110,10 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
         report.errors.append(f"{_where(where, _span_of(problem, exc.instance))}: {exc}")
     except (SceneError, BDDLError) as exc:
         report.errors.append(f"{where}: {exc}")
-    except GymnasiumCheckError as exc:
+    except (GymnasiumCheckError, OccbenchError) as exc:
         report.errors.append(f"{where}: {exc}")
+    except Exception as exc:  # whatever the file does, the other files' reports are kept
+        report.errors.append(f"{where}: could not build: {type(exc).__name__}: {exc}")
     return report
 
 

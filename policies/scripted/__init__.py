@@ -14,12 +14,11 @@ import numpy as np
 from occbench.errors import OccbenchError
 from occbench.policies.base import Needs
 from occbench.policies.scripted.motion import Motion
-from occbench.protocol import EpisodeContext
+from occbench.protocol import WARMUP_ACTION, EpisodeContext
 from occbench.scene.view import SceneView
 
 PlanFn = Callable[[Motion, SceneView], Iterator[np.ndarray]]
 PLANS: dict[str, PlanFn] = {}
-IDLE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
 
 class NoPlanError(OccbenchError, LookupError):
@@ -48,23 +47,30 @@ class ScriptedPolicy:
     def __init__(self, config: Config | None = None) -> None:
         self.config = config or self.Config()
         self._actions: Iterator[np.ndarray] = iter(())
-        self._hold = IDLE
+        self._hold = WARMUP_ACTION
+
+    def unsupported(self, task_id: str) -> str | None:
+        """Why the expert cannot play ``task_id`` (no plan), or None: asked before a run."""
+        from occbench.policies.scripted import plans
+
+        plans.load(task_id)
+        if task_id in PLANS:
+            return None
+        return (
+            f"the scripted expert has no plan for {task_id!r}; "
+            f"it knows: {', '.join(plans.available())}"
+        )
 
     def reset(self, task: EpisodeContext) -> None:
         """Start the task's plan on its live simulation."""
-        from occbench.policies.scripted import plans
-
-        plans.load(task.task_id)
-        if task.task_id not in PLANS:
-            raise NoPlanError(
-                f"the scripted expert has no plan for {task.task_id!r}; "
-                f"it knows: {', '.join(plans.available())}"
-            )
+        why = self.unsupported(task.task_id)
+        if why:
+            raise NoPlanError(why)
         if task.view is None:
             raise ValueError("the scripted expert needs privileged access (EpisodeContext.view)")
         motion = Motion(task.view)
         self._actions = PLANS[task.task_id](motion, task.view)
-        self._hold = IDLE.copy()
+        self._hold = WARMUP_ACTION.copy()
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """The plan's next action, or the last gripper command held still when it is done."""

@@ -53,29 +53,11 @@ def dataset_cameras(root: Path) -> tuple[str, ...]:
     return tuple(k[len(IMAGE_PREFIX) :] for k in info["features"] if k.startswith(IMAGE_PREFIX))
 
 
-def _decode_range(path: Path, start: float, stop: float, fps: int) -> np.ndarray:
-    """Frames of a video file whose timestamps lie in ``[start, stop)``, as uint8 RGB."""
-    import av
-
-    half = 0.5 / fps
-    frames = []
-    with av.open(str(path)) as container:
-        stream = container.streams.video[0]
-        for frame in container.decode(stream):
-            t = float(frame.time)
-            if t < start - half:
-                continue
-            if t >= stop - half:
-                break
-            frames.append(frame.to_ndarray(format="rgb24"))
-    return np.stack(frames) if frames else np.empty((0, 0, 0, 3), np.uint8)
-
-
 def load_episodes(
     roots: Sequence[str | Path], cameras: Sequence[str], progress: bool = True
 ) -> list[Episode]:
     """Every episode of ``roots`` with the frames of ``cameras`` (each dataset must hold them)."""
-    from occbench.collect.dataset import episode_columns, open_lerobot
+    from occbench.collect.dataset import episode_columns, episode_video, open_lerobot
 
     out: list[Episode] = []
     for root in roots:
@@ -88,7 +70,6 @@ def load_episodes(
                 "run `occbench replay` on it to add the ring"
             )
         ds = open_lerobot(root)
-        fps = int(ds.meta.fps)
         episodes = range(int(ds.meta.total_episodes))
         for ep in tqdm(episodes, desc=f"decode {root.name}", disable=not progress, leave=False):
             meta = ds.meta.episodes[ep]
@@ -98,11 +79,7 @@ def load_episodes(
             ]
             frames = {}
             for cam in cameras:
-                key = IMAGE_PREFIX + cam
-                path = Path(root) / ds.meta.get_video_file_path(ep, key)
-                start = float(meta[f"videos/{key}/from_timestamp"])
-                stop = float(meta[f"videos/{key}/to_timestamp"])
-                images = _decode_range(path, start, stop, fps)
+                images = episode_video(ds, ep, IMAGE_PREFIX + cam)
                 if len(images) != len(actions):
                     raise UniviewVLAError(
                         f"{root} episode {ep}: {len(images)} {cam} frames decoded, "

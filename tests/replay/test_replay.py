@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from occbench import catalog
-from occbench.collect import CollectConfig, collect, sidecar
+from occbench.collect import scripted_demos, sidecar
 from occbench.collect.dataset import episode_columns, image_key, open_lerobot
 from occbench.replay import ReplayConfig, ReplayError, replay
 from occbench.replay import run as replay_run
@@ -25,18 +25,7 @@ def make_dataset(
     root: Path, task: str, episodes: int, steps: int = STEPS, resume: bool = False
 ) -> Path:
     """Scripted episodes cut at ``steps`` frames (kept as timeouts: short and real)."""
-    collect(
-        CollectConfig(
-            task=task,
-            out=root,
-            device="scripted",
-            episodes=episodes,
-            view="none",
-            max_steps=steps,
-            keep_timeouts=True,
-            resume=resume,
-        )
-    )
+    scripted_demos(root, task, episodes, max_steps=steps, resume=resume)
     return root
 
 
@@ -70,8 +59,8 @@ def test_every_task_replays_exactly_from_the_ring(task, tmp_path):
     item = ds[STEPS - 1]
     assert all(tuple(item[k].shape) == (3, 128, 128) for k in keys)
     # the non-image features are carried over exactly (float64 states included)
-    old = episode_columns(open_lerobot(src), 0, ["observation.sim_state", "action"])
-    new = episode_columns(ds, 0, ["observation.sim_state", "action"])
+    old = episode_columns(open_lerobot(src), 0, ["sim_state", "action"])
+    new = episode_columns(ds, 0, ["sim_state", "action"])
     assert all(np.array_equal(old[k], new[k]) for k in old)
     # the new dataset is itself exact: its ring frames reproduce from its states
     (report,) = verify_dataset(tmp_path / "ring")
@@ -119,7 +108,7 @@ def test_decoded_ring_video_matches_the_render_in_every_episode(scene2, tmp_path
     env = env_for(sidecar.read_spec(tmp_path / "ring"), extra)
     try:
         for ep in (0, 1):
-            states = episode_columns(ds, ep, ["observation.sim_state"])["observation.sim_state"]
+            states = episode_columns(ds, ep, ["sim_state"])["sim_state"]
             start = int(ds.meta.episodes[ep]["dataset_from_index"])
             env.set_state(states[5])
             want = env.render_cameras(["ring_300"])["ring_300"].astype(float)
@@ -138,7 +127,7 @@ def test_one_and_two_workers_give_the_same_dataset(scene2, tmp_path):
     for ra, rb in zip(a, b, strict=True):
         ra.pop("recorded_at"), rb.pop("recorded_at")
         assert ra == rb
-    keys = ["observation.sim_state", "action", "observation.state"]
+    keys = ["sim_state", "action", "observation.state"]
     da, db = open_lerobot(tmp_path / "one"), open_lerobot(tmp_path / "two")
     for ep in (0, 1):
         ca, cb = episode_columns(da, ep, keys), episode_columns(db, ep, keys)
@@ -148,7 +137,7 @@ def test_one_and_two_workers_give_the_same_dataset(scene2, tmp_path):
 def test_broken_episodes_are_reported_and_the_rest_written(scene2, tmp_path):
     src = tmp_path / "broken"
     shutil.copytree(scene2, src)
-    make_dataset(src, "scene2_bowl", 2, resume=True)  # now four episodes
+    make_dataset(src, "scene2_bowl", 4, resume=True)  # now four episodes
     folder = src / sidecar.SIDECAR / "episodes"
     (folder / "episode_000001.json").unlink()  # a save that never finished
     rec = json.loads((folder / "episode_000002.json").read_text())

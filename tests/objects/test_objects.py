@@ -112,7 +112,7 @@ def in_site(model, data, site: str, point) -> bool:
 
 
 def on_site(model, data, site: str, point) -> bool:
-    """LIBERO's On rule for sites (occbench.scene.predicates), geometry only (contact not checked)."""
+    """LIBERO's On rule for sites (occbench.scene.predicates), geometry only (no contact)."""
     s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
     return rests_on_site(offset_in_site(data, s, point), model.site_size[s])
 

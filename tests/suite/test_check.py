@@ -8,7 +8,7 @@ import pytest
 from occbench import catalog
 from occbench.cli import main
 
-DATA = Path(__file__).parent / "data" / "bddl"
+DATA = Path(__file__).parents[1] / "data" / "bddl"
 
 
 def run(capsys, *argv):

@@ -11,7 +11,7 @@ from occbench.env import OccEnv
 from occbench.scene.index import TABLE_TOP_Z
 from occbench.scene.predicates import Physics, evaluate, holds
 
-SCENE = Path(__file__).parent / "data" / "bddl" / "predicates_scene.bddl"
+SCENE = Path(__file__).parents[1] / "data" / "bddl" / "predicates_scene.bddl"
 EPS = 1e-4
 
 

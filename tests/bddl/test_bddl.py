@@ -27,7 +27,7 @@ from occbench.bddl import (
 )
 from occbench.bddl.sexpr import Atom, SList, read
 
-DATA = Path(__file__).parent / "data" / "bddl"
+DATA = Path(__file__).parents[1] / "data" / "bddl"
 EXAMPLE = DATA / "kitchen_example.bddl"
 LIBERO_DIR = Path(
     os.environ.get("OCCBENCH_LIBERO_BDDL", "/tmp/libero/wheel/libero/libero/bddl_files")

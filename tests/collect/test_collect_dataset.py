@@ -112,8 +112,8 @@ def test_dataset_opens_with_lerobot_with_the_expected_features(recorded, env):
     assert (feats["action"]["dtype"], tuple(feats["action"]["shape"])) == ("float32", (7,))
     size = len(env.get_state())
     assert (
-        feats["observation.sim_state"]["dtype"],
-        tuple(feats["observation.sim_state"]["shape"]),
+        feats["sim_state"]["dtype"],
+        tuple(feats["sim_state"]["shape"]),
     ) == ("float64", (size,))
     item = ds[lengths[0] + 3]
     assert int(item["episode_index"]) == 1 and int(item["frame_index"]) == 3
@@ -168,12 +168,16 @@ def test_states_actions_and_images_are_stored_exactly(env, tmp_path):
 def test_resume_continues_with_the_next_init_state(env, tmp_path):
     root = tmp_path / "grow"
     collect(short(out=root, episodes=1), env=env)
-    summary = collect(short(out=root, episodes=2, resume=True), env=env)
+    summary = collect(short(out=root, episodes=3, resume=True), env=env)  # 3 in all
     assert (summary.kept, summary.total_episodes, summary.recovered) == (2, 3, None)
     assert [r["init_index"] for r in sidecar.read_episodes(root)] == [0, 1, 2]
     assert open_lerobot(root).num_episodes == 3
     sampled = collect(short(out=tmp_path / "seeds", init="sampled", seed=40), env=env)
-    again = collect(short(out=tmp_path / "seeds", init="sampled", resume=True), env=env)
+    done = collect(short(out=tmp_path / "seeds", init="sampled", resume=True), env=env)
+    assert (done.kept, done.total_episodes) == (0, 1)  # --episodes 1: reached already
+    again = collect(
+        short(out=tmp_path / "seeds", init="sampled", episodes=2, resume=True), env=env
+    )
     assert [r["seed"] for r in sidecar.read_episodes(tmp_path / "seeds")] == [40, 41]
     assert sampled.kept == again.kept == 1
 
@@ -213,7 +217,7 @@ def test_crash_mid_episode_keeps_the_saved_ones(env, tmp_path):
         collect(short(out=root, episodes=3), env=env, device=CrashAt(2, 5, RuntimeError("boom")))
     assert open_lerobot(root).num_episodes == 1 and len(sidecar.read_episodes(root)) == 1
     assert not (root / journal.JOURNAL).exists() and not list(root.glob("tmp*"))
-    assert collect(short(out=root, episodes=1, resume=True), env=env).total_episodes == 2
+    assert collect(short(out=root, episodes=2, resume=True), env=env).total_episodes == 2
 
 
 def test_ctrl_c_mid_episode_drops_only_that_episode(env, tmp_path):
@@ -247,10 +251,10 @@ def test_failed_save_rolls_back(env, tmp_path, monkeypatch):
 
     monkeypatch.setattr(LeRobotDataset, "save_episode", disk_full)
     with pytest.raises(OSError, match="No space left"):
-        collect(short(out=root, episodes=1, resume=True), env=env)
+        collect(short(out=root, episodes=2, resume=True), env=env)
     assert files(root) == before
     monkeypatch.undo()
-    assert collect(short(out=root, episodes=1, resume=True), env=env).total_episodes == 2
+    assert collect(short(out=root, episodes=2, resume=True), env=env).total_episodes == 2
 
 
 def test_save_cut_short_is_rolled_back_on_resume(env, tmp_path):
@@ -261,7 +265,7 @@ def test_save_cut_short_is_rolled_back_on_resume(env, tmp_path):
     info = json.loads((root / "meta/info.json").read_text())
     (root / "meta/info.json").write_text(json.dumps({**info, "total_episodes": 2})[:40])
     (root / "data/chunk-000/file-001.parquet").write_bytes(b"PAR1 half a file")
-    summary = collect(short(out=root, episodes=1, resume=True), env=env)
+    summary = collect(short(out=root, episodes=2, resume=True), env=env)
     assert summary.recovered and "rolled back" in summary.recovered
     assert summary.total_episodes == 2
     assert open_lerobot(root).num_episodes == 2

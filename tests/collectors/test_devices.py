@@ -16,7 +16,7 @@ from occbench.collectors.spacemouse import UDEV_RULE, SpaceMouse
 from occbench.collectors.web import WebDevice, pose_delta
 from occbench.protocol import EpisodeContext
 
-HID = Path(__file__).parent / "data" / "hid"
+HID = Path(__file__).parents[1] / "data" / "hid"
 OPEN, CLOSED = -1.0, 1.0
 
 
@@ -104,8 +104,28 @@ def test_keyboard_moves_while_a_key_is_held(keys):
     assert first.raw["keys"] == ["r"]
     assert kb.read().action[2] == 0.5  # held for hold_steps=2
     assert kb.read().action[2] == 0.0
-    press(b"wd\x1b[A")  # away from the camera (-x), right (+y), pitch up
-    assert np.array_equal(kb.read().action, [-0.5, 0.5, 0, 0, 0.5, 0, OPEN])
+    press(b"wd\x1b[A")  # three presses in one step: three actions, one per step, in order
+    assert np.array_equal(kb.read().action, [-0.5, 0, 0, 0, 0, 0, OPEN])  # away (-x)
+    assert np.array_equal(kb.read().action, [0, 0.5, 0, 0, 0, 0, OPEN])  # right (+y)
+    second = kb.read()
+    assert np.array_equal(second.action, [0, 0, 0, 0, 0.5, 0, OPEN])  # pitch up
+    assert second.raw["keys"] == ["up"]
+
+
+def test_keyboard_two_gripper_presses_in_one_step_toggle_twice(keys):
+    kb, press = keys
+    press(b"  ")
+    assert kb.read().action[6] == CLOSED
+    assert kb.read().action[6] == OPEN
+
+
+def test_keyboard_backlog_drops_old_motion_but_keeps_events(keys):
+    kb, press = keys
+    press(b"wwwwwwww\n")  # key repeat faster than 20 Hz, then keep
+    reads = [kb.read() for _ in range(5)]
+    assert [r.raw["keys"] for r in reads[:4]] == [["w"], ["w"], ["w"], ["enter"]]
+    assert reads[3].events == {"keep"}
+    assert reads[4].raw["keys"] == []
 
 
 def test_keyboard_gripper_and_events(keys):
@@ -225,7 +245,7 @@ def test_spacemouse_replays_a_stream_through_its_options():
 
 @pytest.fixture
 def page():
-    web = WebDevice(WebDevice.Config(port=8765))
+    web = WebDevice(WebDevice.Config(port=8765, wait_for_client=False))  # no tab here
     web.open()
     yield web
     web.close()

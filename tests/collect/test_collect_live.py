@@ -126,7 +126,7 @@ def test_keyboard_session_keep_discard_quit(env, tmp_path):
 
 
 def test_web_session_restart_then_keep(env, tmp_path):
-    web = WebDevice(WebDevice.Config(port=8772))
+    web = WebDevice(WebDevice.Config(port=8772, wait_for_client=False))  # no tab here
 
     class Clicker:
         paced = False

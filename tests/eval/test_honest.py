@@ -1,0 +1,434 @@
+"""Honest scores: what a careless or hostile user does is refused in one line, before any work.
+
+Each test names the defect it guards against (issue 12).
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from occbench import catalog
+from occbench.cli import main
+from occbench.eval import leaderboard
+from occbench.eval.episode import EpisodeRecord
+from occbench.eval.runner import (
+    RUN_FILE,
+    RunSettings,
+    append_record,
+    read_records,
+    resolve_max_steps,
+)
+from occbench.eval.score import manifest, score
+from occbench.eval.summary import write_outputs
+
+TASKS = tuple(catalog.task_files("occlusion"))
+TASK = "scene2_bowl"
+REPO = Path(__file__).resolve().parents[2]
+
+
+def fake_run(path, *, wins=25, episodes=50, tamper=None, privileged=False):
+    """A run folder as `occbench score` writes it, with made-up outcomes."""
+    path.mkdir(parents=True)
+    settings = RunSettings(
+        policy="fake", tasks=TASKS, episodes=episodes, max_steps=resolve_max_steps(TASKS)
+    )
+    from occbench.policies.base import Needs
+
+    info = manifest(settings, Needs(cameras=("agentview",), privileged=privileged))
+    if tamper:
+        tamper(info)
+    (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
+    records = []
+    for task in TASKS:
+        for i in range(episodes):
+            r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {})
+            append_record(path, r)
+            records.append(r)
+    write_outputs(path, records, "fake", TASKS, info)
+    return path
+
+
+def one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+# -- 1. the leaderboard trusts nothing it can recompute --------------------------------
+
+
+def test_a_hand_edited_summary_is_refused(tmp_path):
+    run = fake_run(tmp_path / "run", wins=0)
+    summary = json.loads((run / "summary.json").read_text())
+    for t in summary["tasks"].values():
+        t.update(successes=50, success_rate=1.0, ci95=[0.93, 1.0])
+    summary["average"] = 1.0
+    (run / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(leaderboard.SubmissionError, match="successes = 50, but its episodes"):
+        leaderboard.validate(run)
+
+
+def test_only_the_average_edited_is_refused_too(tmp_path):
+    run = fake_run(tmp_path / "run", wins=10)
+    summary = json.loads((run / "summary.json").read_text())
+    summary["average"] = 0.9
+    (run / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(leaderboard.SubmissionError, match="average 0.9 is not the episodes' 0.2"):
+        leaderboard.validate(run)
+
+
+def test_the_stored_row_is_the_recomputed_one_with_its_episodes(tmp_path):
+    root = tmp_path / "board"
+    row = leaderboard.add(fake_run(tmp_path / "run", wins=20), name="A", root=root)
+    stored = json.loads(row.read_text())
+    assert stored["tasks"][TASKS[0]]["successes"] == 20
+    assert stored["average"] == pytest.approx(0.4)
+    copied = row.with_suffix(".episodes.jsonl").read_text().splitlines()
+    assert len(copied) == 50 * len(TASKS)
+
+
+def test_a_row_name_is_never_replaced_silently(tmp_path, capsys):
+    root = tmp_path / "board"
+    leaderboard.add(fake_run(tmp_path / "a", wins=5), name="Mine", root=root)
+    with pytest.raises(leaderboard.SubmissionError, match="already has a row named 'Mine'"):
+        leaderboard.add(fake_run(tmp_path / "b", wins=40), name="Mine", root=root)
+    b = str(tmp_path / "b")
+    assert main(["leaderboard", "add", b, "--name", "Mine", "--root", str(root)]) == 2
+    assert "--replace" in one_line(capsys.readouterr().err)
+    args = ["leaderboard", "add", b, "--name", "Mine", "--root", str(root), "--replace"]
+    assert main(args) == 0
+    assert json.loads((root / "submissions/mine.json").read_text())["average"] == pytest.approx(0.8)
+
+
+@pytest.mark.parametrize("damage", ["no_manifest", "corrupt_summary", "empty"])
+def test_a_broken_submission_is_one_line_and_exit_2(tmp_path, capsys, damage):
+    run = fake_run(tmp_path / "run")
+    if damage == "no_manifest":
+        (run / RUN_FILE).write_text(json.dumps({"settings": {}}))
+    elif damage == "corrupt_summary":
+        (run / "summary.json").write_text('{"tasks": ')
+    else:
+        shutil.rmtree(run)
+        run.mkdir()
+    assert main(["leaderboard", "add", str(run), "--root", str(tmp_path / "board")]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert str(run) in line
+    assert not (tmp_path / "board" / "submissions").exists()
+
+
+# -- 2. the manifest pins every input that decides a score ------------------------------
+
+
+def test_the_manifest_pins_init_states_model_protocol_and_inputs():
+    settings = RunSettings(policy="fake", tasks=(TASK,), max_steps={TASK: 180})
+    from occbench.policies.base import Needs
+
+    info = manifest(settings, Needs(cameras=("agentview", "wrist"), image_size=96))
+    import hashlib
+
+    npz = catalog.init_state_file(TASK)
+    assert info["init_state_sha256"][TASK] == hashlib.sha256(npz.read_bytes()).hexdigest()
+    from occbench import init_states
+
+    assert info["model_hash"][TASK] == init_states.load(npz).model_hash
+    assert info["protocol"]["warmup_steps"] == 10 and info["protocol"]["control_hz"] == 20
+    assert info["protocol"]["max_steps"] == {TASK: 180}
+    assert list(info["policy"]["inputs"]["cameras"]) == ["agentview", "wrist"]
+    assert info["policy"]["inputs"]["image_size"] == 96
+    assert info["policy"]["privileged"] is False
+
+
+@pytest.mark.parametrize(
+    ("field", "message"),
+    [
+        ("init_state_sha256", "scored from init states bad0bad0bad0"),
+        ("model_hash", "scored on model bad0bad0bad0"),
+        ("task_sha256", "scored on file sha256 bad0bad0bad0"),
+    ],
+)
+def test_a_run_on_other_inputs_is_refused(tmp_path, field, message):
+    def tamper(info):
+        info[field][TASKS[2]] = "bad0" * 16
+
+    with pytest.raises(leaderboard.SubmissionError, match=message):
+        leaderboard.validate(fake_run(tmp_path / "run", tamper=tamper))
+
+
+def test_edited_init_states_change_the_manifest(tmp_path):
+    """A copy of a task whose .npz starts the bowl elsewhere scores under another hash."""
+    folder = tmp_path / "copy"
+    (folder / "init_states").mkdir(parents=True)
+    shutil.copy(catalog.resolve(TASK), folder / f"{TASK}.bddl")
+    npz = catalog.init_state_file(TASK)
+    shutil.copy(npz, folder / "init_states" / npz.name)
+    task = str(folder / f"{TASK}.bddl")
+    before = catalog.init_state_sha256(task)
+    assert before == catalog.init_state_sha256(TASK)
+    import numpy as np
+
+    with np.load(npz) as z:
+        data = dict(z)
+    data["states"] = data["states"].copy()
+    data["states"][:, 1] += 0.01
+    np.savez(folder / "init_states" / npz.name, **data)
+    assert catalog.init_state_sha256(task) != before
+
+
+# -- 3. privileged inputs are declared and shown ------------------------------------------
+
+
+def test_a_privileged_run_is_marked_and_kept_out_of_the_vision_table(tmp_path):
+    root = tmp_path / "board"
+    leaderboard.add(fake_run(tmp_path / "v", wins=10), name="Vision", root=root)
+    leaderboard.add(fake_run(tmp_path / "p", wins=50, privileged=True), name="Oracle", root=root)
+    md, page = leaderboard.build(root)
+    text = md.read_text()
+    vision, privileged = text.split("## Vision policies")[1].split("## Privileged policies")
+    assert "| Vision |" in vision and "Oracle" not in vision
+    assert "| Oracle |" in privileged and "not comparable" in privileged
+    assert "<h2>Privileged policies</h2>" in page.read_text()
+
+
+def test_scoring_the_expert_records_it_as_privileged(tmp_path):
+    out = tmp_path / "run"
+    summary = score("scripted", tasks=[TASK], episodes=1, max_steps=3, out=out, progress=False)
+    run = json.loads((out / RUN_FILE).read_text())
+    assert run["manifest"]["policy"]["privileged"] is True
+    assert summary["manifest"]["policy"]["inputs"]["privileged"] is True
+
+
+def test_datasets_keep_the_sim_state_out_of_lerobots_policy_inputs(tmp_path):
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    from occbench.collect import scripted_demos
+    from occbench.collect.dataset import SIM_STATE_KEY, episode_states, open_lerobot
+    from occbench.env import OccEnv
+
+    root = tmp_path / "ds"
+    scripted_demos(root, TASK, 1, max_steps=4, image_size=64)
+    ds = open_lerobot(root)
+    policy_inputs = dataset_to_policy_features(ds.meta.features)
+    assert SIM_STATE_KEY in ds.meta.features and SIM_STATE_KEY not in policy_inputs
+    assert [k for k in policy_inputs if "state" in k] == ["observation.state"]
+    states = episode_states(ds, 0)
+    assert states.dtype.name == "float64"
+    env = OccEnv(TASK, cameras=())
+    env.reset(seed=0, options={"init_state": 0})
+    for _ in range(10):
+        env.step(env.action_space.low * 0 + [0, 0, 0, 0, 0, 0, -1])
+    assert (states[0] == env.get_state()).all()  # bit for bit: the exact read path
+    assert ds[0][SIM_STATE_KEY].dtype.is_floating_point  # LeRobot's own item is float32
+    assert not (ds[0][SIM_STATE_KEY].double().numpy() == states[0]).all()
+    env.close()
+
+
+# -- 4. killing a run kills all of it ---------------------------------------------------
+
+
+def children(pid: int) -> set[int]:
+    """Every descendant of ``pid`` now."""
+    out: set[int] = set()
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = (task / "children").read_text().split()
+            except OSError:
+                continue
+            for k in map(int, kids):
+                if k not in out:
+                    out.add(k)
+                    todo.append(k)
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "State:\tZ" not in status
+
+
+def start_score(out: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "occbench.cli", "score", "--policy", "scripted", "--tasks",
+           TASK, "--episodes", "6", "--workers", "2", "--out", str(out)]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(REPO / "tests")}
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env, cwd=REPO)  # fmt: skip
+
+
+def wait_for_episodes(out: Path, proc: subprocess.Popen, n: int = 1, limit: float = 240) -> None:
+    t0 = time.time()
+    while len(read_records(out)) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < limit, "no episode finished in time"
+        time.sleep(0.2)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_killed_score_leaves_no_worker_and_resumes(tmp_path, sig):
+    out = tmp_path / "run"
+    proc = start_score(out)
+    wait_for_episodes(out, proc)
+    workers = children(proc.pid)
+    assert len(workers) >= 2
+    proc.send_signal(sig)
+    stdout, _ = proc.communicate(timeout=60)
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 130
+        assert "continue with --resume" in stdout
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    deadline = time.time() + 20
+    while any(alive(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not [w for w in workers if alive(w)], "workers outlived their run"
+    kept = len(read_records(out))
+    assert 1 <= kept < 6
+    score("scripted", tasks=[TASK], episodes=6, workers=2, out=out, resume=True,
+          progress=False)  # fmt: skip
+    assert sorted(r.episode for r in read_records(out)) == list(range(6))
+
+
+# -- 5. every flag is validated before any work ------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--episodes", "-3"], "--episodes must be between 1 and 10000, got -3"),
+        (["--episodes", "999999999999"], "--episodes must be between 1 and 10000"),
+        (["--workers", "0"], "--workers must be between 1 and 256, got 0"),
+        (["--max-steps", "0"], "--max-steps must be between 1"),
+        (["--step-timeout", "nan"], "--step-timeout must be between"),
+        (["--policy-arg", "scale=nan"], "must be float, got 'nan'"),
+    ],
+)
+def test_bad_score_flags_are_one_line_and_nothing_written(tmp_path, capsys, flags, message):
+    out = tmp_path / "run"
+    argv = ["score", "--policy", "random", "--tasks", TASK, "--out", str(out), *flags]
+    assert main(argv) == 2
+    assert message in one_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    assert main(["score", "--policy", "noop", "--tasks", TASK, "--out", str(afile)]) == 2
+    assert "is a file, not a folder" in one_line(capsys.readouterr().err)
+    missing = tmp_path / "nothing"
+    assert main(["score", "--policy", "noop", "--tasks", TASK, "--out", str(missing),
+                 "--resume"]) == 2  # fmt: skip
+    assert "holds nothing to resume" in one_line(capsys.readouterr().err)
+    assert not missing.exists()
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["collect", "--task", TASK, "--device", "scripted", "--image-size", "0"], "--image-size"),
+        (["collect", "--task", TASK, "--device", "scripted", "--episodes", "0"], "--episodes"),
+        (["collect", "--task", TASK, "--device", "scripted", "--resume"], "nothing to resume"),
+        (["replay", "SRC", "--size", "100000"], "--size must be between 16 and 2048"),
+        (["replay", "SRC", "--workers", "-1"], "--workers must be between 1 and 256"),
+    ],
+)
+def test_bad_collect_and_replay_flags(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    argv = [a if a != "SRC" else str(tmp_path / "src") for a in argv] + ["--out", str(out)]
+    assert main(argv) == 2
+    assert message in one_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_large_images_render_up_to_1024():
+    from occbench.env import OccEnv
+
+    env = OccEnv(TASK, cameras=("agentview",), image_size=1024)
+    obs, _ = env.reset(seed=0)
+    assert obs["agentview"].shape == (1024, 1024, 3) and obs["agentview"].std() > 5
+    env.close()
+
+
+# -- 6. no traceback reaches a user -------------------------------------------------------
+
+
+def test_check_reports_an_inverted_range_and_keeps_the_other_files(tmp_path, capsys):
+    text = catalog.resolve(TASK).read_text()
+    bad = tmp_path / "inverted.bddl"
+    bad.write_text(text.replace("(0.11 -0.21 0.13 -0.19)", "(0.13 -0.19 0.11 -0.21)"))
+    assert main(["check", str(bad), TASK]) == 2
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    assert f"{bad}:14:" in captured.err and "inverted range (0.13 -0.19 0.11 -0.21)" in captured.err
+    assert "scene2_bowl" in captured.out  # the good file's report is still there
+
+
+def test_an_absurd_yaw_and_a_huge_file_are_refused_fast(tmp_path, capsys):
+    text = catalog.resolve(TASK).read_text()
+    bad = tmp_path / "yaw.bddl"
+    bad.write_text(text.replace("(3.141592653589793 3.141592653589793)", "(1e6 1e6)"))
+    big = tmp_path / "big.bddl"
+    big.write_text("(define " + "x" * (10 << 20) + ")")
+    t0 = time.perf_counter()
+    assert main(["check", str(bad), str(big), "--parse-only"]) == 2
+    assert time.perf_counter() - t0 < 5
+    err = capsys.readouterr().err
+    assert "yaw (1e+06 1e+06) is beyond +-2 pi" in err and "larger than 1024 KiB" in err
+
+
+@pytest.mark.parametrize(
+    ("policy", "message"),
+    [
+        ("os:system", "is a builtin_function_or_method, not a class"),
+        ("fake_policies:not_a_class", "not a class"),
+        ("fake_policies:FailsToStart", "failed to start: RuntimeError: no weights here"),
+        ("fake_policies:NeedsMissingCamera", "cameras ['the_moon'] that no occbench scene has"),
+        ("no.such.module:X", "cannot import policy"),
+    ],
+)
+def test_bad_policies_are_refused_before_any_episode(tmp_path, capsys, policy, message):
+    out = tmp_path / "run"
+    assert main(["score", "--policy", policy, "--tasks", TASK, "--out", str(out)]) == 2
+    assert message in one_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_a_minimal_policy_runs_with_the_documented_defaults(tmp_path):
+    out = tmp_path / "run"
+    summary = score("fake_policies:Minimal", tasks=[TASK], episodes=1, max_steps=3, out=out,
+                    progress=False)  # fmt: skip
+    (record,) = read_records(out)
+    assert record.error is None and record.steps == 3
+    assert list(summary["manifest"]["policy"]["inputs"]["cameras"]) == ["agentview", "wrist"]
+
+
+# -- 7. errors are never hidden behind a number ------------------------------------------
+
+
+def test_episode_errors_are_counted_and_named(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["score", "--policy", "fake_policies:Raising", "--tasks", TASK, "--episodes", "2",
+            "--max-steps", "6", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 1  # every episode ended in an error
+    err = capsys.readouterr().err
+    assert "2 episodes ended in errors" in err and "2 x RuntimeError: boom" in err
+
+
+def test_the_expert_on_a_task_without_a_plan_is_refused_up_front(tmp_path, capsys):
+    task = str(REPO / "tests/data/bddl/predicates_scene.bddl")
+    out = tmp_path / "run"
+    argv = ["score", "--policy", "scripted", "--tasks", task, "--max-steps", "5", "--out", str(out)]
+    assert main(argv) == 2
+    assert "the scripted expert has no plan for" in one_line(capsys.readouterr().err)
+    assert not out.exists()
