@@ -1,0 +1,143 @@
+"""The evaluation protocol, asserted per episode against values computed here by hand (issue 18).
+
+A run of 7 episodes on a copy of scene2_bowl that keeps only 3 init states, seeded 11,
+through ``occbench score`` (spawned workers, as users run it): each episode must start
+from init state ``i % 3`` with seed ``11 + i``; the policy's first observation must be
+the one of an env restored here to that state and stepped by hand through exactly the
+10 warm-up no-ops; a chunk of 3 actions must run open loop (one ``act`` per 3 steps,
+in order); the record's keys must be the documented ones.
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from occbench import catalog, init_states
+from occbench.env import OccEnv
+from occbench.eval.runner import read_records
+from occbench.eval.score import score
+from protocol_policies import CHUNK
+
+TASK = "scene2_bowl"
+SEED = 11
+EPISODES = 7
+N_INIT = 3
+MAX_STEPS = 7
+NOOP = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])  # written here, not read from protocol
+DOCUMENTED = {  # README, "Outputs": the keys of a line of episodes.jsonl
+    "task", "episode", "init_index", "seed", "success", "steps", "wall_s", "subgoals",
+    "error", "clipped_actions",
+}  # fmt: skip
+EXTRA = {"ctx_seed", "ctx_init_index", "ctx_task", "acts", "view_given"}
+
+
+@pytest.fixture(scope="module")
+def three_state_task(tmp_path_factory):
+    """scene2_bowl's file beside an init-state file of its first 3 states."""
+    folder = tmp_path_factory.mktemp("three")
+    (folder / "init_states").mkdir()
+    shutil.copy(catalog.resolve(TASK), folder / f"{TASK}.bddl")
+    stored = init_states.load(catalog.init_state_file(TASK))
+    few = init_states.InitStates(TASK, stored.states[:N_INIT], stored.seeds[:N_INIT],
+                                 stored.model_hash)  # fmt: skip
+    init_states.save(few, folder / "init_states" / f"{TASK}.npz")
+    with np.load(folder / "init_states" / f"{TASK}.npz") as z:  # read back independently
+        states = z["states"].copy()
+    return str(folder / f"{TASK}.bddl"), states
+
+
+@pytest.fixture(scope="module")
+def run(three_state_task, tmp_path_factory):
+    """One scored run; returns (records by episode, dump folder, task path, states)."""
+    task, states = three_state_task
+    out = tmp_path_factory.mktemp("run")
+    dump = out / "dump"
+    dump.mkdir()
+    score("protocol_policies:Recorder", policy_args={"dump": str(dump)}, tasks=[task],
+          episodes=EPISODES, seed=SEED, max_steps=MAX_STEPS, out=out / "score",
+          progress=False)  # fmt: skip
+    lines = [json.loads(x) for x in (out / "score/episodes.jsonl").read_text().splitlines()]
+    records = {r.episode: r for r in read_records(out / "score")}
+    return records, lines, dump, task, states
+
+
+def by_hand(task, state, actions=()):
+    """An env restored to ``state``, then 10 no-ops (the warm-up) and ``actions``, by hand."""
+    env = OccEnv(task, cameras=("agentview",), image_size=48, sim_state=True)
+    try:
+        obs, _ = env.reset(seed=0, options={"init_state": state})
+        trail = [obs]
+        for a in [NOOP] * 10 + list(actions):
+            obs, *_ = env.step(a)
+            trail.append(obs)
+        return trail
+    finally:
+        env.close()
+
+
+def test_every_episode_has_its_init_state_and_seed(run):
+    records, _, _, _, _ = run
+    assert sorted(records) == list(range(EPISODES))
+    for i, r in records.items():
+        assert r.error is None, r.error
+        assert r.init_index == i % N_INIT, (i, r.init_index)
+        assert r.seed == SEED + i, (i, r.seed)
+        # what the policy was told is what the record says
+        assert r.extra["ctx_init_index"] == i % N_INIT and r.extra["ctx_seed"] == SEED + i
+        assert r.extra["view_given"] is False  # a vision policy gets no simulator access
+
+
+def test_the_first_observation_comes_after_exactly_the_warm_up(run):
+    records, _, dump, task, states = run
+    for k in range(N_INIT):
+        trail = by_hand(task, states[k], [NOOP])
+        with np.load(dump / f"{k}_{SEED + k}.npz") as z:
+            first = {"sim_state": z["sim_state_0"], "agentview": z["agentview_0"]}
+        np.testing.assert_array_equal(first["sim_state"], trail[10]["sim_state"])
+        np.testing.assert_array_equal(first["agentview"], trail[10]["agentview"])
+        # the check has teeth: one warm-up step more or less is another state
+        assert not np.array_equal(first["sim_state"], trail[9]["sim_state"])
+        assert not np.array_equal(first["sim_state"], trail[11]["sim_state"])
+        # and another init state would not do either
+        other = by_hand(task, states[(k + 1) % N_INIT])[10]["sim_state"]
+        assert not np.array_equal(first["sim_state"], other)
+    # episode 3 starts from init state 0 again, seeded differently, and sees the same
+    with np.load(dump / f"0_{SEED + 3}.npz") as a, np.load(dump / f"0_{SEED}.npz") as b:
+        np.testing.assert_array_equal(a["sim_state_0"], b["sim_state_0"])
+
+
+def test_chunks_run_open_loop_in_order(run):
+    records, _, dump, task, states = run
+    r = records[1]
+    assert r.steps == MAX_STEPS
+    assert r.extra["acts"] == 3  # ceil(7 / 3): one call per chunk, never per step
+    trail = by_hand(task, states[1], [*CHUNK, *CHUNK])
+    with np.load(dump / f"1_{SEED + 1}.npz") as z:
+        # the second and third calls see the state after 3 and 6 chunk actions, in order
+        np.testing.assert_array_equal(z["sim_state_1"], trail[10 + 3]["sim_state"])
+        np.testing.assert_array_equal(z["sim_state_2"], trail[10 + 6]["sim_state"])
+    swapped = by_hand(task, states[1], [CHUNK[1], CHUNK[0], CHUNK[2]])
+    assert not np.array_equal(swapped[13]["sim_state"], trail[13]["sim_state"])
+
+
+def test_one_action_per_call_is_one_call_per_step(three_state_task, tmp_path):
+    task, _ = three_state_task
+    dump = tmp_path / "dump"
+    dump.mkdir()
+    score("protocol_policies:Recorder", policy_args={"dump": str(dump), "chunk": "0"},
+          tasks=[task], episodes=1, max_steps=5, out=tmp_path / "s", progress=False)  # fmt: skip
+    (r,) = read_records(tmp_path / "s")
+    assert r.steps == 5 and r.extra["acts"] == 5
+
+
+def test_the_record_has_exactly_the_documented_keys(run):
+    _, lines, _, task, _ = run
+    assert len(lines) == EPISODES
+    for line in lines:
+        assert set(line) == DOCUMENTED | EXTRA, set(line) ^ (DOCUMENTED | EXTRA)
+        assert line["task"] == task
+        assert isinstance(line["success"], bool) and isinstance(line["steps"], int)
+        assert isinstance(line["subgoals"], dict) and line["clipped_actions"] == 0
+        assert line["subgoals"] == {"(On akita_black_bowl_1 plate_1)": False}
