@@ -13,12 +13,12 @@ import shutil
 
 import numpy as np
 import pytest
+from protocol_policies import CHUNK
 
 from occbench import catalog, init_states
 from occbench.env import OccEnv
 from occbench.eval.runner import read_records
 from occbench.eval.score import score
-from protocol_policies import CHUNK
 
 TASK = "scene2_bowl"
 SEED = 11
