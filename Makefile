@@ -41,7 +41,7 @@ $(STAMP): pyproject.toml | system-deps
 	@test -n "$(PYTHON)" || { echo "python3.12 not found: install it (pyenv install 3.12) or pass PYTHON=/path/to/python3.12"; exit 2; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[dev,libero]"
+	$(BIN)/python -m pip install -q -e ".[dev,libero,train]"
 	$(BIN)/python -m occbench.libero.look  # decimated meshes for LIBERO's default look, cached once
 	touch $(STAMP)
 
@@ -53,7 +53,7 @@ setup-calvin: $(CALVIN_STAMP)
 $(CALVIN_STAMP): $(STAMP)
 	$(BIN)/python -m pip install -q setuptools wheel
 	$(BIN)/python -m pip install -q --no-build-isolation --no-binary pybullet "pybullet==3.2.7"
-	$(BIN)/python -m pip install -q -e ".[dev,libero,calvin,calvin-ref]"
+	$(BIN)/python -m pip install -q -e ".[dev,libero,calvin,calvin-ref,train]"
 	$(BIN)/python -c "import pybullet; assert pybullet.isNumpyEnabled(), 'pybullet built without numpy'"
 	touch $(CALVIN_STAMP)
 

@@ -103,7 +103,7 @@ def test_update_sends_only_bodies_that_moved(model):
     assert set(server.scene.nodes) >= {"/scene/ball", "/scene/fixed", "/scene/ball/ball_mesh"}
     assert server.scene.nodes["/scene/ball/ball_sphere"].color == HIGHLIGHT
     assert server.scene.nodes["/scene/fixed/fixed_box"].color == (204, 26, 26)
-    assert drawing.update(d, force=True) == 3  # world, fixed, ball
+    assert drawing.update(d) == 3  # the first update places every body: world, fixed, ball
     assert np.allclose(server.scene.nodes["/scene/fixed"].position, (0.3, 0, 0.1))
     assert drawing.update(d) == 0  # nothing moved
     for _ in range(20):
