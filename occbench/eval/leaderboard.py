@@ -99,8 +99,26 @@ def recompute(run_dir: Path, summary: dict[str, Any], tasks: list[str]) -> dict[
     return fresh
 
 
+def board_tasks(root: Path | None = None, suite: str = "occlusion") -> list[str]:
+    """The tasks a board ranks: the suite's, or the subset its ``board.json`` names."""
+    root = root or leaderboard_root()
+    path = root / BOARD_FILE
+    tasks = list(catalog.task_files(suite))
+    if path.is_file():
+        chosen = json.loads(path.read_text()).get("tasks")
+        if chosen:
+            unknown = [x for x in chosen if x not in tasks]
+            if unknown:
+                raise SubmissionError(f"{path}: tasks {unknown} are not in the {suite} suite")
+            return list(chosen)
+    return tasks
+
+
 def validate(
-    run_dir: str | Path, suite: str = "occlusion", episodes: int = PROTOCOL_EPISODES
+    run_dir: str | Path,
+    suite: str = "occlusion",
+    episodes: int = PROTOCOL_EPISODES,
+    tasks: list[str] | None = None,
 ) -> dict[str, Any]:
     """The run's summary, recomputed from its episodes, if it may enter the leaderboard.
 
@@ -119,7 +137,7 @@ def validate(
         raise SubmissionError(f"{run_dir}: {RUN_FILE} has no settings or no manifest")
     if summary.get("manifest") != manifest:
         raise SubmissionError(f"{run_dir}: summary.json's manifest is not the run's ({RUN_FILE})")
-    tasks = list(catalog.task_files(suite))
+    tasks = list(tasks or catalog.task_files(suite))
     ran = sorted(settings.get("tasks", ()))
     if ran != sorted(tasks) or sorted(summary.get("tasks", {})) != sorted(tasks):
         raise SubmissionError(f"{run_dir}: the run covers {ran}, the {suite} suite is {tasks}")
@@ -191,7 +209,7 @@ def add(
     row of the same name is only replaced with ``replace``.
     """
     root = root or leaderboard_root()
-    summary = validate(run_dir, episodes=board_episodes(root, episodes))
+    summary = validate(run_dir, episodes=board_episodes(root, episodes), tasks=board_tasks(root))
     sub = root / "submissions"
     label = name or summary["policy"]
     path = sub / f"{slug(label)}.json"
@@ -277,11 +295,95 @@ def markdown(
     return "\n".join(lines)
 
 
-def html_page(
-    subs: list[dict[str, Any]], tasks: list[str], episodes: int = PROTOCOL_EPISODES
-) -> str:
-    """The same tables as a standalone HTML page."""
+COLOURS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3")
+
+
+def svg_bars(subs: list[dict[str, Any]], tasks: list[str], width: int = 760, height: int = 240,
+             labels: bool = True) -> str:  # fmt: skip
+    """An inline SVG bar chart: success per task (one bar per row), 95% intervals as whiskers."""
     esc = html.escape
+    left, bottom, top = (36, 46, 10) if labels else (2, 2, 2)
+    plot_w, plot_h = width - left - 4, height - bottom - top
+    group = plot_w / max(1, len(tasks))
+    bar = 0.8 * group / max(1, len(subs))
+    y = lambda v: top + plot_h * (1.0 - v)  # noqa: E731
+    parts = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{width}' height='{height}' "
+             f"role='img' class='chart'>"]  # fmt: skip
+    if labels:
+        for tick in (0.0, 0.25, 0.5, 0.75, 1.0):
+            parts.append(f"<line x1='{left}' x2='{width - 4}' y1='{y(tick):.1f}' "
+                         f"y2='{y(tick):.1f}' stroke='#ddd'/><text x='{left - 4}' "
+                         f"y='{y(tick) + 4:.1f}' font-size='10' text-anchor='end'>"
+                         f"{int(100 * tick)}</text>")  # fmt: skip
+    for i, task in enumerate(tasks):
+        x0 = left + i * group + 0.1 * group
+        for j, s in enumerate(subs):
+            cell = s["tasks"].get(task)
+            if cell is None:
+                continue
+            lo, hi = cell["ci95"]
+            x = x0 + j * bar
+            c = COLOURS[j % len(COLOURS)]
+            rate = cell["success_rate"]
+            parts.append(f"<rect x='{x:.1f}' y='{y(rate):.1f}' width='{bar * 0.9:.1f}' "
+                         f"height='{plot_h * rate:.1f}' fill='{c}'><title>{esc(s['name'])} "
+                         f"{esc(task)}: {100 * rate:.1f}% [{100 * lo:.0f}-{100 * hi:.0f}]"
+                         "</title></rect>")  # fmt: skip
+            mid = x + bar * 0.45
+            parts.append(f"<line class='ci' x1='{mid:.1f}' x2='{mid:.1f}' y1='{y(lo):.1f}' "
+                         f"y2='{y(hi):.1f}' stroke='#222'/>")  # fmt: skip
+        if labels:
+            parts.append(f"<text x='{left + (i + 0.5) * group:.1f}' y='{height - bottom + 14}' "
+                         f"font-size='10' text-anchor='middle'>{esc(task)}</text>")  # fmt: skip
+    if labels:
+        for j, s in enumerate(subs):
+            c, x = COLOURS[j % len(COLOURS)], left + 150 * j
+            parts.append(f"<rect x='{x}' y='{height - 18}' width='10' height='10' fill='{c}'/>"
+                         f"<text x='{x + 14}' y='{height - 9}' font-size='10'>"
+                         f"{esc(s['name'][:22])}</text>")  # fmt: skip
+    parts.append("</svg>")
+    return "".join(parts)
+
+
+def board_links(root: Path) -> str:
+    """Links between the official board and the experiment boards (HTML)."""
+    official = leaderboard_root().resolve()
+    here = root.resolve()
+    if here == official:
+        boards = sorted(p.parent for p in (here / "experiments").glob("*/index.html"))
+        boards += sorted(p.parent for p in (here / "experiments").glob("*/board.json")
+                         if not (p.parent / "index.html").exists())  # fmt: skip
+        if not boards:
+            return ""
+        items = "".join(f"<li><a href='experiments/{b.name}/index.html'>{html.escape(b.name)}</a>"
+                        "</li>" for b in sorted(set(boards)))  # fmt: skip
+        return f"<h2>Experiment boards</h2><ul>{items}</ul>"
+    if official in here.parents:
+        rel = "/".join([".."] * len(here.relative_to(official).parts))
+        return f"<p><a href='{rel}/index.html'>&larr; the official leaderboard</a></p>"
+    return ""
+
+
+def figures(root: Path) -> str:
+    """The board's own pictures (loss curves, previews) as an HTML gallery."""
+    pngs = sorted(p for p in root.glob("*.png"))
+    if not pngs:
+        return ""
+    items = "".join(f"<figure><img src='{html.escape(p.name)}' alt='{html.escape(p.stem)}'>"
+                    f"<figcaption>{html.escape(p.stem.replace('_', ' '))}</figcaption></figure>"
+                    for p in pngs)  # fmt: skip
+    return f"<h2>Training and data</h2><div class='gallery'>{items}</div>"
+
+
+def html_page(
+    subs: list[dict[str, Any]],
+    tasks: list[str],
+    episodes: int = PROTOCOL_EPISODES,
+    root: Path | None = None,
+) -> str:
+    """The tables as a standalone HTML page: a chart per section and per row, manifests folded."""
+    esc = html.escape
+    root = root or leaderboard_root()
     head = "".join(f"<th>{esc(t)}</th>" for t in tasks)
     tables = []
     for title, note, subset in sections(subs):
@@ -291,35 +393,40 @@ def html_page(
             manifest = esc(json.dumps(s["manifest"], indent=2, default=str))
             rows.append(
                 f"<tr><td>{esc(s['name'])}</td>{cells}"
-                f"<td><b>{100 * s['average']:.1f}</b></td></tr>"
-                f"<tr><td colspan='{len(tasks) + 2}'><details><summary>manifest</summary>"
+                f"<td><b>{100 * s['average']:.1f}</b></td>"
+                f"<td>{svg_bars([s], tasks, width=120, height=36, labels=False)}</td></tr>"
+                f"<tr><td colspan='{len(tasks) + 3}'><details><summary>manifest</summary>"
                 f"<pre>{manifest}</pre></details></td></tr>"
             )
+        chart = svg_bars(subset, tasks) if subset else ""
         tables.append(
-            f"<h2>{esc(title)}</h2>" + (f"<p>{esc(note)}</p>" if note else "")
-            + f"<table><tr><th>Policy</th>{head}<th>Avg.</th></tr>{''.join(rows)}</table>"
+            f"<h2>{esc(title)}</h2>" + (f"<p>{esc(note)}</p>" if note else "") + chart
+            + f"<table><tr><th>Policy</th>{head}<th>Avg.</th><th></th></tr>"
+            + f"{''.join(rows)}</table>"
         )
     return (
         "<!doctype html><html><head><meta charset='utf-8'><title>occbench leaderboard</title>"
         "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}"
-        "td:first-child{text-align:left}"
+        "td:first-child{text-align:left}.gallery{display:flex;flex-wrap:wrap;gap:12px}"
+        "figure{margin:0}figure img{max-width:360px;border:1px solid #ddd}"
         "pre{text-align:left;font-size:11px}</style></head><body>"
         "<h1>occbench leaderboard: occlusion suite</h1>"
+        f"{board_links(root)}"
         f"<p>Success rate (%) over {episodes} "
-        "fixed init states per task, 95% Wilson intervals in brackets. Every row is "
-        "recomputed from its episodes.</p>"
-        f"{''.join(tables)}</body></html>\n"
+        "fixed init states per task, 95% Wilson intervals in brackets and as whiskers. Every "
+        "row is recomputed from its episodes.</p>"
+        f"{''.join(tables)}{figures(root)}</body></html>\n"
     )
 
 
 def build(root: Path | None = None, suite: str = "occlusion") -> tuple[Path, Path]:
     """Write ``README.md`` and ``index.html`` from the stored submissions."""
     root = root or leaderboard_root()
-    tasks = list(catalog.task_files(suite))
+    tasks = board_tasks(root, suite)
     subs = submissions(root)
     md, page = root / "README.md", root / "index.html"
     episodes = board_episodes(root)
     write_atomic(md, markdown(subs, tasks, episodes) + "\n")
-    write_atomic(page, html_page(subs, tasks, episodes))
+    write_atomic(page, html_page(subs, tasks, episodes, root))
     return md, page

@@ -242,11 +242,11 @@ def test_numbers_and_raw_sections() -> None:
         "(:fixtures",
         "(:requirements :Strips) (:scene_properties (:floor Wood_Floor) (:wall x))\n"
         "  (:regions (r (:target main_table) (:ranges ((1 -2 +3.5 1E-3)))"
-        " (:yaw_rotation ((.5 -0.0)))))\n  (:fixtures",
+        " (:yaw_rotation ((-0.0 .5)))))\n  (:fixtures",
     )
     p = parse_string(text)
     assert p.region("main_table_r").ranges == ((1.0, -2.0, 3.5, 0.001),)
-    assert p.region("main_table_r").yaw_rotation == ((0.5, -0.0),)
+    assert p.region("main_table_r").yaw_rotation == ((-0.0, 0.5),)
     assert p.requirements == (":strips",)
     assert p.scene_properties == ((":floor", "wood_floor"), (":wall", "x"))
     assert parse_string(to_bddl(p)) == p

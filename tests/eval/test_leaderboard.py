@@ -14,25 +14,25 @@ from occbench.eval.summary import write_outputs
 TASKS = tuple(catalog.task_files("occlusion"))
 
 
-def fake_run(path, *, wins=25, drop=None, tamper=None, episodes=50):
+def fake_run(path, *, wins=25, drop=None, tamper=None, episodes=50, tasks=TASKS):
     """A run folder as `occbench score` writes it, with made-up outcomes."""
     path.mkdir()
     settings = RunSettings(
-        policy="fake", tasks=TASKS, episodes=episodes, max_steps=resolve_max_steps(TASKS)
+        policy="fake", tasks=tasks, episodes=episodes, max_steps=resolve_max_steps(tasks)
     )
     info = manifest(settings)
     if tamper:
         tamper(info)
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
     records = []
-    for task in TASKS:
+    for task in tasks:
         for i in range(episodes):
             if drop == (task, i):
                 continue
             r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {})
             append_record(path, r)
             records.append(r)
-    write_outputs(path, records, "fake", TASKS, info)
+    write_outputs(path, records, "fake", tasks, info)
     return path
 
 
@@ -87,3 +87,33 @@ def test_an_experiment_board_keeps_its_own_episode_count(tmp_path):
     assert "| fake | 40.0 [" in md.read_text()
     with pytest.raises(leaderboard.SubmissionError, match="official board's protocol is 50"):
         leaderboard.board_episodes(leaderboard.leaderboard_root(), 5)
+
+
+def test_the_page_charts_each_row_and_a_board_may_rank_a_subset(tmp_path):
+    import re
+
+    root = tmp_path / "board"
+    root.mkdir()
+    (root / "board.json").write_text(json.dumps({"episodes": 4, "tasks": list(TASKS[:2])}))
+    (root / "loss_action.png").write_bytes(b"\x89PNG fake")
+    run = fake_run(tmp_path / "a", wins=1, episodes=4, tasks=TASKS[:2])
+    leaderboard.add(run, name="A", root=root)
+    _, page = leaderboard.build(root)
+    text = page.read_text()
+    heights = [float(h) for h in re.findall(r"<rect x='[\d.]+' y='[\d.]+' width='[\d.]+' "
+                                            r"height='([\d.]+)' fill", text)]  # fmt: skip
+    big, small = heights[:2], heights[-2:]  # the section's chart (then its legend), the row's
+    plot_h = 240 - 46 - 10
+    assert big == pytest.approx([0.25 * plot_h] * 2, abs=0.06)
+    assert small == pytest.approx([0.25 * 32] * 2, abs=0.06)
+    assert text.count("class='ci'") == 4  # one whisker per bar, both charts
+    assert "<img src='loss_action.png'" in text
+    assert TASKS[2] not in text.split("<table>")[1]  # only the board's tasks are ranked
+    assert "the official leaderboard" not in text  # a board outside the official tree
+
+
+def test_the_official_page_links_its_experiment_boards():
+    page = leaderboard.html_page([], list(TASKS), 50, leaderboard.leaderboard_root())
+    assert "href='experiments/tiny-cpu/index.html'" in page
+    sub = leaderboard.leaderboard_root() / "experiments" / "tiny-cpu"
+    assert "href='../../index.html'" in leaderboard.html_page([], list(TASKS), 5, sub)
