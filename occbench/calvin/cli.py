@@ -33,7 +33,12 @@ def add_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--calvin-env", type=Path, default=None, metavar="PATH", help="your calvin_env checkout"
     )
-    group.add_argument("--scene", choices=SCENES, default=None, help="the split's CALVIN scene")
+    group.add_argument(
+        "--scene",
+        choices=(*SCENES, "auto"),
+        default="auto",
+        help="the split's CALVIN scene; auto: each episode's, from the split's scene_info.npy",
+    )
     group.add_argument(
         "--renderer",
         choices=RENDERERS,
@@ -58,8 +63,6 @@ def config_from(args: argparse.Namespace):  # noqa: ANN201  (CalvinReplayConfig,
 
     if args.calvin_env is None:
         raise CalvinError("--format calvin needs --calvin-env PATH (your calvin_env checkout)")
-    if args.scene is None:
-        raise CalvinError("--format calvin needs --scene A, B, C or D (the split's scene)")
     if getattr(args, "visibility", False):
         raise CalvinError("--visibility is not available with --format calvin")
     source = getattr(args, "source", None) or getattr(args, "dataset", None)

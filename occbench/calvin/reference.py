@@ -117,6 +117,13 @@ def make_env(checkout: Path, scene: str, renderer: str, seed: int = 0) -> Any:
     )
 
 
+def close(env: Any) -> None:
+    """Disconnect an env once: its ``__del__`` closes it again, which would disconnect the
+    next env's client (PyBullet reuses client ids)."""
+    env.close()
+    env.ownsPhysicsClient = False
+
+
 def _random_scene(env: Any, rng: np.random.Generator) -> np.ndarray:
     """A reset scene with its drawer, slider, button and switch moved and lights set."""
     p, cid = env.p, env.cid
@@ -142,46 +149,54 @@ def make_split(
     seed: int,
     renderer: str,
 ) -> dict[str, Any]:
-    """Record ``episodes`` episodes of ``length`` frames into ``out`` in CALVIN's format."""
-    env = make_env(checkout, scene, renderer, seed)
+    """Record ``episodes`` episodes of ``length`` frames per scene into ``out``, in CALVIN's
+    format. ``scene``: one scene (``D``) or several (``A,D``), recorded one after the other
+    as CALVIN's mixed splits are (``scene_info.npy`` gives each scene's frame range)."""
     rng = np.random.default_rng(seed)
     out.mkdir(parents=True, exist_ok=True)
     ids, windows, anns = [], [], []
+    scene_info = {}
     frame = FIRST_FRAME
-    for e in range(episodes):
-        obs = _random_scene(env, rng)
-        start = frame
-        rel = np.zeros(6)
-        gripper = 1
-        for _t in range(length):
-            rel = np.clip(0.6 * rel + rng.normal(0.0, 0.6, 6), -1.0, 1.0)
-            if rng.random() < 0.2:
-                gripper = -gripper
-            rel_action = np.array([*rel, gripper], dtype=np.float64)
-            nxt, _, _, _ = env.step(rel_action)
-            robot = env.robot
-            action = np.array([*robot.target_pos, *robot.target_orn, gripper], dtype=np.float64)
-            np.savez(
-                out / f"episode_{frame:07d}.npz",
-                actions=action,
-                rel_actions=rel_action,
-                robot_obs=obs["robot_obs"],
-                scene_obs=obs["scene_obs"],
-                rgb_static=obs["rgb_obs"]["rgb_static"],
-                rgb_gripper=obs["rgb_obs"]["rgb_gripper"],
-                depth_static=obs["depth_obs"]["depth_static"],
-                depth_gripper=obs["depth_obs"]["depth_gripper"],
-            )
-            obs = nxt
-            frame += 1
-        ids.append((start, frame - 1))
-        half = max(1, length // 2)
-        windows.append((start, start + half - 1))
-        anns.append(f"episode {e}: push the block")
-        windows.append((start + half // 2, frame - 2))  # overlaps the first; the last frame
-        # of the episode is left without an instruction
-        anns.append(f"episode {e}: open the drawer")
-        frame += 5  # CALVIN's frame numbers have gaps between episodes
+    for name in scene.split(","):
+        env = make_env(checkout, name, renderer, seed)
+        first = frame
+        for _ in range(episodes):
+            e = len(ids)
+            obs = _random_scene(env, rng)
+            start = frame
+            rel = np.zeros(6)
+            gripper = 1
+            for _t in range(length):
+                rel = np.clip(0.6 * rel + rng.normal(0.0, 0.6, 6), -1.0, 1.0)
+                if rng.random() < 0.2:
+                    gripper = -gripper
+                rel_action = np.array([*rel, gripper], dtype=np.float64)
+                nxt, _, _, _ = env.step(rel_action)
+                robot = env.robot
+                action = np.array([*robot.target_pos, *robot.target_orn, gripper], dtype=np.float64)
+                np.savez(
+                    out / f"episode_{frame:07d}.npz",
+                    actions=action,
+                    rel_actions=rel_action,
+                    robot_obs=obs["robot_obs"],
+                    scene_obs=obs["scene_obs"],
+                    rgb_static=obs["rgb_obs"]["rgb_static"],
+                    rgb_gripper=obs["rgb_obs"]["rgb_gripper"],
+                    depth_static=obs["depth_obs"]["depth_static"],
+                    depth_gripper=obs["depth_obs"]["depth_gripper"],
+                )
+                obs = nxt
+                frame += 1
+            ids.append((start, frame - 1))
+            half = max(1, length // 2)
+            windows.append((start, start + half - 1))
+            anns.append(f"episode {e}: push the block")
+            windows.append((start + half // 2, frame - 2))  # overlaps the first; the last
+            # frame of the episode is left without an instruction
+            anns.append(f"episode {e}: open the drawer")
+            frame += 5  # CALVIN's frame numbers have gaps between episodes
+        scene_info[f"calvin_scene_{name}"] = [first, frame - 1]
+        close(env)
     np.save(out / "ep_start_end_ids.npy", np.array(ids, dtype=np.int64))
     (out / "lang_annotations").mkdir(exist_ok=True)
     lang = {
@@ -189,9 +204,8 @@ def make_split(
         "info": {"episodes": [], "indx": windows},
     }
     np.save(out / "lang_annotations" / "auto_lang_ann.npy", lang, allow_pickle=True)
-    np.save(out / "scene_info.npy", {f"calvin_scene_{scene}": [FIRST_FRAME, frame - 1]})
-    env.close()
-    return {"episodes": ids, "windows": windows, "renderer": renderer}
+    np.save(out / "scene_info.npy", scene_info, allow_pickle=True)
+    return {"episodes": ids, "windows": windows, "scenes": scene_info, "renderer": renderer}
 
 
 def render(
@@ -242,7 +256,7 @@ def render(
         result["robot_obs"].append(state["robot_obs"])
         result["scene_obs"].append(state["scene_obs"])
     np.savez(out, frames=np.array(frames), **{k: np.stack(v) for k, v in result.items()})
-    env.close()
+    close(env)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -43,6 +43,7 @@ from occbench.replay.fragment import PREVIEW_FILE, assemble, fragment_dir, read_
 from occbench.replay.run import REPLAY_FILE, SETTINGS_FILE, ReplaySummary, parts_dir
 
 BACKENDS = ("local", "ray")
+AUTO = "auto"
 FPS = 30
 """CALVIN's control rate (``control_freq``), the rate its splits are recorded at."""
 FORMAT = "calvin"
@@ -56,7 +57,8 @@ class CalvinReplayConfig:
         source: the CALVIN split folder (``.../task_D_D/training``).
         out: the new dataset's folder (must not exist).
         calvin_env: the user's ``calvin_env`` checkout (URDFs and configs are read from it).
-        scene: ``A``, ``B``, ``C`` or ``D`` (the split's scene).
+        scene: ``A``, ``B``, ``C`` or ``D`` (the split's scene), or ``auto``: each episode's
+            scene from the split's ``scene_info.npy`` (mixed splits such as ABC->D's).
         cameras: ``ring`` (every camera of ``ring``) and/or ring camera names.
         ring: ``calvin`` (30/216/288 + overhead), ``libero`` or azimuths in degrees.
         size: image size of the ring cameras (None: the recorded static camera's).
@@ -74,7 +76,7 @@ class CalvinReplayConfig:
     source: Path
     out: Path
     calvin_env: Path
-    scene: str
+    scene: str = AUTO
     cameras: tuple[str, ...] = ("ring",)
     ring: str | tuple[float, ...] = "calvin"
     size: int | None = None
@@ -117,6 +119,20 @@ def resolve_renderer(requested: str) -> str:
     finally:
         p.disconnect(physicsClientId=cid)
     return "egl" if ok else "tiny"
+
+
+def scene_labels(setups: list) -> list[str]:
+    """``scene_obs`` names: the scene's own, or, when the scenes order their blocks
+    differently (A: pink, blue, red; D: red, blue, pink), ``block_<k>_x`` .. by position."""
+    names = [s.scene_obs_labels() for s in setups]
+    if all(n == names[0] for n in names):
+        return names[0]
+    n = len(names[0]) - 6 * len(setups[0].movable_objects)
+    return names[0][:n] + [
+        f"block_{k}_{ax}"
+        for k in range(len(setups[0].movable_objects))
+        for ax in ("x", "y", "z", "rx", "ry", "rz")
+    ]
 
 
 def plan_cameras(config: CalvinReplayConfig, static_size: tuple[int, int], setup: Any) -> tuple:
@@ -201,8 +217,10 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
     """Replay every episode of the CALVIN split ``config.source`` into ``config.out``."""
     if config.backend not in BACKENDS:
         raise CalvinError(f"--backend must be one of {', '.join(BACKENDS)}, got {config.backend!r}")
-    if config.scene not in SCENES:
-        raise CalvinError(f"--scene must be one of {', '.join(SCENES)}, got {config.scene!r}")
+    if config.scene not in (*SCENES, AUTO):
+        raise CalvinError(
+            f"--scene must be one of {', '.join(SCENES)} or {AUTO}, got {config.scene!r}"
+        )
     if config.workers < 1:
         raise CalvinError(f"--workers must be at least 1, got {config.workers}")
     try:
@@ -211,19 +229,28 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
         raise CalvinError(
             "--format calvin needs PyBullet: pip install 'occbench[calvin]'"
         ) from None
-    setup = load_setup(config.calvin_env, config.scene)
     split = CalvinSplit(config.source)
+    if config.scene == AUTO:
+        if not split.scenes:
+            raise CalvinError(f"{split.root} has no scene_info.npy: pass --scene A, B, C or D")
+        used = sorted(split.scenes)
+    else:
+        used = [config.scene]
+    setups = {s: load_setup(config.calvin_env, s) for s in used}
+    setup = setups[used[0]]
     cameras = plan_cameras(config, split.static_size, setup)
-    n_scene = len(setup.scene_obs_labels())
-    if len(split.first.scene_obs) != n_scene:
-        raise CalvinError(
-            f"{split.root}: scene_obs has {len(split.first.scene_obs)} values, scene "
-            f"{config.scene} has {n_scene}: is it the split's scene?"
-        )
+    for name, s in setups.items():
+        n_scene = len(s.scene_obs_labels())
+        if len(split.first.scene_obs) != n_scene:
+            raise CalvinError(
+                f"{split.root}: scene_obs has {len(split.first.scene_obs)} values, scene "
+                f"{name} has {n_scene}: is it the split's scene?"
+            )
+    labels = scene_labels(list(setups.values()))
     renderer = resolve_renderer(config.renderer)
     settings = config.settings(renderer)
     parts = _prepare(config, settings)
-    features = output_features(split, setup.robot_obs_labels(), setup.scene_obs_labels(), cameras)
+    features = output_features(split, setup.robot_obs_labels(), labels, cameras)
     threads = config.encoder_threads or (1 if config.workers > 1 else None)
     job = CalvinJob(
         str(split.root),

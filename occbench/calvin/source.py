@@ -3,14 +3,17 @@
 The folder holds one ``episode_XXXXXXX.npz`` per frame (``actions``, ``rel_actions``,
 ``robot_obs``, ``scene_obs``, ``rgb_static``, ``rgb_gripper``, depth images),
 ``ep_start_end_ids.npy`` (first and last frame of each episode, inclusive) and,
-optionally, ``lang_annotations/auto_lang_ann.npy`` (instructions for frame windows;
-a pickled dict, so it is read with ``allow_pickle``: open only splits you trust).
+optionally, ``lang_annotations/auto_lang_ann.npy`` (instructions for frame windows)
+and ``scene_info.npy`` (the frame range of each scene in a split that mixes scenes, as
+ABC->D's training split does); both are pickled dicts, read with ``allow_pickle``:
+open only splits you trust.
 A split that lacks its episode list, or whose list or annotations cannot be read,
 refuses the replay; a frame that is missing or broken fails its episode alone.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +26,8 @@ from occbench.replay.errors import EpisodeError
 
 EPISODES_FILE = "ep_start_end_ids.npy"
 LANG_FILE = Path("lang_annotations") / "auto_lang_ann.npy"
+SCENE_FILE = "scene_info.npy"
+_SCENE_KEY = re.compile(r"^calvin_scene_([A-D])$")
 VECTORS = {"actions": 7, "rel_actions": 7, "robot_obs": 15}
 NO_TASK = ""
 
@@ -102,7 +107,35 @@ class CalvinSplit:
             raise CalvinError(f"{path}: episode {row} runs from {ids[row, 0]} to {ids[row, 1]}")
         self.ids = ids.astype(np.int64)
         self.windows, self.instructions = self._annotations()
+        self.scenes = self._scenes()
         self.first = self._first_frame()
+
+    def _scenes(self) -> dict[str, tuple[int, int]]:
+        path = self.root / SCENE_FILE
+        if not path.is_file():
+            return {}
+        try:
+            data = dict(np.load(path, allow_pickle=True).item())
+            ranges = {str(k): (int(v[0]), int(v[1])) for k, v in data.items()}
+        except Exception as exc:  # noqa: BLE001
+            raise CalvinError(
+                f"{path} is not CALVIN's scene file ({type(exc).__name__}: {exc})"
+            ) from None
+        out = {}
+        for key, span in ranges.items():
+            m = _SCENE_KEY.match(key)
+            if m is None:
+                raise CalvinError(f"{path}: {key!r} is not one of calvin_scene_A .. _D")
+            out[m.group(1)] = span
+        return out
+
+    def scene_of(self, row: int) -> str:
+        """The scene of episode ``row`` from ``scene_info.npy`` (``A`` .. ``D``)."""
+        start, end = int(self.ids[row, 0]), int(self.ids[row, 1])
+        for scene, (a, b) in sorted(self.scenes.items()):
+            if a <= start and end <= b:
+                return scene
+        raise EpisodeError(row, f"frames {start}..{end} lie in no one scene of {SCENE_FILE}")
 
     def _annotations(self) -> tuple[np.ndarray, list[str]]:
         path = self.root / LANG_FILE

@@ -40,7 +40,7 @@ class CalvinJob:
     Attributes:
         split: the CALVIN split folder.
         checkout: the ``calvin_env`` checkout.
-        scene: ``A`` .. ``D``.
+        scene: ``A`` .. ``D``, or ``auto`` (each episode's from ``scene_info.npy``).
         parts: the folder fragments are written to.
         cameras: the ring cameras to render.
         renderer: ``egl`` or ``tiny`` (resolved: every worker renders the same way).
@@ -99,7 +99,8 @@ def output_features(
 
 
 class CalvinWorker:
-    """Replays episodes of one job; the scene is built on first use and kept."""
+    """Replays episodes of one job; a scene is built when an episode needs it and kept
+    until an episode of another scene comes (a mixed split's scenes are contiguous)."""
 
     def __init__(self, job: CalvinJob) -> None:
         from occbench._logging import quiet_datasets, quiet_libav
@@ -108,21 +109,30 @@ class CalvinWorker:
         quiet_datasets()
         self.job = job
         self.split = CalvinSplit(job.split)
-        self.setup = load_setup(job.checkout, job.scene)
+        self.setups: dict[str, Any] = {}
+        self.scene: str | None = None
         self.renderer: FrameRenderer | None = None
         self.render_s = 0.0
 
-    def open_scene(self) -> FrameRenderer:
-        """The scene and its renderer (made once)."""
+    def scene_of(self, row: int) -> str:
+        """Episode ``row``'s scene: the job's, or the split's ``scene_info.npy`` one."""
+        return self.split.scene_of(row) if self.job.scene == "auto" else self.job.scene
+
+    def open_scene(self, scene: str) -> FrameRenderer:
+        """Scene ``scene`` and its renderer (made once, remade when the scene changes)."""
+        if self.renderer is not None and self.scene != scene:
+            self.close()
         if self.renderer is None:
+            if scene not in self.setups:
+                self.setups[scene] = load_setup(self.job.checkout, scene)
             sizes = [c.width for c in self.job.cameras] + [c.height for c in self.job.cameras]
             sizes.extend(self.split.static_size)
-            scene = CalvinScene(self.setup, self.job.renderer, max(sizes))
-            if scene.renderer != self.job.renderer:
-                scene.close()
-                got, want = scene.renderer, self.job.renderer
+            made = CalvinScene(self.setups[scene], self.job.renderer, max(sizes))
+            if made.renderer != self.job.renderer:
+                made.close()
+                got, want = made.renderer, self.job.renderer
                 raise CalvinError(f"this worker renders with {got}, the replay with {want}")
-            self.renderer = FrameRenderer(scene, self.job.cameras)
+            self.renderer, self.scene = FrameRenderer(made, self.job.cameras), scene
         return self.renderer
 
     def run(self, row: int) -> dict[str, Any]:
@@ -146,8 +156,9 @@ class CalvinWorker:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         episode = self.split.episode(row)
-        renderer = self.open_scene()
-        static = self.setup.static_camera if self.job.verify else None
+        scene = self.scene_of(row)
+        renderer = self.open_scene(scene)
+        static = self.setups[scene].static_camera if self.job.verify else None
         n = len(episode)
         keep = {0: "first", n // 2: "middle", n - 1: "last"}
         preview: list[tuple[str, list[tuple[str, np.ndarray]]]] = []
@@ -216,7 +227,7 @@ class CalvinWorker:
             "calvin_start": episode.start,
             "calvin_end": episode.end,
             "length": n,
-            "scene": self.job.scene,
+            "scene": scene,
             "renderer": self.job.renderer,
             "tasks": sorted(set(episode.tasks) - {""}),
             "frame_sha256": digests,
@@ -230,7 +241,7 @@ class CalvinWorker:
         """Disconnect the scene."""
         if self.renderer is not None:
             self.renderer.scene.close()
-            self.renderer = None
+            self.renderer, self.scene = None, None
 
 
 _WORKER: CalvinWorker | None = None

@@ -26,34 +26,29 @@ def calvin_git(tmp_path_factory, checkout) -> Path:
     return git_copy(checkout, tmp_path_factory.mktemp("calvin_git"))
 
 
-def _split(tmp_path_factory, calvin_git: Path, scene: str, seed: int) -> Path:
+@pytest.fixture(scope="session")
+def split_of(tmp_path_factory, calvin_git):
+    """``split_of("D")``: three 8-frame episodes recorded by PlayTableSimEnv (TinyRenderer)
+    in that scene (``"A,D"``: three in A, then three in D, with ``scene_info.npy``)."""
     from occbench.calvin.reference import run_child
 
-    out = tmp_path_factory.mktemp(f"split_{scene}") / "training"
-    run_child(
-        calvin_git,
-        "make-split",
-        str(calvin_git),
-        str(out),
-        "--scene",
-        scene,
-        "--episodes",
-        str(EPISODES),
-        "--length",
-        str(LENGTH),
-        "--seed",
-        str(seed),
-    )
-    return out
+    made: dict[str, Path] = {}
+
+    def make(scene: str) -> Path:
+        if scene not in made:
+            out = tmp_path_factory.mktemp(f"split_{scene.replace(',', '')}") / "training"
+            seed = str(sum(map(ord, scene)))
+            run_child(
+                calvin_git, "make-split", str(calvin_git), str(out), "--scene", scene,
+                "--episodes", str(EPISODES), "--length", str(LENGTH), "--seed", seed,
+            )  # fmt: skip
+            made[scene] = out
+        return made[scene]
+
+    return make
 
 
 @pytest.fixture(scope="session")
-def split_d(tmp_path_factory, calvin_git) -> Path:
-    """Three 8-frame episodes of scene D recorded by PlayTableSimEnv (TinyRenderer)."""
-    return _split(tmp_path_factory, calvin_git, "D", 0)
-
-
-@pytest.fixture(scope="session")
-def split_a(tmp_path_factory, calvin_git) -> Path:
-    """The same in scene A (its blocks come in another order: pink, blue, red)."""
-    return _split(tmp_path_factory, calvin_git, "A", 1)
+def split_d(split_of) -> Path:
+    """Scene D's split."""
+    return split_of("D")

@@ -100,8 +100,11 @@ def test_every_camera_has_intrinsics_and_extrinsics_and_the_checks_are_recorded(
     assert info["settings"]["renderer"] == "tiny" and info["format"] == "calvin"
     records = sidecar.read_episodes(out)
     assert [r["episode_index"] for r in records] == list(range(EPISODES))
+    exact = sum(r["checks"]["static_exact_frames"] for r in records)
+    assert exact >= 0.9 * EPISODES * LENGTH  # the rest far above 35 dB (--verify passed)
     for r in records:
-        assert r["checks"]["verified"] and r["checks"]["static_exact_frames"] == LENGTH
+        assert r["checks"]["verified"] and r["checks"]["static_checked"]
+        assert float(r["checks"]["static_psnr_min"]) > 45
         assert r["checks"]["state_error"] < 1e-5
         assert all(len(v) == LENGTH for v in r["frame_sha256"].values())
     assert (out / sidecar.SIDECAR / "preview.png").is_file()
@@ -214,6 +217,7 @@ def test_an_interrupted_replay_resumes(split_d, checkout, tmp_path, monkeypatch)
     assert open_lerobot(out).meta.total_episodes == EPISODES and not parts.exists()
 
 
+@pytest.mark.slow
 def test_one_and_two_workers_write_the_same_dataset(replayed, split_d, checkout, tmp_path):
     _, one = replayed
     summary = replay_calvin(
@@ -227,6 +231,34 @@ def test_one_and_two_workers_write_the_same_dataset(replayed, split_d, checkout,
     for ep in range(EPISODES):
         ca, cb = episode_columns(da, ep, keys), episode_columns(db, ep, keys)
         assert all(np.array_equal(ca[k], cb[k]) for k in keys)
+
+
+@pytest.mark.slow
+def test_a_mixed_split_is_replayed_scene_by_scene(split_of, checkout, tmp_path):
+    mixed = split_of("A,D")
+    auto = CalvinReplayConfig(
+        mixed, tmp_path / "auto", checkout, renderer="tiny", verify=True, cameras=("overhead",)
+    )
+    summary = replay_calvin(auto, progress=False)
+    assert not summary.failed
+    records = sidecar.read_episodes(tmp_path / "auto")
+    assert [r["scene"] for r in records] == ["A"] * EPISODES + ["D"] * EPISODES
+    assert all(float(r["checks"]["static_psnr_min"]) > 45 for r in records)
+    names = open_lerobot(tmp_path / "auto").meta.features["observation.environment_state"]
+    # A lists its blocks pink, blue, red and D red, blue, pink: named by position
+    assert names["names"][6:8] == ["block_0_x", "block_0_y"]
+    # the wrong scene for A's episodes: --verify sees another table
+    forced = replay_calvin(
+        config(mixed, tmp_path / "forced", checkout, verify=True, cameras=("overhead",)),
+        progress=False,
+    )
+    assert [r["status"] for r in forced.results] == ["failed"] * EPISODES + ["ok"] * EPISODES
+    assert "the re-rendered static image is" in forced.results[0]["reason"]
+    bare = tmp_path / "no_scene_info"
+    shutil.copytree(mixed, bare)
+    (bare / "scene_info.npy").unlink()
+    with pytest.raises(CalvinError, match="has no scene_info.npy: pass --scene"):
+        replay_calvin(CalvinReplayConfig(bare, tmp_path / "o", checkout), progress=False)
 
 
 def test_cli_replays_and_refuses(split_d, checkout, tmp_path, capsys):
