@@ -1,9 +1,14 @@
 """The camera ring: extra workspace cameras placed around the table, as data.
 
-Azimuths are measured from the agent-view direction (the agent-view camera sits at
-azimuth 0, on +x, looking back at the robot), counter-clockwise seen from above.
-Presets are the paper's (appendix B): LIBERO 60/120/240/300 degrees plus overhead,
-CALVIN 30/216/288 plus overhead.
+The paper's convention (chosen so that its section 2 holds on scene8_moka, measured
+by ``occbench certify``): azimuth 0 is the robot's side of the table (world -x, behind
+the robot's base, looking over it towards the agent-view camera), and azimuths grow
+counter-clockwise seen from above. The agent-view camera (world +x) sits at azimuth
+180; 90 is world -y (the agent view's left), 270 world +y. A camera at azimuth ``a``
+stands at ``target + radius * (cos(a + 180), sin(a + 180))``. Presets are the
+paper's (appendix B): LIBERO 60/120/240/300 degrees plus overhead, CALVIN 30/216/288
+plus overhead. Ring cameras are left out of the model hash, so these poses change
+no init state.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ RING_HEIGHT = 1.7
 RING_FOVY = 64.0
 OVERHEAD_HEIGHT = 2.05
 OVERHEAD_FOVY = 62.0
+AZIMUTH_ZERO = 180.0
+"""World angle (degrees, counter-clockwise from +x about +z) of azimuth 0: the robot's side."""
 
 
 def ring_name(azimuth: float) -> str:
@@ -55,7 +62,7 @@ def ring(
         raise CameraError(f"ring azimuths {list(azimuths)} give duplicate camera names {names}")
     cams = []
     for azimuth, name in zip(azimuths, names, strict=True):
-        a = math.radians(azimuth)
+        a = math.radians(azimuth + AZIMUTH_ZERO)
         pos = (target[0] + radius * math.cos(a), target[1] + radius * math.sin(a), height)
         cams.append(CameraSpec(name=name, pos=pos, target=target, fovy=fovy))
     if overhead:

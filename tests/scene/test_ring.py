@@ -12,7 +12,8 @@ TABLE_CORNERS = [(x, y, 0.9) for x in (-0.5, 0.5) for y in (-0.6, 0.6)]
 
 
 def azimuth(cam):
-    return math.degrees(math.atan2(cam.pos[1], cam.pos[0])) % 360
+    """The paper's azimuth: 0 on the robot's side (-x), counter-clockwise from above."""
+    return (math.degrees(math.atan2(cam.pos[1], cam.pos[0])) - 180.0) % 360
 
 
 def test_libero_preset_names_and_azimuths():
@@ -28,9 +29,25 @@ def test_calvin_preset_and_custom_list():
     assert azimuth(cams[1]) == pytest.approx(7.2)
 
 
-def test_azimuth_zero_is_the_agent_view_side():
-    (cam,) = ring([0], overhead=False)
-    assert cam.pos[0] > 1.0 and cam.pos[1] == pytest.approx(0.0)
+def test_azimuth_zero_is_the_robots_side_and_180_the_agent_views():
+    zero, quarter, half = ring([0, 90, 180], overhead=False)
+    assert zero.pos[0] < -1.0 and zero.pos[1] == pytest.approx(0.0, abs=1e-12)
+    assert quarter.pos[1] < -1.0  # counter-clockwise from above: 90 is -y, the agent view's left
+    assert half.pos[0] > 1.0 and half.pos[1] == pytest.approx(0.0, abs=1e-12)
+    # ring_120 stands on the agent view's side and its left (+x, -y), ring_300 across from it
+    libero = {c.name: c for c in ring("libero")}
+    assert libero["ring_120"].pos[0] > 0 > libero["ring_120"].pos[1]
+    assert libero["ring_300"].pos[0] < 0 < libero["ring_300"].pos[1]
+
+
+def test_ring_poses_leave_the_model_hash_alone():
+    from occbench.env import OccEnv
+
+    plain = OccEnv("scene2_bowl", cameras=())
+    moved = OccEnv("scene2_bowl", cameras=(), extra_cameras=ring([7, 123, 301]))
+    assert plain.model_hash == moved.model_hash
+    plain.close()
+    moved.close()
 
 
 @pytest.mark.parametrize("preset", [*PRESETS, tuple(range(0, 360, 15))])
