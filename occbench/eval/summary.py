@@ -55,7 +55,7 @@ def summarize(
 
 
 def table_rows(summaries: Sequence[dict[str, Any]], tasks: Sequence[str]) -> str:
-    """The paper's Table 3 layout in Markdown: one row per policy, one column per task, Avg."""
+    """The paper's Table 4 layout in Markdown: one row per policy, one column per task, Avg."""
     head = "| Policy | " + " | ".join(tasks) + " | Avg. |"
     rule = "|---|" + "---:|" * (len(tasks) + 1)
     lines = [head, rule]
