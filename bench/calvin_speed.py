@@ -14,8 +14,9 @@ recorded by CALVIN's own ``PlayTableSimEnv`` first, into a temporary folder).
    CALVIN's ``StaticCamera`` calls it, and with the segmentation mask turned off as
    occbench does). Runs alternate and the best of ``--repeats`` is kept (the machine
    is shared). Goal: occbench at least 0.9x the bare loop.
-2. Worker scaling: ``replay_calvin`` end to end (render, encode, assemble) with 1 and
-   2 workers on the same split; frames/s over the replay.
+2. Worker scaling: the frame loop in one process, then in two at once; and
+   ``replay_calvin`` end to end (worker start-up, render, encode; assembling excluded)
+   with 1 and 2 workers on the same split, frames/s over the replay.
 """
 
 from __future__ import annotations
@@ -110,6 +111,37 @@ def frame_loop(checkout: Path, split: Path, renderer: str, size: int, repeats: i
     }
 
 
+def loop_only(checkout: Path, split: Path, size: int) -> float:
+    """Child process: seconds of occbench's frame loop over the split (TinyRenderer)."""
+    from occbench.calvin.cameras import calvin_ring
+    from occbench.calvin.render import FrameRenderer
+    from occbench.calvin.scene import CalvinScene, load_setup
+    from occbench.calvin.source import CalvinSplit
+
+    setup = load_setup(checkout, "D")
+    data = CalvinSplit(split)
+    frames = [f for row in range(len(data)) for f in data.frames(data.episode(row))]
+    scene = CalvinScene(setup, "tiny", size)
+    ours = FrameRenderer(scene, calvin_ring(setup.static_camera, "calvin", size))
+    t = time.perf_counter()
+    for f in frames:
+        ours.frame(f)
+    return time.perf_counter() - t
+
+
+def render_scaling(checkout: Path, split: Path, size: int) -> dict:
+    """The frame loop in one process, then in two at once (each over the same frames)."""
+    cmd = [
+        sys.executable, __file__, "--checkout", str(checkout), "--size", str(size),
+        "--child-loop", str(split),
+    ]  # fmt: skip
+    one = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)]
+    t1 = max(float(p.communicate()[0].split()[-1]) for p in one)
+    two = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    t2 = max(float(p.communicate()[0].split()[-1]) for p in two)
+    return {"one_s": t1, "two_s": t2, "speedup": 2 * t1 / t2}
+
+
 def scaling(checkout: Path, split: Path, work: Path, size: int) -> dict:
     from occbench.calvin import CalvinReplayConfig, replay_calvin
 
@@ -138,9 +170,13 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--renderers", default="tiny,egl")
     ap.add_argument("--scaling-episodes", type=int, default=4, help="0: skip the scaling run")
-    ap.add_argument("--scaling-length", type=int, default=20)
+    ap.add_argument("--scaling-length", type=int, default=30)
     ap.add_argument("--child", nargs=2, metavar=("SPLIT", "RENDERER"), help=argparse.SUPPRESS)
+    ap.add_argument("--child-loop", metavar="SPLIT", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child_loop:
+        print(loop_only(args.checkout, Path(args.child_loop), args.size))
+        return 0
     if args.child:
         split, renderer = args.child
         print(json.dumps(frame_loop(args.checkout, Path(split), renderer, args.size, args.repeats)))
@@ -178,6 +214,11 @@ def main() -> int:
             (work / "scaling").mkdir()
             big = make_split(
                 args.checkout, work / "scaling", args.scaling_episodes, args.scaling_length
+            )
+            r = render_scaling(args.checkout, big, args.size)
+            print(
+                f"frame loop (tiny, ring of 4): 1 process {r['one_s']:.1f} s, 2 processes at "
+                f"once {r['two_s']:.1f} s each -> {r['speedup']:.2f}x throughput"
             )
             s = scaling(args.checkout, big, work, args.size)
             print(
