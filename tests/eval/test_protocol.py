@@ -122,14 +122,30 @@ def test_chunks_run_open_loop_in_order(run):
     assert not np.array_equal(swapped[13]["sim_state"], trail[13]["sim_state"])
 
 
-def test_one_action_per_call_is_one_call_per_step(three_state_task, tmp_path):
-    task, _ = three_state_task
-    dump = tmp_path / "dump"
-    dump.mkdir()
-    score("protocol_policies:Recorder", policy_args={"dump": str(dump), "chunk": "0"},
-          tasks=[task], episodes=1, max_steps=5, out=tmp_path / "s", progress=False)  # fmt: skip
-    (r,) = read_records(tmp_path / "s")
-    assert r.steps == 5 and r.extra["acts"] == 5
+def test_in_process_one_action_per_call_and_the_warm_up(three_state_task, tmp_path):
+    """The same checks on the worker that every pool runs, in this process."""
+    from occbench.eval.runner import EpisodeWorker, RunSettings, episode_specs
+
+    task, states = three_state_task
+    settings = RunSettings(policy="protocol_policies:Recorder",
+                           policy_args={"dump": str(tmp_path), "chunk": "0"}, tasks=(task,),
+                           episodes=5, seed=3, max_steps={task: 4})  # fmt: skip
+    specs = episode_specs(settings)
+    assert [(s.episode, s.init_index, s.seed) for s in specs] == [
+        (0, 0, 3), (1, 1, 4), (2, 2, 5), (3, 0, 6), (4, 1, 7)
+    ]  # fmt: skip
+    worker = EpisodeWorker(settings)
+    try:
+        r = worker.run(specs[4])
+    finally:
+        worker.close()
+    assert (r.episode, r.init_index, r.seed, r.steps, r.error) == (4, 1, 7, 4, None)
+    assert r.extra["acts"] == 4  # one action per call: one call per step
+    trail = by_hand(task, states[1], [CHUNK[0]] * 3)
+    with np.load(tmp_path / "1_7.npz") as z:
+        for k in range(4):  # call k sees the state after the warm-up and k actions
+            np.testing.assert_array_equal(z[f"sim_state_{k}"], trail[10 + k]["sim_state"])
+        np.testing.assert_array_equal(z["agentview_0"], trail[10]["agentview"])
 
 
 def test_the_record_has_exactly_the_documented_keys(run):
