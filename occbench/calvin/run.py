@@ -22,8 +22,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
 from occbench.calvin.errors import CalvinError
 from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
@@ -39,6 +37,7 @@ from occbench.calvin.worker import (
 )
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
+from occbench.progress import tqdm
 from occbench.replay.fragment import PREVIEW_FILE, assemble, fragment_dir, read_fragment_record
 from occbench.replay.run import REPLAY_FILE, SETTINGS_FILE, ReplaySummary, parts_dir
 

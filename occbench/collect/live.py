@@ -58,27 +58,41 @@ class NoView:
 
 
 class StatusLine:
-    """One line in the terminal, rewritten in place every few steps."""
+    """One line in the terminal, rewritten in place every few steps.
 
-    def __init__(self, stream: IO[str] | None = None, every: int = 5) -> None:
+    When the stream is not a terminal (a log file, a pipe) there is no rewriting: a
+    line of its own every ``log_every`` steps, and each status line, without escape codes.
+    """
+
+    def __init__(self, stream: IO[str] | None = None, every: int = 5, log_every: int = 20) -> None:
+        from occbench.progress import is_terminal
+
         self.stream = stream or sys.stderr
         self.every = every
+        self.log_every = log_every
+        self.terminal = is_terminal(self.stream)
 
     def on_step(self, step: StepInfo) -> None:
-        """Rewrite the line."""
+        """Rewrite the line (in a log: write one every ``log_every`` steps)."""
+        if not self.terminal:
+            if step.step % self.log_every == 0:
+                self.stream.write(_goal_line(step) + "\n")
+                self.stream.flush()
+            return
         if step.step % self.every == 0 or step.streak:
             self.stream.write("\r\x1b[K" + _goal_line(step))
             self.stream.flush()
 
     def status(self, text: str) -> None:
         """A line of its own."""
-        self.stream.write("\r\x1b[K" + text + "\n")
+        self.stream.write(("\r\x1b[K" if self.terminal else "") + text + "\n")
         self.stream.flush()
 
     def close(self) -> None:
         """End the line."""
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.terminal:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 class WindowView:

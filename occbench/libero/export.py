@@ -59,9 +59,9 @@ def export(
 ) -> Path:
     """Write the dataset at ``src`` to ``dst`` in ``conventions``' keys and orientation."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from tqdm import tqdm
 
     from occbench.collect.dataset import ROBOT_TYPE, open_lerobot, rgb_encoder
+    from occbench.progress import tqdm
 
     src, dst = Path(src), Path(dst)
     conv = get(conventions)

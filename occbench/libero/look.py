@@ -308,9 +308,9 @@ def prepare(look: Look | None = None, progress: bool = True) -> int:
     it; what it misses (a mesh another XML uses) is made on first use.
     """
     import robosuite
-    from tqdm import tqdm
 
     from occbench.libero import assets
+    from occbench.progress import tqdm
 
     look = look or current()
     if look.mesh_detail >= 1.0:

@@ -20,12 +20,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from occbench.atomic import write_atomic
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
 from occbench.options import check_out, check_range
+from occbench.progress import tqdm
 from occbench.replay.errors import ReplayError
 from occbench.replay.fragment import (
     PREVIEW_FILE,

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from occbench import catalog, init_states
+from occbench.progress import tqdm
 
 MAX_STEPS_FACTOR = 1.5
 CALIBRATION_LIMIT = 1000  # policy steps an expert episode may take while calibrating

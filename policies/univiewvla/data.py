@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from occbench.policies.univiewvla.errors import UniviewVLAError
+from occbench.progress import tqdm
 
 IMAGE_PREFIX = "observation.images."
 

@@ -28,7 +28,6 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from occbench.policies.univiewvla.checkpoint import load_checkpoint, save_checkpoint
 from occbench.policies.univiewvla.compression import compress
@@ -50,6 +49,7 @@ from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
 from occbench.policies.univiewvla.sequence import ActionExample, Context, WorldExample
 from occbench.policies.univiewvla.vocab import Vocabulary
 from occbench.policies.univiewvla.vq import VQVAE, VQConfig
+from occbench.progress import tqdm
 
 TRAINING_FILE = "training.json"
 

@@ -25,8 +25,14 @@ def step_info(n=5, streak=0):
     return StepInfo(n, DeviceInput(WARMUP_ACTION), WARMUP_ACTION, obs, goals, streak, 10)
 
 
-def test_status_line_shows_step_streak_and_subgoals():
-    out = io.StringIO()
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_status_line_shows_step_streak_and_subgoals(monkeypatch):
+    monkeypatch.setenv("TERM", "xterm")
+    out = Terminal()
     line = StatusLine(out, every=5)
     line.on_step(step_info(4))  # not a fifth step, no streak: nothing
     line.on_step(step_info(5))
