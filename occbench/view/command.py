@@ -37,15 +37,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default: %(default)s)")
     p.add_argument("--port", type=int, default=8080, help="port (default: %(default)s)")
     p.add_argument(
-        "--ring", default="libero", help="ring cameras drawn: preset or degrees (%(default)s)"
+        "--ring",
+        default="libero",
+        help="ring cameras drawn: libero, calvin or degrees like 60,120 (default: %(default)s)",
     )
-    p.add_argument("--init", type=int, default=0, help="task: init state shown first (0)")
-    p.add_argument("--episode", type=int, default=0, help="dataset: episode shown first (0)")
+    p.add_argument("--init", type=int, default=0, help="task: the init state shown first")
+    p.add_argument("--episode", type=int, default=0, help="dataset: the episode shown first")
     p.add_argument(
-        "--robot-look", choices=("simple", "mesh"), default="simple", help="(default: simple)"
+        "--robot-look",
+        choices=("simple", "mesh"),
+        default="simple",
+        help="the robot as its collision meshes (fast) or its visual meshes",
     )
     p.add_argument(
-        "--seconds", type=float, default=None, help="stop after this long (default: Ctrl-C)"
+        "--seconds", type=float, default=None, help="stop after this long (default: at Ctrl-C)"
     )
 
 

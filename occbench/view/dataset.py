@@ -88,8 +88,13 @@ class DatasetViewer(ScenePage):
             model_xml=xml,
         )
         self.episodes = [i for i in self.source.episode_indices if i in self.source.records]
-        if not self.episodes:
-            raise ViewError(f"{root} has no complete episode to show")
+        if episode not in self.episodes:
+            env.close()
+            if not self.episodes:
+                raise ViewError(f"{root} has no complete episode to show")
+            raise ViewError(
+                f"--episode {episode}: {root} has episodes {self.episodes[0]}..{self.episodes[-1]}"
+            )
         self.video_keys = [
             k
             for k, f in self.source.features.items()

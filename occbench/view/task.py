@@ -56,6 +56,9 @@ class TaskViewer(ScenePage):
             self.n_init = len(env.load_init_states())
         except Exception:  # noqa: BLE001  (a task file without stored init states: seeds)
             self.n_init = 0
+        if self.n_init and not 0 <= init_index < self.n_init:
+            env.close()
+            raise ViewError(f"--init {init_index}: {task} has init states 0..{self.n_init - 1}")
         super().__init__(env, scene_cameras(env.model, cameras), **kwargs)
         self.policy: Any = None
         self.step_count = 0

@@ -98,3 +98,10 @@ def test_view_command_refuses_a_folder_that_is_not_a_dataset(tmp_path, capsys):
 
     assert main(["view", str(tmp_path)]) == 2
     assert "not a LeRobot dataset" in capsys.readouterr().err
+
+
+def test_view_command_refuses_an_init_state_the_task_lacks(capsys):
+    from occbench.cli import main
+
+    assert main(["view", "scene2_bowl", "--init", "77", "--port", "8630"]) == 2
+    assert "--init 77: scene2_bowl has init states 0..49" in capsys.readouterr().err
