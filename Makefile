@@ -5,13 +5,14 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.occbench-installed
 CALVIN_STAMP := $(VENV)/.occbench-calvin-installed
+TEST_STAMP := $(VENV)/.occbench-test-installed
 # Headless rendering: EGL (default) and OSMesa, both Mesa llvmpipe; FFmpeg's
 # shared libraries for torchcodec, which lerobot uses to decode videos.
 DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg
 # The browser tests (tests/browser) drive headless Chromium; they skip without it.
 TEST_DEB_PACKAGES := chromium
 
-.PHONY: setup setup-calvin system-deps system-deps-test demo test test-slow bench lint clean
+.PHONY: setup setup-calvin setup-test system-deps system-deps-test demo test test-slow bench lint mutate clean
 
 # LIBERO's task files and init states, as data: the hf-libero wheel is downloaded,
 # never installed (it pins robosuite 1.4); occbench.libero.data extracts it.
@@ -60,11 +61,24 @@ $(CALVIN_STAMP): $(STAMP)
 demo: system-deps setup
 	$(BIN)/occbench demo --out demo_out
 
-test: system-deps system-deps-test setup setup-calvin
+# Everything the tests use: the calvin build above, then Ray (score/replay's ray backend).
+setup-test: $(TEST_STAMP)
+
+$(TEST_STAMP): pyproject.toml $(CALVIN_STAMP)
+	$(BIN)/python -m pip install -q -e ".[dev,libero,calvin,calvin-ref,ray]"
+	touch $(TEST_STAMP)
+
+test: system-deps system-deps-test setup setup-test
 	$(BIN)/python -m pytest -q
 
-test-slow: system-deps system-deps-test setup setup-calvin
+test-slow: system-deps system-deps-test setup setup-test
 	$(BIN)/python -m pytest -q -m slow
+
+# Mutation testing of the modules that decide a score (tools/mutmut.cfg), in a scratch copy;
+# hours for every mutant on 2 cores: MUTANTS='occbench.protocol*' picks some,
+# MUTATE_BUDGET_S bounds the time (default 3600). Not part of CI.
+mutate: setup
+	tools/mutate.sh
 
 bench: system-deps setup
 	$(BIN)/python bench/env_speed.py

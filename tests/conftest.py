@@ -1,3 +1,35 @@
 """Import occbench before anything imports mujoco: it picks the headless GL backend."""
 
+import os
+
+import pytest
+
 import occbench  # noqa: F401
+
+# -- CI: a test that cannot run is a failure, not a skip ----------------------------------
+# .ci/run sets OCCBENCH_CI=1 after installing every extra (ray, libero, calvin, chromium,
+# the calvin_env checkout): there, a skip means a missing piece, and it fails the run with
+# its reason instead of passing silently.
+
+CI = os.environ.get("OCCBENCH_CI") == "1"
+
+
+def _fail_skip(report) -> None:
+    if CI and report.skipped and not hasattr(report, "wasxfail"):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
+        report.outcome = "failed"
+        report.longrepr = f"skipped under OCCBENCH_CI=1, which fails: {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Under OCCBENCH_CI=1 a skipped test (skip, skipif, importorskip) fails."""
+    outcome = yield
+    _fail_skip(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    """Under OCCBENCH_CI=1 a module skipped at import (importorskip, allow_module_level) fails."""
+    outcome = yield
+    _fail_skip(outcome.get_result())
