@@ -12,7 +12,7 @@ DEB_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 ffmpeg
 # The browser tests (tests/browser) drive headless Chromium; they skip without it.
 TEST_DEB_PACKAGES := chromium
 
-.PHONY: setup setup-calvin setup-test system-deps system-deps-test demo test test-slow bench lint mutate clean
+.PHONY: setup setup-calvin setup-test system-deps system-deps-test demo test test-slow bench lint mutate clean libero-compare
 
 # LIBERO's task files and init states, as data: the hf-libero wheel is downloaded,
 # never installed (it pins robosuite 1.4); occbench.libero.data extracts it.
@@ -83,6 +83,12 @@ mutate: setup
 bench: system-deps setup
 	$(BIN)/python bench/env_speed.py
 	$(BIN)/python bench/replay_speed.py
+
+# occbench beside LIBERO's own env (a separate venv, never a dependency of occbench)
+LIBERO_REF ?= /work/venvs/libero-ref
+libero-compare: system-deps setup
+	test -x $(LIBERO_REF)/bin/python || bash bench/libero_ref_setup.sh $(LIBERO_REF)
+	$(BIN)/python bench/libero_compare.py --venv $(LIBERO_REF)
 
 lint: setup
 	$(BIN)/ruff check occbench collectors policies tests bench

@@ -4,7 +4,12 @@
 #   bash bench/libero_ref_setup.sh [VENV]   (default /work/venvs/libero-ref)
 set -euo pipefail
 VENV=${1:-/work/venvs/libero-ref}
-PYTHON=${PYTHON:-python3.12}
+if [ -z "${PYTHON:-}" ]; then
+  for p in python3.12 "$HOME"/.pyenv/versions/3.12.*/bin/python3.12 /usr/local/bin/python3.12 /usr/bin/python3.12; do
+    "$p" -c 'import sys; assert sys.version_info[:2] == (3, 12)' >/dev/null 2>&1 && { PYTHON=$p; break; }
+  done
+fi
+test -n "${PYTHON:-}" || { echo "python3.12 not found: pass PYTHON=/path/to/python3.12"; exit 2; }
 test -x "$VENV/bin/python" || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip
 "$VENV/bin/python" -m pip install -q robosuite==1.5.2 mujoco==3.9.0 rpent-libero==0.2.0 \
