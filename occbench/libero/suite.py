@@ -108,12 +108,16 @@ class LiberoSuite:
         origin = str(self.init_state_file(task_id))
         return smap.apply(self.raw_init_states(task_id), base, origin=origin)
 
-
     # -- occbench.catalog.TaskSuite -------------------------------------------
 
     def load_init_states(self, task_id: str, env: object) -> np.ndarray:
-        """LIBERO's init states of the task as flattened states of ``env``'s model."""
-        return self.init_states_for(task_id, env.model)  # type: ignore[attr-defined]
+        """LIBERO's init states of the task as flattened states of ``env``'s model.
+
+        Every field LIBERO's states do not hold (controls, mocap targets, ...) keeps the
+        value it has in ``env`` now (after its reset).
+        """
+        base = env.get_state()  # type: ignore[attr-defined]
+        return self.init_states_for(task_id, env.model, base=base)  # type: ignore[attr-defined]
 
     def count_init_states(self, task_id: str) -> int:
         """How many init states LIBERO has for the task."""

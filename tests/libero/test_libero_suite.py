@@ -97,3 +97,23 @@ def test_init_states_land_in_occbenchs_model_by_joint_name():
                                   raw[3, 1 + nq + 9 : 1 + nq + 15])
     assert env.data.time == raw[3, 0]
     env.close()
+
+
+@needs_data
+def test_the_catalog_finds_libero_tasks_and_their_init_states():
+    from occbench import catalog
+    from occbench.libero import assets
+
+    if not assets.available():
+        pytest.skip("LIBERO assets not installed")
+    from occbench.env import OccEnv
+
+    assert catalog.max_steps(GOAL_TASK) == 300
+    assert catalog.init_state_file(GOAL_TASK).name == "put_the_bowl_on_the_plate.pruned_init"
+    assert libero_10().count_init_states(next(iter(libero_10().task_files()))) == 50
+    env = OccEnv(GOAL_TASK, cameras=())
+    env.reset(seed=0, options={"init_state": 7})
+    raw = LiberoSuite("libero_goal").raw_init_states(GOAL_TASK)
+    bowl = env.model.joint("akita_black_bowl_1_joint0").qposadr[0]
+    np.testing.assert_array_equal(env.data.qpos[bowl : bowl + 7], raw[7, 10:17])
+    env.close()
