@@ -157,8 +157,15 @@ def scaling(checkout: Path, split: Path, work: Path, size: int) -> dict:
         )
         frames = sum(r["frames"] for r in s.results)
         assert not s.failed, s.failed
-        out[workers] = {"frames": frames, "replay_s": s.replay_s, "fps": frames / s.replay_s}
+        busy = sum(r["seconds"] for r in s.results) / workers  # episode time, start excluded
+        out[workers] = {
+            "frames": frames,
+            "replay_s": s.replay_s,
+            "fps": frames / s.replay_s,
+            "steady_fps": frames / busy,
+        }
     out["speedup"] = out[2]["fps"] / out[1]["fps"]
+    out["steady_speedup"] = out[2]["steady_fps"] / out[1]["steady_fps"]
     return out
 
 
@@ -223,7 +230,9 @@ def main() -> int:
             s = scaling(args.checkout, big, work, args.size)
             print(
                 f"replay (tiny, {s[1]['frames']} frames, encode included): 1 worker "
-                f"{s[1]['fps']:.2f} frames/s, 2 workers {s[2]['fps']:.2f} -> {s['speedup']:.2f}x"
+                f"{s[1]['fps']:.2f} frames/s, 2 workers {s[2]['fps']:.2f} -> {s['speedup']:.2f}x; "
+                f"steady state (per-episode worker time, start excluded) "
+                f"{s[1]['steady_fps']:.2f} -> {s[2]['steady_fps']:.2f} = {s['steady_speedup']:.2f}x"
             )
     return 0
 

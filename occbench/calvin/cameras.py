@@ -72,10 +72,10 @@ class BulletCamera:
 
     def view_matrix(self) -> tuple[float, ...]:
         """PyBullet's view matrix (16 floats, column-major), as CALVIN computes it."""
-        import pybullet as p
+        from occbench.calvin.scene import bullet
 
         return tuple(
-            p.computeViewMatrix(
+            bullet().computeViewMatrix(
                 cameraEyePosition=list(self.look_from),
                 cameraTargetPosition=list(self.look_at),
                 cameraUpVector=list(self.up),
@@ -84,10 +84,10 @@ class BulletCamera:
 
     def projection_matrix(self) -> tuple[float, ...]:
         """PyBullet's projection matrix (16 floats, column-major)."""
-        import pybullet as p
+        from occbench.calvin.scene import bullet
 
         return tuple(
-            p.computeProjectionMatrixFOV(
+            bullet().computeProjectionMatrixFOV(
                 fov=self.fov, aspect=self.width / self.height, nearVal=self.near, farVal=self.far
             )
         )

@@ -24,7 +24,7 @@ from typing import Any
 
 from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
 from occbench.calvin.errors import CalvinError
-from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
+from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, bullet, load_setup
 from occbench.calvin.source import CalvinSplit
 from occbench.calvin.worker import (
     GRIPPER,
@@ -105,18 +105,18 @@ def resolve_renderer(requested: str) -> str:
         raise CalvinError(f"--renderer must be one of {', '.join(RENDERERS)}, got {requested!r}")
     if requested != "auto":
         return requested
-    import pybullet as p
-
-    from occbench.calvin.scene import egl_plugin
+    from occbench.calvin.scene import bullet, egl_plugin, quiet_stdout
 
     plugin = egl_plugin()
     if plugin is None:
         return "tiny"
-    cid = p.connect(p.DIRECT)
-    try:
-        ok = p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=cid) >= 0
-    finally:
-        p.disconnect(physicsClientId=cid)
+    p = bullet()
+    with quiet_stdout():
+        cid = p.connect(p.DIRECT)
+        try:
+            ok = p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=cid) >= 0
+        finally:
+            p.disconnect(physicsClientId=cid)
     return "egl" if ok else "tiny"
 
 
@@ -223,7 +223,7 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
     if config.workers < 1:
         raise CalvinError(f"--workers must be at least 1, got {config.workers}")
     try:
-        import pybullet  # noqa: F401
+        bullet()
     except ImportError:
         raise CalvinError(
             "--format calvin needs PyBullet: pip install 'occbench[calvin]'"

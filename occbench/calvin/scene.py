@@ -13,8 +13,13 @@ changed; no physics is stepped.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import importlib.util
+import os
 import re
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -183,6 +188,31 @@ def _robot(folder: Path, name: str) -> dict[str, Any]:
     return merged
 
 
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence what PyBullet's C code prints to stdout (its build time on import, the EGL
+    plugin's device report), so that a command's own output stays its own."""
+    sys.stdout.flush()
+    libc = ctypes.CDLL(None)
+    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+
+
+def bullet() -> Any:
+    """The ``pybullet`` module, imported quietly."""
+    if "pybullet" not in sys.modules:
+        with quiet_stdout():
+            import pybullet  # noqa: F401
+    return sys.modules["pybullet"]
+
+
 def egl_plugin() -> str | None:
     """The path of PyBullet's EGL renderer plugin, or None when it was not built."""
     spec = importlib.util.find_spec("eglRenderer")
@@ -200,24 +230,25 @@ class CalvinScene:
     """
 
     def __init__(self, setup: CalvinSetup, renderer: str = "auto", max_size: int = 200) -> None:
-        import pybullet as p
-
+        p = bullet()
         if renderer not in RENDERERS:
             raise CalvinError(f"--renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
         self.p = p
         self.setup = setup
-        if renderer == "tiny":
-            self.cid = p.connect(p.DIRECT)
-        else:
-            self.cid = p.connect(p.DIRECT, options=f"--width={max_size} --height={max_size}")
+        with quiet_stdout():
+            if renderer == "tiny":
+                self.cid = p.connect(p.DIRECT)
+            else:
+                self.cid = p.connect(p.DIRECT, options=f"--width={max_size} --height={max_size}")
         if self.cid < 0:
             raise CalvinError("PyBullet cannot start a DIRECT client")
         self.renderer = "tiny"
         if renderer != "tiny":
             plugin = egl_plugin()
-            loaded = plugin is not None and (
-                p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=self.cid) >= 0
-            )
+            with quiet_stdout():
+                loaded = plugin is not None and (
+                    p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=self.cid) >= 0
+                )
             if loaded:
                 self.renderer = "egl"
             elif renderer == "egl":
@@ -393,8 +424,9 @@ class CalvinScene:
         """(H, W, 3) uint8 RGB of ``camera`` (matrices may be passed in, precomputed)."""
         if not self._warm:
             # EGL's first two renders of a process have no shadows (field facts, section 8)
-            for _ in range(2):
-                self._get(camera, view, projection)
+            with quiet_stdout():  # the plugin reports its GL vendor on first use
+                for _ in range(2):
+                    self._get(camera, view, projection)
             self._warm = True
         w, h, rgba = self._get(camera, view, projection)
         return np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
@@ -414,7 +446,8 @@ class CalvinScene:
         """Disconnect the client."""
         if self.cid is not None and self.cid >= 0:
             try:
-                self.p.disconnect(physicsClientId=self.cid)
+                with quiet_stdout():
+                    self.p.disconnect(physicsClientId=self.cid)
             except Exception:  # noqa: BLE001  (already gone)
                 pass
             self.cid = -1

@@ -29,6 +29,8 @@ LANG_FILE = Path("lang_annotations") / "auto_lang_ann.npy"
 SCENE_FILE = "scene_info.npy"
 _SCENE_KEY = re.compile(r"^calvin_scene_([A-D])$")
 VECTORS = {"actions": 7, "rel_actions": 7, "robot_obs": 15}
+FRAME_KEYS = frozenset({*VECTORS, "scene_obs", "rgb_static", "rgb_gripper"})
+"""What is read of a frame (depth and tactile images are left on disk)."""
 NO_TASK = ""
 
 
@@ -201,7 +203,7 @@ class CalvinSplit:
             raise EpisodeError(row, f"frame {frame} is missing ({path.name})")
         try:
             with np.load(path, allow_pickle=False) as z:
-                data: dict[str, Any] = {k: z[k] for k in z.files if not k.startswith("depth")}
+                data: dict[str, Any] = {k: z[k] for k in z.files if k in FRAME_KEYS}
         except Exception as exc:  # noqa: BLE001
             raise EpisodeError(
                 row, f"frame {frame} cannot be read ({path.name}: {type(exc).__name__})"

@@ -28,22 +28,25 @@ def calvin_git(tmp_path_factory, checkout) -> Path:
 
 @pytest.fixture(scope="session")
 def split_of(tmp_path_factory, calvin_git):
-    """``split_of("D")``: three 8-frame episodes recorded by PlayTableSimEnv (TinyRenderer)
-    in that scene (``"A,D"``: three in A, then three in D, with ``scene_info.npy``)."""
+    """``split_of("D")``: three 8-frame episodes recorded by PlayTableSimEnv in that scene
+    (``"A,D"``: three in A, then three in D, with ``scene_info.npy``), rendered by
+    TinyRenderer (or ``split_of("D", "egl")``: by PyBullet's EGL plugin)."""
     from occbench.calvin.reference import run_child
 
-    made: dict[str, Path] = {}
+    made: dict[tuple[str, str], Path] = {}
 
-    def make(scene: str) -> Path:
-        if scene not in made:
-            out = tmp_path_factory.mktemp(f"split_{scene.replace(',', '')}") / "training"
+    def make(scene: str, renderer: str = "tiny") -> Path:
+        if (scene, renderer) not in made:
+            name = f"split_{scene.replace(',', '')}_{renderer}"
+            out = tmp_path_factory.mktemp(name) / "training"
             seed = str(sum(map(ord, scene)))
             run_child(
                 calvin_git, "make-split", str(calvin_git), str(out), "--scene", scene,
                 "--episodes", str(EPISODES), "--length", str(LENGTH), "--seed", seed,
+                "--renderer", renderer,
             )  # fmt: skip
-            made[scene] = out
-        return made[scene]
+            made[scene, renderer] = out
+        return made[scene, renderer]
 
     return make
 

@@ -111,3 +111,27 @@ def test_calvins_own_restore_renders_what_ours_does(calvin_git, split_d, scenes,
         robot, scene = sc.observe(frame.robot_obs[-1])
         np.testing.assert_allclose(scene, ref["scene_obs"][k], atol=1e-9, rtol=0)
         np.testing.assert_allclose(robot[6:14], ref["robot_obs"][k][6:14], atol=1e-9, rtol=0)
+
+
+@pytest.mark.slow
+def test_egl_renders_reproduce_calvins_egl_frames_above_35_db(split_of, checkout, tmp_path):
+    """A split rendered by CALVIN's env with EGL, replayed with EGL in worker processes (once
+    loaded, EGL renders everything in its process, so not in this one) under --verify."""
+    from occbench.calvin import CalvinReplayConfig, replay_calvin
+    from occbench.calvin.scene import egl_plugin
+    from occbench.collect import sidecar
+
+    if egl_plugin() is None:
+        pytest.skip("this pybullet has no EGL plugin")
+    split = split_of("D", "egl")
+    summary = replay_calvin(
+        CalvinReplayConfig(
+            split, tmp_path / "egl", checkout, "D", cameras=("overhead",), renderer="egl",
+            workers=2, verify=True,
+        ),
+        progress=False,
+    )  # fmt: skip
+    assert not summary.failed, summary.failed
+    records = sidecar.read_episodes(tmp_path / "egl")
+    assert all(r["renderer"] == "egl" for r in records)
+    assert min(float(r["checks"]["static_psnr_min"]) for r in records) > 35
