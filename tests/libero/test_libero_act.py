@@ -78,19 +78,14 @@ def test_score_runs_the_libero_layout_policy_unchanged(libero_act, tmp_path, mon
 @pytest.mark.skipif(
     not (data.available() and assets.available()), reason="LIBERO data or assets missing"
 )
-def test_the_policy_acts_on_a_libero_task_from_liberos_init_state(libero_act):
-    from occbench.env import OccEnv
-    from occbench.libero.suite import libero_goal
-    from occbench.protocol import EpisodeContext
-
-    suite = libero_goal()
+def test_score_runs_it_on_a_libero_task_from_liberos_init_states(libero_act, tmp_path, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
     tid = "libero_goal/put_the_bowl_on_the_plate"
-    env = OccEnv(suite.task_files()[tid], cameras=("agentview", "wrist"), image_size=SIZE)
-    env.init_states = suite.init_states_for(tid, env.model)
-    policy = LeRobotPolicy(LeRobotPolicy.Config(path=libero_act))
-    obs, _ = env.reset(seed=0, options={"init_state": 0})
-    policy.reset(EpisodeContext(tid, env.problem, seed=0))
-    for _ in range(4):
-        obs, _, terminated, _, info = env.step(policy.act(obs))
-    env.close()
-    assert not terminated and info["success"] is False
+    out = tmp_path / "run"
+    summary = score(
+        "lerobot", policy_args={"path": str(libero_act)}, tasks=[tid],
+        episodes=1, max_steps=4, out=out, progress=False,
+    )
+    (record,) = read_records(out)
+    assert (record.task, record.error, record.steps, record.success) == (tid, None, 4, False)
+    assert summary["tasks"][tid]["episodes"] == 1
