@@ -178,6 +178,15 @@ def test_teleop_page_shows_the_scene_and_a_click_reaches_the_recorder(browser, t
     image = wait_for_drawing(browser, "teleop_scene2_bowl")
     region = canvas_region(image)
     assert colours(region) > 300 and region.std() > 15, "the 3D canvas is blank"
+    browser.goto(url)  # a reload mid-episode gets the whole page again, not an empty panel
+    text = browser.wait_for(
+        "document.body.innerText.includes('Keep episode') &&"
+        " document.body.innerText.includes('step ') && document.body.innerText"
+    )
+    assert all(obj in text for obj in OBJECTS) and "agentview" in text
+    image = wait_for_drawing(browser, "teleop_scene2_bowl_reloaded")
+    region = canvas_region(image)
+    assert colours(region) > 300 and region.std() > 15, "the canvas is blank after a reload"
     time.sleep(1.0)
     browser.click_button("Gripper open / close")
     time.sleep(1.5)

@@ -55,6 +55,9 @@ class FakeScene:
     def add_mesh_simple(self, name, vertices, faces, **kw):
         return self._add(name, vertices=vertices, faces=faces, **kw)
 
+    def add_mesh_trimesh(self, name, mesh, **kw):
+        return self._add(name, mesh=mesh, **kw)
+
 
 class FakeServer:
     """Records what the drawing sends, and counts pose assignments."""
@@ -127,3 +130,34 @@ def test_frustum_looks_where_the_mujoco_camera_looks(model):
     assert np.allclose(rot[:, 2], -mj[:, 2])  # OpenCV +z ahead = MuJoCo -z
     assert np.allclose(rot[:, 1], -mj[:, 1])  # OpenCV +y down = MuJoCo -y (up)
     assert np.allclose(rot[:, 0], mj[:, 0])
+
+
+TEXTURED = """
+<mujoco>
+  <asset>
+    <texture name="checker" type="2d" builtin="checker" width="8" height="8"
+             rgb1="1 0 0" rgb2="0 0 1"/>
+    <material name="painted" texture="checker"/>
+    <mesh name="quad" vertex="0 0 0  1 0 0  1 1 0  0 1 0  0.5 0.5 0.2"
+          texcoord="0 0  1 0  1 1  0 1  0.5 0.5"/>
+  </asset>
+  <worldbody>
+    <geom name="painted_mesh" type="mesh" mesh="quad" material="painted" group="1"/>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_a_textured_mesh_keeps_its_texture():
+    m = mujoco.MjModel.from_xml_string(TEXTURED)
+    g = m.geom("painted_mesh").id
+    mesh = geom_mesh(m, g)
+    assert mesh.texture is not None and mesh.texture.shape[2] == 3
+    colours = {tuple(c) for c in mesh.texture.reshape(-1, 3)}
+    assert colours == {(255, 0, 0), (0, 0, 255)}  # the checker's two colours
+    assert mesh.uv.shape == (3 * len(mesh.faces), 2)  # one texture coordinate per corner
+    assert mesh.uv.min() >= 0.0 and mesh.uv.max() <= 1.0
+    server = FakeServer()
+    SceneDrawing(server, m)
+    node = server.scene.nodes["/scene/world/painted_mesh"]
+    assert node.mesh.visual.kind == "texture"  # drawn as a textured trimesh
