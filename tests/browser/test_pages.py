@@ -217,3 +217,36 @@ def test_leaderboard_page_loads_with_its_table_and_chart(browser):
     assert broken == [], f"images that do not load: {broken}"
     image = shot(browser, "leaderboard")
     assert colours(image) > 50 and image.std() > 5  # not a blank page
+
+
+@pytest.mark.slow  # about 40 s: a small dataset, then the page in software WebGL
+def test_dataset_page_shows_the_videos_and_plays_from_a_click(browser, tmp_path):
+    sys.path.insert(0, str(REPO / "tests"))
+    from lerobot_tiny import collect_dataset
+
+    from occbench.view.dataset import DatasetViewer
+
+    data = collect_dataset(tmp_path / "data", episodes=1, max_steps=40)
+    viewer = serve_in_thread(lambda: DatasetViewer(data, port=8730))
+    try:
+        browser.goto(viewer.url)
+        wait_for_client(viewer.server)
+        text = browser.wait_for(
+            "document.body.innerText.includes('Recorded videos') && document.body.innerText"
+        )
+        assert "40 frames" in text and "agentview" in text and "wrist" in text
+        loaded = browser.wait_for(
+            "[...document.images].filter(i => i.complete && i.naturalWidth > 0).length >= 2"
+            " && [...document.images].filter(i => i.complete && i.naturalWidth > 0).length"
+        )
+        assert loaded >= 2  # both recorded videos' frames are on the page
+        image = wait_for_drawing(browser, "dataset_scene2_bowl")
+        region = canvas_region(image)
+        assert colours(region) > 300 and region.std() > 15, "the 3D canvas is blank"
+        browser.click_button("Play / pause")
+        end = time.monotonic() + 30
+        while viewer.frame < 10 and time.monotonic() < end:
+            time.sleep(0.1)
+        assert viewer.frame >= 10  # the click started playback from the stored states
+    finally:
+        viewer.stop()
