@@ -91,13 +91,20 @@ def _certify(args: argparse.Namespace) -> int:
     from occbench.suite.certify import certify, format_table
 
     tasks = args.tasks or list(catalog.task_files(args.suite))
-    certs = certify(tasks, size=args.size, states=args.states, png_dir=args.png)
+    certs = certify(
+        tasks, size=args.size, states=args.states, every=args.every, png_dir=args.png
+    )
+    if args.record:
+        from occbench.suite.views import record
+
+        for path in sorted(set(record(certs))):
+            print(f"best fixed views written to {path}", file=sys.stderr)
     if args.json:
         print(json.dumps({"tasks": {t: c.as_json() for t, c in certs.items()}}, indent=2))
     else:
         print(format_table(certs))
         if args.png:
-            print(f"contact sheets in {args.png}/")
+            print(f"contact sheets and visibility curves in {args.png}/")
     return 0 if all(c.passed for c in certs.values()) else 1
 
 
@@ -294,8 +301,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--suite", default=None)
     p.add_argument("--size", type=int, default=128, help="image size of the measurement")
     p.add_argument("--states", type=int, default=None, help="only the first N init states")
+    p.add_argument(
+        "--every", type=int, default=4, help="measure every Nth frame of the expert's episodes"
+    )
     p.add_argument("--json", action="store_true")
-    p.add_argument("--png", default=None, metavar="DIR", help="write a contact sheet per task")
+    p.add_argument(
+        "--png", default=None, metavar="DIR", help="write a contact sheet and curves per task"
+    )
+    p.add_argument(
+        "--record",
+        action="store_true",
+        help="write each task's best fixed view into its suite.json",
+    )
     p.set_defaults(func=_certify)
 
     p = sub.add_parser("policies", help="list the installed policies and what they need")

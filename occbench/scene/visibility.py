@@ -1,10 +1,15 @@
 """How much of an object a camera sees: the measure behind the certificate, replay and the viewer.
 
 Visible fraction of a target in a camera = its pixels in a segmentation render of
-the full scene / its pixels when only the target is drawn, from the same camera at
-the same state. Self-occlusion is therefore not occlusion; a target outside the
-view has fraction 0. A target is an instance, a named part of one (``knob`` of the
-stove), or the body that holds a region's site.
+the full scene / the pixels of its whole projection when only the target is drawn,
+from the same camera at the same state. The whole projection counts what falls
+outside the frame too: when the target drawn alone touches the frame's edge, it is
+drawn again by the same camera with a field of view ``WIDE`` times as wide (in
+tangent) on an image ``WIDE`` times as large, whose centre is the camera's own image
+pixel for pixel. A sliver at the frame's edge is therefore a small fraction, not 1.
+Self-occlusion is not occlusion; a target outside the view has fraction 0. A target
+is an instance, a named part of one (``knob`` of the stove), or the body that holds
+a region's site.
 """
 
 from __future__ import annotations
@@ -18,8 +23,11 @@ import numpy as np
 
 from occbench.errors import OccbenchError
 from occbench.scene.index import SceneIndex, subtree_bodies
+from occbench.scene.render import MAX_IMAGE_SIZE
 
 ALONE_GROUP = 5  # geom group a target is moved to while it is rendered alone
+WIDE = 3  # the whole projection is counted on a camera this many times as wide (in tangent)
+MAX_WIDE_FOVY = 175.0  # degrees: wider cameras are clipped here (only the wrist gets near)
 
 
 class VisibilityError(OccbenchError, ValueError):
@@ -89,17 +97,42 @@ def targets_of(env: Any) -> tuple[Target, list[Target]]:
 def visible_fraction(
     renderer: Any, data: mujoco.MjData, camera: str, target: Target, size: int
 ) -> tuple[float, np.ndarray]:
-    """Fraction of ``target`` visible from ``camera``, and its visible mask in the full scene."""
+    """Fraction of ``target``'s whole projection visible from ``camera``, and its visible mask."""
     model = renderer.model
     seg = renderer.segment(data, camera, size)
     mask = np.isin(seg, target.geoms)
     groups = model.geom_group[target.geoms].copy()
     model.geom_group[target.geoms] = ALONE_GROUP
     try:
-        alone = renderer.segment(data, camera, size, only_group=ALONE_GROUP)
+        alone = np.isin(renderer.segment(data, camera, size, only_group=ALONE_GROUP), target.geoms)
+        total = int(alone.sum())
+        if total and _touches_edge(alone):
+            total = max(total, _whole_projection(renderer, data, camera, target, size))
     finally:
         model.geom_group[target.geoms] = groups
-    total = int(np.isin(alone, target.geoms).sum())
     return (float(mask.sum()) / total if total else 0.0), mask
 
 
+def _touches_edge(mask: np.ndarray) -> bool:
+    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+
+
+def _whole_projection(
+    renderer: Any, data: mujoco.MjData, camera: str, target: Target, size: int
+) -> int:
+    """Pixels of the target drawn alone by ``camera`` widened ``WIDE`` times (same pixel size)."""
+    model = renderer.model
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    if cam < 0:
+        raise VisibilityError(f"no camera named {camera!r}")
+    fovy = float(model.cam_fovy[cam])
+    tan = np.tan(np.radians(fovy) / 2.0)
+    grow = min(float(WIDE), MAX_IMAGE_SIZE / size, np.tan(np.radians(MAX_WIDE_FOVY) / 2.0) / tan)
+    wide = float(np.degrees(2.0 * np.arctan(grow * tan)))
+    side = int(round(size * grow))  # the side grows with the tangent: pixels keep their size
+    model.cam_fovy[cam] = wide
+    try:
+        seg = renderer.segment(data, camera, side, only_group=ALONE_GROUP)
+    finally:
+        model.cam_fovy[cam] = fovy
+    return int(np.isin(seg, target.geoms).sum())

@@ -94,10 +94,11 @@ def calibrate_task(task_id: str) -> ExpertRun:
     meta["max_steps_rule"] = (
         f"{MAX_STEPS_FACTOR} x the scripted expert's longest success, rounded up to 10"
     )
-    meta.setdefault("tasks", {})[task_id] = {
-        "max_steps": run.max_steps,
-        "expert": {"successes": run.successes, "episodes": run.episodes, "longest": run.longest},
-    }
+    # keep the task's other entries (its best fixed view, written by certify --record)
+    meta.setdefault("tasks", {}).setdefault(task_id, {}).update(
+        max_steps=run.max_steps,
+        expert={"successes": run.successes, "episodes": run.episodes, "longest": run.longest},
+    )
     catalog.write_suite_meta(suite, meta)
     return run
 

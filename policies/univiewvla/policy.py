@@ -12,7 +12,8 @@ history (``t-1``, ``t``) of its input cameras and the task's instruction, execut
   ``views`` (each re-selection: step, view, per-view entropies) and
   ``aux_tokens_per_view``.
 * ``two_camera``: agent view + wrist, no generated view.
-* ``three_camera``: agent view + wrist + a physical ring camera (its ``side_view``).
+* ``three_camera``: agent view + wrist + a physical ring camera (its ``side_view``;
+  ``side_view=manual``: each task's best fixed view, ``policies/univiewvla/manual.py``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import torch
 from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
 from occbench.policies.univiewvla.errors import UniviewVLAError
+from occbench.policies.univiewvla.manual import ManualSideView, ManualView
 from occbench.policies.univiewvla.selection import SelectionConfig, ViewSelector
 from occbench.policies.univiewvla.sequence import Context
 from occbench.protocol import EpisodeContext
@@ -38,7 +40,10 @@ class PolicyConfig:
     Attributes:
         checkpoint: the folder ``occbench train`` wrote.
         views: ``auto`` (entropy selection), a ring camera (fixed view) or ``full``
-            (selection among full 625-token views); UniviewVLA only.
+            (selection among full 625-token views), ``manual`` (each task's best fixed
+            view from its ``suite.json``: the paper's Manual row); UniviewVLA only.
+        side_view: Three-Camera's physical third camera: empty (the checkpoint's),
+            ``manual`` (each task's best fixed view) or a ring camera.
         reselect_every: policy steps between view selections (30 in the paper).
         execute: steps of each action chunk executed before planning again.
         device: ``cpu`` or ``cuda``.
@@ -47,6 +52,7 @@ class PolicyConfig:
 
     checkpoint: str = ""
     views: str = "auto"
+    side_view: str = ""
     reselect_every: int = 30
     execute: int = 10
     device: str = "cpu"
@@ -129,13 +135,13 @@ class TwoCameraPolicy(_FamilyPolicy):
     KIND = "two_camera"
 
 
-class ThreeCameraPolicy(_FamilyPolicy):
+class ThreeCameraPolicy(ManualSideView, _FamilyPolicy):
     """Three-Camera baseline: agent view + wrist + a physical ring camera."""
 
     KIND = "three_camera"
 
 
-class UniviewVLAPolicy(_FamilyPolicy):
+class UniviewVLAPolicy(ManualView, _FamilyPolicy):
     """UniviewVLA: the deployed cameras plus a generated view chosen by action entropy."""
 
     KIND = "univiewvla"

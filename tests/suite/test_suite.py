@@ -108,11 +108,19 @@ def test_not_an_init_state_file(tmp_path):
 
 
 @pytest.mark.parametrize("task", TASKS)
-def test_certificate_verdict(task):
-    cert = certify_task(task, states=3)
-    assert cert.passed, cert.as_json()
-    assert cert.stat("agentview", cert.critical)["mean"] <= 0.35
+def test_cue_hidden_from_the_agent_view_and_seen_by_the_ring_at_the_init_states(task):
+    cert = certify_task(task, states=3, episodes=False)
+    assert cert.stat("agentview", cert.critical)["mean"] <= 0.35, cert.as_json()
     assert cert.best_ring[1] >= 0.70
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", TASKS)
+def test_certificate_along_an_expert_episode(task):
+    """The whole rule on init state 0's expert episode (``certify --states 1 --every 4``)."""
+    cert = certify_task(task, states=1)
+    assert cert.episodes[0].success
+    assert cert.passed, cert.checks()
 
 
 def test_visible_fraction_is_one_unoccluded_and_zero_out_of_view():

@@ -1,0 +1,134 @@
+"""The occlusion certificate along expert episodes: thresholds, the approach, whole projections."""
+
+
+import mujoco
+import numpy as np
+import pytest
+
+from occbench import catalog, init_states
+from occbench.cli import main
+from occbench.env import OccEnv
+from occbench.scene.ring import ring
+from occbench.scene.visibility import resolve_target, visible_fraction
+from occbench.suite import calibrate
+from occbench.suite.certify import (
+    AGENT_MAX,
+    RING_MIN,
+    WRIST_MAX,
+    CertifyError,
+    EpisodeTrace,
+    TaskCertificate,
+    _box_distance,
+    certify_task,
+)
+
+CAMS = ("agentview", "wrist", "ring_060", "ring_120")
+
+
+def _cert(agent: float, wrist_approach: float, ring_start: float, wrist_late: float = 1.0):
+    """One episode of frames 0, 4, 8, 12; the approach ends at frame 8."""
+    trace = EpisodeTrace(0, True, [0, 4, 8, 12], 8)
+    trace.fractions = {
+        "agentview": [agent] * 4,
+        "wrist": [wrist_approach, wrist_approach, wrist_late, wrist_late],
+        "ring_060": [ring_start, 0.0, 0.0, 0.0],
+        "ring_120": [0.0, 0.4, 0.4, 0.4],
+    }
+    cert = TaskCertificate("t", "cue", episodes=[trace])
+    cert.fractions = {c: {"cue": [trace.fractions[c][0]]} for c in CAMS}
+    return cert
+
+
+def test_thresholds_hold_exactly_at_their_values():
+    assert (AGENT_MAX, WRIST_MAX, RING_MIN) == (0.35, 0.35, 0.70)
+    assert _cert(0.35, 0.35, 0.70).passed
+    checks = _cert(0.36, 0.35, 0.70).checks()
+    assert not checks["agent_view_episode_mean"]["ok"] and checks["wrist_approach_mean"]["ok"]
+    assert not _cert(0.35, 0.36, 0.70).passed
+    checks = _cert(0.35, 0.35, 0.69).checks()
+    assert not checks["best_ring_at_start"]["ok"] and checks["best_ring_at_start"]["camera"] == (
+        "ring_060"
+    )
+
+
+def test_wrist_counts_only_the_warm_up_and_approach_and_best_view_the_whole_episode():
+    cert = _cert(0.0, 0.30, 0.9, wrist_late=1.0)  # the wrist sees the cue only after the approach
+    assert cert.approach_mean("wrist") == pytest.approx(0.30)
+    assert cert.episode_mean("wrist") == pytest.approx(0.65)
+    assert cert.passed
+    # ring_060 sees it best at the start, ring_120 over the episode
+    assert cert.best_ring == ("ring_060", pytest.approx(0.9))
+    assert cert.best_view == ("ring_120", pytest.approx(0.30))
+
+
+def test_box_distance_is_zero_inside_and_the_gap_outside():
+    model = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body pos="1 0 0" euler="0 0 90">'
+        '<geom type="box" size="0.1 0.2 0.05"/></body></worldbody></mujoco>'
+    )
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    geoms = np.array([0])
+    assert _box_distance(data, model, geoms, np.array([1.0, 0.0, 0.0])) == 0.0
+    # rotated 90 degrees: the 0.2 half-size lies along world x
+    assert _box_distance(data, model, geoms, np.array([1.25, 0.0, 0.0])) == pytest.approx(0.05)
+    assert _box_distance(data, model, geoms, np.array([1.0, 0.15, 0.0])) == pytest.approx(0.05)
+
+
+def test_a_sliver_at_the_frame_edge_is_a_small_fraction():
+    env = OccEnv("tests/data/bddl/predicates_scene.bddl", cameras=(), extra_cameras=ring())
+    env.reset(seed=0)
+    from occbench.scene.render import CameraRenderer
+
+    r = CameraRenderer(env.model)
+    plate = resolve_target(env.model, env.scene.index, "plate_1")
+    inst = env.scene.index.instance("plate_1")
+    q = env.data.qpos[inst.free_qpos : inst.free_qpos + 3]
+    q[:2] = [-0.1, -0.05]  # in the open, under the overhead camera
+    mujoco.mj_forward(env.model, env.data)
+    full, _ = visible_fraction(r, env.data, "overhead", plate, 128)
+    assert full == pytest.approx(1.0, abs=0.02)
+    cam = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_CAMERA, "overhead")
+    half_width = (env.data.cam_xpos[cam][2] - q[2]) * np.tan(np.radians(31.0))
+    q[:2] = [-0.1, -(half_width + 0.07)]  # the plate's centre beyond the frame's edge
+    mujoco.mj_forward(env.model, env.data)
+    frac, mask = visible_fraction(r, env.data, "overhead", plate, 128)
+    assert mask.sum() > 0 and mask[:, 0].any() | mask[:, -1].any() | mask[0].any() | mask[-1].any()
+    assert 0.0 < frac < 0.4, frac
+    r.close()
+    env.close()
+
+
+def test_bad_counts_are_one_line(capsys):
+    assert main(["certify", "scene2_bowl", "--every", "0"]) == 2
+    assert "--every must be at least 1" in capsys.readouterr().err
+    with pytest.raises(CertifyError, match="--states must be at least 1"):
+        certify_task("scene2_bowl", states=0)
+
+
+def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
+    """scene2_bowl without the cabinet: the agent view and the wrist see the plate."""
+    text = catalog.resolve("scene2_bowl").read_text()
+    drop = ("cabinet_region", "wooden_cabinet_1 - wooden_cabinet", "(On wooden_cabinet_1")
+    text = "\n".join(ln for ln in text.splitlines() if not any(d in ln for d in drop))
+    path = tmp_path / "scene2_bowl.bddl"
+    path.write_text(text)
+    init_states.save(calibrate.generate(path, 1, progress=False), init_states.path_for(path))
+    cert = certify_task(str(path), every=8)
+    assert cert.episodes and cert.episodes[0].success
+    checks = cert.checks()
+    assert checks["agent_view_episode_mean"]["value"] > 0.8
+    assert not checks["agent_view_episode_mean"]["ok"] and not cert.passed
+    assert checks["best_ring_at_start"]["ok"]
+
+
+@pytest.mark.slow
+def test_the_papers_section_2_holds_on_scene8_moka():
+    """120 sees the knob at step 80 better than 300; 240 sees it early, less at the end."""
+    cert = certify_task("scene8_moka", states=1, every=2)
+    e = cert.episodes[0]
+    at = {c: dict(zip(e.frames, e.fractions[c], strict=True)) for c in cert.cameras}
+    step80 = 80 + 10  # frame after policy step 80 (10 warm-up frames)
+    assert at["ring_120"][step80] > at["ring_300"][step80] + 0.5
+    early, late = np.mean(e.fractions["ring_240"][:40]), np.mean(e.fractions["ring_240"][-10:])
+    assert early > 0.9 and late < early - 0.2, (early, late)
