@@ -1,14 +1,16 @@
 """occbench's LIBERO world against LIBERO's own env: steps/s and image similarity per look.
 
     .venv/bin/python bench/libero_render_speed.py [--tasks ID ...] [--looks NAME ...]
-        [--ref-venv /work/venvs/libero-ref] [--steps 20] [--out bench/out/libero_render]
+        [--ref-venv /work/venvs/libero-ref] [--steps 20] [--rounds 5]
+        [--out bench/out/libero_render]
 
-LIBERO's env runs in the reference venv (bench/libero_ref_setup.sh) through
-bench/libero_ref_worker.py three times, before, amid and after occbench's runs; its
-best steps/s is the baseline (the machine's cores are shared, so each side gets its
-best). Each occbench look runs in its own process: LIBERO's init state 0, 20 no-op
-warm-up steps, then the agent view and wrist images at 128 (PSNR against LIBERO's own,
-same state), then the best of three timed windows with both cameras and with cameras off.
+Images: LIBERO's env (bench/libero_ref_worker.py in the reference venv,
+bench/libero_ref_setup.sh) and occbench each restore LIBERO's init state 0 and take 20
+no-op steps; the agent view and wrist at 128 are compared by PSNR, per look.
+Speed: LIBERO's env is held open by bench/libero_speed_server.py and timed in turn with
+occbench's, round by round (the machine's cores are shared: both sides of a round see the
+same load); the ratio is the median over rounds of LIBERO's time over occbench's for the
+same no-op steps, with agent view + wrist at 128, and with cameras off.
 Writes ``results.json`` and one PNG per task (LIBERO's images, then each look's).
 """
 
@@ -18,8 +20,6 @@ import argparse
 import json
 import os
 import subprocess
-import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -95,133 +95,145 @@ def run_reference(tasks: list[str], venv: Path, steps: int, out: Path) -> list[d
     return results
 
 
-def _best_rate(env: object, steps: int, windows: int = 3) -> float:
-    """Steps/s of the best of ``windows`` runs of ``steps`` no-op steps (others share the CPU)."""
-    import time
+class LiberoServer:
+    """LIBERO's env in the reference venv, timed on request (bench/libero_speed_server.py)."""
 
-    env.step(NOOP)
-    best = 0.0
-    for _ in range(windows):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            env.step(NOOP)
-        best = max(best, steps / (time.perf_counter() - t0))
-    return best
+    def __init__(self, venv: Path, bddl: str, init: str) -> None:
+        env = dict(os.environ, LIBERO_CONFIG_PATH=str(venv / "libero-config"), MUJOCO_GL="egl")
+        server = Path(__file__).with_name("libero_speed_server.py")
+        self.proc = subprocess.Popen(
+            [str(venv / "bin" / "python"), str(server), bddl, init, str(SIZE)],
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        while (line := self.proc.stdout.readline()) and line.strip() != "ready":
+            pass
+        if not line:
+            raise SystemExit(f"LIBERO's env did not start on {bddl}")
+
+    def time(self, kind: str, steps: int) -> float:
+        """Seconds LIBERO's env takes for ``steps`` no-op steps (``cams`` or ``blind``)."""
+        self.proc.stdin.write(f"{kind} {steps}\n")
+        self.proc.stdin.flush()
+        return float(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        """Stop the server."""
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
 
 
-def child(task: str, look_name: str, steps: int, out: str) -> None:
-    """One occbench look on one task (runs in its own process: the look is read at build)."""
-    import time
-
+def _occbench_env(task: str, look_name: str | None, cameras: bool) -> tuple[object, object]:
+    """An occbench env of the task in a look, at LIBERO's init state 0 after the warm-up."""
     from occbench.env import OccEnv
     from occbench.libero.suite import LiberoSuite
 
-    look, robot_look = LOOKS[look_name]
-    os.environ["OCCBENCH_LIBERO_LOOK"] = look
     suite = LiberoSuite(task.split("/", 1)[0])
-    path = suite.task_files()[task]
-    result: dict = {"task": task, "look": look_name, "spec": look, "robot_look": robot_look}
-    t0 = time.perf_counter()
+    robot_look = None
+    if look_name is not None:
+        os.environ["OCCBENCH_LIBERO_LOOK"], robot_look = LOOKS[look_name]
     env = OccEnv(
-        path,
-        cameras=("agentview", "wrist"),
+        suite.task_files()[task],
+        cameras=("agentview", "wrist") if cameras else (),
         image_size=SIZE,
         robot_look=robot_look,
         provider="libero",
     )
-    result["build_s"] = time.perf_counter() - t0
     state = suite.init_states_for(task, env.model, base=env.get_state())[0]
     env.reset(seed=0)
     env.set_state(state)
+    obs = None
     for _ in range(WARMUP):
         obs, *_ = env.step(NOOP)
-    images = {"agentview": obs["agentview"], "wrist": obs["wrist"]}
-    result["steps_per_s_cameras"] = _best_rate(env, steps)
-    env.close()
-    blind = OccEnv(path, cameras=(), provider="libero")
-    blind.reset(seed=0)
-    blind.set_state(state)
-    result["steps_per_s_blind"] = _best_rate(blind, steps * 5)
-    blind.close()
-    np.savez_compressed(out + ".npz", **images)
-    Path(out + ".json").write_text(json.dumps(result))
+    return env, obs
+
+
+def _timed(env: object, steps: int) -> float:
+    import time
+
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(NOOP)
+    return time.perf_counter() - t0
+
+
+def _rounds(server: LiberoServer, env: object, kind: str, steps: int, rounds: int) -> dict:
+    """Alternate LIBERO's and occbench's timings; medians of both and of their ratio."""
+    _timed(env, 2)
+    server.time(kind, 2)
+    ours, theirs = [], []
+    for _ in range(rounds):
+        theirs.append(server.time(kind, steps))
+        ours.append(_timed(env, steps))
+    ratio = float(np.median(np.array(theirs) / np.array(ours)))
+    return {
+        "steps_per_s": steps / float(np.median(ours)),
+        "libero_steps_per_s": steps / float(np.median(theirs)),
+        "ratio": ratio,
+    }
 
 
 def main() -> int:
-    """Run LIBERO's env and each look, print the table, write results and PNGs."""
+    """Time LIBERO's env and each look in turn, print the table, write results and PNGs."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", default=list(TASKS))
     parser.add_argument("--looks", nargs="+", default=list(LOOKS), choices=list(LOOKS))
     parser.add_argument("--ref-venv", type=Path, default=Path("/work/venvs/libero-ref"))
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--out", type=Path, default=Path("bench/out/libero_render"))
-    parser.add_argument("--child", nargs=3, metavar=("TASK", "LOOK", "OUT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.child:
-        child(args.child[0], args.child[1], args.steps, args.child[2])
-        return 0
     from PIL import Image
     from tqdm import tqdm
 
+    from occbench.libero import data
+
     args.out.mkdir(parents=True, exist_ok=True)
-    refs = [run_reference(args.tasks, args.ref_venv, args.steps, args.out / "ref_0")]
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        jobs = [(t, lk) for t in args.tasks for lk in args.looks]
-        for n, (task, look_name) in enumerate(tqdm(jobs, desc="occbench looks")):
-            stem = os.path.join(tmp, str(n))
-            subprocess.run(
-                [
-                    sys.executable,
-                    __file__,
-                    "--steps",
-                    str(args.steps),
-                    "--child",
-                    task,
-                    look_name,
-                    stem,
-                ],
-                check=True,
-            )
-            row = json.loads(Path(stem + ".json").read_text())
-            row["images"] = dict(np.load(stem + ".npz"))
-            rows.append(row)
-            if n == len(jobs) // 2:  # LIBERO again mid-way: the CPU is shared, take its best
-                refs.append(
-                    run_reference(args.tasks, args.ref_venv, args.steps, args.out / "ref_1")
-                )
-    refs.append(run_reference(args.tasks, args.ref_venv, args.steps, args.out / "ref_2"))
+    refs = run_reference(args.tasks, args.ref_venv, args.steps, args.out / "ref")
     summary = []
-    for i, task in enumerate(args.tasks):
-        ref = refs[0][i]
-        cams = max(r[i]["steps_per_s_cameras"] for r in refs)
-        blind = max(r[i]["steps_per_s_blind"] for r in refs)
-        print(f"\n{task}\n  LIBERO's env: {cams:.2f} steps/s with cameras, {blind:.1f} blind")
-        print(
-            f"  {'look':22s} {'x cams':>7s} {'x blind':>8s} {'PSNR agent':>11s} {'PSNR wrist':>11s}"
-        )
-        strip = [np.concatenate([ref["images"]["agentview"], ref["images"]["wrist"]], axis=0)]
-        for row in (r for r in rows if r["task"] == task):
-            entry = {
-                "task": task,
-                "look": row["look"],
-                "spec": row["spec"],
-                "robot_look": row["robot_look"],
-                "steps_per_s_cameras": row["steps_per_s_cameras"],
-                "steps_per_s_blind": row["steps_per_s_blind"],
-                "libero_steps_per_s_cameras": cams,
-                "libero_steps_per_s_blind": blind,
-                "ratio_cameras": row["steps_per_s_cameras"] / cams,
-                "ratio_blind": row["steps_per_s_blind"] / blind,
-                "psnr_agentview": psnr(row["images"]["agentview"], ref["images"]["agentview"]),
-                "psnr_wrist": psnr(row["images"]["wrist"], ref["images"]["wrist"]),
-            }
-            summary.append(entry)
+    for task, ref in zip(args.tasks, refs, strict=True):
+        suite, stem = task.split("/", 1)
+        bddl = str(next(p for p in data.bddl_files(suite) if p.stem == stem))
+        server = LiberoServer(args.ref_venv, bddl, str(data.init_file(suite, stem)))
+        try:
+            blind_env, _ = _occbench_env(task, None, cameras=False)
+            blind = _rounds(server, blind_env, "blind", args.steps * 5, args.rounds)
+            blind_env.close()
+            strip = [np.concatenate([ref["images"]["agentview"], ref["images"]["wrist"]], 0)]
+            print(f"\n{task}")
             print(
-                f"  {row['look']:22s} {entry['ratio_cameras']:7.2f} {entry['ratio_blind']:8.2f} "
-                f"{entry['psnr_agentview']:11.2f} {entry['psnr_wrist']:11.2f}"
+                f"  cameras off: occbench {blind['steps_per_s']:.1f} steps/s, LIBERO "
+                f"{blind['libero_steps_per_s']:.1f}: x{blind['ratio']:.2f}"
             )
-            strip.append(np.concatenate([row["images"]["agentview"], row["images"]["wrist"]], 0))
+            head = ("look", "steps/s", "LIBERO", "x cams", "PSNR agent", "PSNR wrist")
+            print("  {:22s} {:>8s} {:>7s} {:>7s} {:>11s} {:>11s}".format(*head))
+            for look_name in tqdm(args.looks, desc=stem[:30], leave=False):
+                env, obs = _occbench_env(task, look_name, cameras=True)
+                cams = _rounds(server, env, "cams", args.steps, args.rounds)
+                env.close()
+                entry = {
+                    "task": task,
+                    "look": look_name,
+                    "spec": LOOKS[look_name][0],
+                    "robot_look": LOOKS[look_name][1],
+                    "cameras": cams,
+                    "blind": blind,
+                    "psnr_agentview": psnr(obs["agentview"], ref["images"]["agentview"]),
+                    "psnr_wrist": psnr(obs["wrist"], ref["images"]["wrist"]),
+                }
+                summary.append(entry)
+                row = (look_name, cams["steps_per_s"], cams["libero_steps_per_s"], cams["ratio"])
+                psnrs = (entry["psnr_agentview"], entry["psnr_wrist"])
+                print(
+                    "  {:22s} {:8.2f} {:7.2f} {:7.2f} {:11.2f} {:11.2f}".format(*row, *psnrs),
+                    flush=True,
+                )
+                strip.append(np.concatenate([obs["agentview"], obs["wrist"]], 0))
+        finally:
+            server.close()
         name = task.replace("/", "__")[:80]
         Image.fromarray(np.concatenate(strip, axis=1)).save(args.out / f"{name}.png")
     (args.out / "results.json").write_text(json.dumps(summary, indent=1))
