@@ -52,7 +52,7 @@ def board_episodes(root: Path | None = None, episodes: int | None = None) -> int
         if root.resolve() == leaderboard_root().resolve():
             raise SubmissionError(f"the official board's protocol is {PROTOCOL_EPISODES} episodes")
         root.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"episodes": episodes}) + "\n")
+        write_atomic(path, json.dumps({"episodes": episodes}) + "\n")
         return episodes
     return PROTOCOL_EPISODES
 

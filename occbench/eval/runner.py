@@ -22,11 +22,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from occbench import catalog, protocol
+from occbench.atomic import write_atomic
 from occbench.errors import OccbenchError
 from occbench.eval.episode import EpisodeRecord, EpisodeSpec, lost_record
+from occbench.progress import tqdm
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
@@ -130,7 +130,7 @@ def prepare_out(out: Path, settings: RunSettings, resume: bool, manifest: dict[s
         raise RunError(f"{out}: {EPISODES_FILE} without {RUN_FILE}: not an occbench run folder")
     else:
         payload = {"settings": settings.protocol(), "manifest": manifest}
-        run_file.write_text(json.dumps(payload, indent=2, default=str) + "\n")
+        write_atomic(run_file, json.dumps(payload, indent=2, default=str) + "\n")
     return done
 
 

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from occbench.atomic import write_atomic
 from occbench.eval.episode import EpisodeRecord
 
 Z95 = 1.959963984540054
@@ -109,7 +110,7 @@ def write_outputs(
     """``summary.json``, ``table.md`` and ``success.png`` in ``out``."""
     out = Path(out)
     summary = summarize(records, policy, tasks, manifest)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    (out / "table.md").write_text(table_rows([summary], tasks))
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2, default=str) + "\n")
+    write_atomic(out / "table.md", table_rows([summary], tasks))
     bar_chart(summary, out / "success.png")
     return summary

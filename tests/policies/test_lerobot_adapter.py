@@ -59,14 +59,14 @@ def edited(act_dir, tmp_path, edit):
 def test_needs_follow_the_saved_input_features(act_dir, no_network):
     policy, _ = registry.build("lerobot", {"path": str(act_dir)})
     assert isinstance(policy, LeRobotPolicy)
+    # the dataset keeps the simulator state as `sim_state`: not an input LeRobot trains on
     assert policy.needs == Needs(
-        cameras=("agentview", "wrist"), image_size=64, state=True, sim_state=True
+        cameras=("agentview", "wrist"), image_size=64, state=True, sim_state=False
     )
     assert policy.sources == {
         "observation.images.agentview": "agentview",
         "observation.images.wrist": "wrist",
         "observation.state": "state",
-        "observation.sim_state": "sim_state",
     }
     assert policy.policy.config.type == "act" and policy.device.type == "cpu"
 
@@ -120,7 +120,10 @@ def test_score_runs_the_saved_policy_on_the_task(act_dir, tmp_path, monkeypatch)
     assert all(r.steps == 12 and not r.success and r.clipped_actions == 0 for r in records)
     assert summary["tasks"][TASK]["episodes"] == 2
     run = json.loads((out / "run.json").read_text())
-    assert run["manifest"]["policy"] == {"name": "lerobot", "options": {"path": str(act_dir)}}
+    policy_info = run["manifest"]["policy"]
+    assert (policy_info["name"], policy_info["options"]) == ("lerobot", {"path": str(act_dir)})
+    assert policy_info["privileged"] is False
+    assert policy_info["inputs"]["cameras"] == ["agentview", "wrist"]
 
 
 @pytest.mark.parametrize(
