@@ -15,6 +15,10 @@ rounds interleaved:
   added again), the thing ``scrub`` avoids.
 
 Goal: ``scrub`` at 20 frames/s or more (the recording rate).
+
+``--browser``: also load the page in headless Chromium (software WebGL) and count the
+page's drawn frames (``requestAnimationFrame``) and the body poses it received, for 5 s
+idle and 5 s while the episode plays at 20 frames/s: whether the browser itself keeps up.
 """
 
 from __future__ import annotations
@@ -78,12 +82,58 @@ class Reader(threading.Thread):
             time.sleep(quiet_s)
 
 
+COUNT_FRAMES = """
+window.__frames = 0;
+(function tick() { window.__frames += 1; requestAnimationFrame(tick); })();
+"""
+
+
+def browser_rates(viewer, steps: int) -> dict:
+    """The page's drawn frames/s in headless Chromium, idle and while playing at 20 frames/s."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "browser"))
+    from chromium import Chromium, find_chromium
+
+    binary = find_chromium()
+    if binary is None:
+        return {"skipped": "chromium is not installed (make system-deps-test)"}
+    chromium = Chromium(binary)
+    try:
+        chromium.goto(viewer.url)
+        while not viewer.server.get_clients():
+            time.sleep(0.1)
+        time.sleep(20.0)  # the page fades in and uploads the meshes
+        chromium.eval(COUNT_FRAMES)
+
+        def rate(seconds: float, play: bool) -> float:
+            start = chromium.eval("window.__frames")
+            t0 = time.monotonic()
+            frame = 0
+            while time.monotonic() - t0 < seconds:
+                if play:
+                    viewer.show_frame(frame % steps)
+                    frame += 1
+                time.sleep(1.0 / 20 if play else 0.05)
+            return (chromium.eval("window.__frames") - start) / (time.monotonic() - t0)
+
+        idle = rate(5.0, play=False)
+        playing = rate(5.0, play=True)
+        return {
+            "drawn_frames_per_s_idle": round(idle, 1),
+            "drawn_frames_per_s_playing": round(playing, 1),
+        }
+    finally:
+        chromium.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="scene2_bowl")
     parser.add_argument("--steps", type=int, default=120)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--port", type=int, default=8390)
+    parser.add_argument("--browser", action="store_true", help="measure in headless Chromium too")
     args = parser.parse_args()
 
     from occbench.view.dataset import DatasetViewer
@@ -124,6 +174,7 @@ def main() -> None:
                 drawing.remove()
             times["redraw"].append((time.perf_counter() - t0) / frames)
             reader.settle(0.1)
+        browser = browser_rates(viewer, args.steps) if args.browser else None
         viewer.close()
         med = {k: float(np.median(v)) for k, v in times.items()}
         result = {
@@ -141,6 +192,8 @@ def main() -> None:
             "client_messages": reader.messages,
             "goal_20fps_met": bool(1.0 / med["scrub"] >= 20.0),
         }
+        if browser is not None:
+            result["browser"] = browser
         print(json.dumps(result, indent=2))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
