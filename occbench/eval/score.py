@@ -27,6 +27,7 @@ def manifest(settings: runner.RunSettings, needs: Any = None) -> dict[str, Any]:
         "task_sha256": {t: catalog.load(t).sha256 for t in settings.tasks},
         "model_hash": {t: model_hash(t) for t in settings.tasks},
         "init_state_sha256": {t: catalog.init_state_sha256(t) for t in settings.tasks},
+        "suites": suite_provenance(settings.tasks),
         "protocol": {
             "episodes_per_task": settings.episodes,
             "seed": settings.seed,
@@ -74,6 +75,18 @@ def _warn_workers(workers: int, episodes: int) -> None:
         )
     elif workers > cores:
         print(f"note: {workers} workers on {cores} cores: they will share them", file=sys.stderr)
+
+
+def suite_provenance(tasks: tuple[str, ...]) -> dict[str, Any]:
+    """Per suite of the run, what pins its data (a registered suite's ``provenance()``)."""
+    out: dict[str, Any] = {}
+    for task in tasks:
+        found = catalog.find_task(task)
+        if found is None or found[0].name in out:
+            continue
+        describe = getattr(found[0], "provenance", None)
+        out[found[0].name] = describe() if callable(describe) else {"kind": "folder"}
+    return out
 
 
 def model_hash(task: str) -> str:
