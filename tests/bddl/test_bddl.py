@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
 import re
 from pathlib import Path
@@ -29,14 +28,19 @@ from occbench.bddl.sexpr import Atom, SList, read
 
 DATA = Path(__file__).parents[1] / "data" / "bddl"
 EXAMPLE = DATA / "kitchen_example.bddl"
-LIBERO_DIR = Path(
-    os.environ.get("OCCBENCH_LIBERO_BDDL", "/tmp/libero/wheel/libero/libero/bddl_files")
-)
+def _libero_dir() -> Path:
+    """LIBERO's bddl_files folder, from the data `make setup` installs (occbench.libero.data)."""
+    from occbench.libero import data
+
+    try:
+        return data.data_root() / "bddl_files"
+    except data.LiberoDataError:
+        return Path("/nonexistent")
+
+
+LIBERO_DIR = _libero_dir()
 LIBERO_FILES = sorted(LIBERO_DIR.rglob("*.bddl")) if LIBERO_DIR.is_dir() else []
-LIBERO_SKIP = (
-    f"LIBERO bddl files not found under {LIBERO_DIR}: run `pip download --no-deps hf-libero`, "
-    "unzip the wheel and point OCCBENCH_LIBERO_BDDL at libero/libero/bddl_files"
-)
+LIBERO_SKIP = "LIBERO's task files are not installed: run `make setup` (hf-libero, as data)"
 
 MINIMAL = """\
 (define (problem LIBERO_Tabletop_Manipulation)
