@@ -88,9 +88,21 @@ def _init_states(args: argparse.Namespace) -> int:
 
 def _certify(args: argparse.Namespace) -> int:
     from occbench import catalog
+    from occbench.suite import certify as cf
     from occbench.suite.certify import certify, format_table
 
     tasks = args.tasks or list(catalog.task_files(args.suite))
+    plain = [t for t in tasks if not cf.has_cue(t)]  # LIBERO's files: objects of interest
+    reports = {t: cf.certify_objects(t, size=args.size, states=args.states) for t in plain}
+    if reports:
+        objects = {t: r.as_json() for t, r in reports.items()}
+        tasks = [t for t in tasks if t not in reports]
+        if not tasks:
+            print(json.dumps({"objects": objects}, indent=2) if args.json else
+                  cf.format_objects_table(reports))  # fmt: skip
+            return 0
+        if not args.json:
+            print(cf.format_objects_table(reports))
     certs = certify(
         tasks, size=args.size, states=args.states, every=args.every, png_dir=args.png
     )
@@ -100,7 +112,8 @@ def _certify(args: argparse.Namespace) -> int:
         for path in sorted(set(record(certs))):
             print(f"best fixed views written to {path}", file=sys.stderr)
     if args.json:
-        print(json.dumps({"tasks": {t: c.as_json() for t, c in certs.items()}}, indent=2))
+        doc = {"tasks": {t: c.as_json() for t, c in certs.items()}}
+        print(json.dumps({**doc, **({"objects": objects} if reports else {})}, indent=2))
     else:
         print(format_table(certs))
         if args.png:

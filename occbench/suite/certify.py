@@ -294,7 +294,7 @@ def certify_task(
     from occbench.policies.scripted import ScriptedPolicy
     from occbench.scene.render import CameraRenderer
 
-    plan_id = Path(task_id).stem if str(task_id).endswith(".bddl") else str(task_id)
+    plan_id = _stem(task_id)
     if episodes is None:
         episodes = ScriptedPolicy().unsupported(plan_id) is None
 
@@ -330,11 +330,16 @@ def certify_task(
             env.set_state(init[0])
             _contact_sheet(env, renderer, cams, critical, cert, Path(png_dir))
             if cert.episodes:
-                _curves(cert, Path(png_dir) / f"{task_id}_curves.png")
+                _curves(cert, Path(png_dir) / f"{_stem(task_id)}_curves.png")
         return cert
     finally:
         renderer.close()
         env.close()
+
+
+def _stem(task_id: str) -> str:
+    """A task file's stem (``scene8_moka`` of ``a/scene8_moka.bddl``), an id as it is."""
+    return Path(task_id).stem if str(task_id).endswith(".bddl") else str(task_id)
 
 
 def _contact_sheet(env, renderer, cams, critical, cert, out: Path) -> Path:  # type: ignore[no-untyped-def]
@@ -358,7 +363,7 @@ def _contact_sheet(env, renderer, cams, critical, cert, out: Path) -> Path:  # t
         tiles.append((f"{cam}: {frac:.2f} visible", img))
     verdict = "PASS" if cert.passed else "FAIL"
     label = f"{cert.task_id}: {critical.name} (outlined), init state 0, {size} px - {verdict}"
-    return contact_sheet([(label, tiles)], out / f"{cert.task_id}.png")
+    return contact_sheet([(label, tiles)], out / f"{_stem(cert.task_id)}.png")
 
 
 def _curves(cert: TaskCertificate, path: Path) -> Path:
@@ -431,4 +436,80 @@ def format_table(certs: dict[str, TaskCertificate]) -> str:
             "cells: episode mean / init-state mean (wrist: warm-up + approach mean / init-state "
             "mean); best view: highest episode mean among the ring cameras"
         )
+    return "\n".join(lines)
+
+
+@dataclass
+class ObjectReport:
+    """How visible a task's objects of interest are from the deployed cameras at its init states.
+
+    What ``certify`` reports for task files without a ``Critical cue:`` (LIBERO's own
+    suites): their ``:obj_of_interest`` (instances or region keys, measured as the body
+    that holds the region).
+    """
+
+    task_id: str
+    fractions: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    """camera -> object -> visible fraction at each init state."""
+
+    def stat(self, camera: str, obj: str) -> dict[str, float]:
+        """Mean and minimum visible fraction of ``obj`` in ``camera``."""
+        v = np.asarray(self.fractions[camera][obj])
+        return {"mean": float(v.mean()), "min": float(v.min())}
+
+    def as_json(self) -> dict:
+        """Per camera and object: mean and min over the init states."""
+        return {
+            cam: {obj: self.stat(cam, obj) for obj in objs} for cam, objs in self.fractions.items()
+        }
+
+
+def has_cue(task_id: str) -> bool:
+    """Whether the task's sheet names a critical cue."""
+    from occbench import catalog
+
+    return catalog.load(task_id).critical_cue is not None
+
+
+def certify_objects(
+    task_id: str, *, size: int = 128, states: int | None = None, cameras: Sequence[str] = DEPLOYED
+) -> ObjectReport:
+    """The objects of interest's visible fractions from ``cameras`` at the init states."""
+    from occbench.env import OccEnv
+    from occbench.scene.render import CameraRenderer
+
+    if states is not None and states < 1:
+        raise CertifyError(f"--states must be at least 1, got {states}")
+    env = OccEnv(task_id, cameras=())
+    renderer = CameraRenderer(env.model)
+    try:
+        init = env.load_init_states()[:states]
+        names = env.problem.obj_of_interest
+        if not names:
+            raise CertifyError(f"{task_id}: no :obj_of_interest and no 'Critical cue:' line")
+        targets = [resolve_target(env.model, env.scene.index, n) for n in names]
+        report = ObjectReport(task_id, {c: {t.name: [] for t in targets} for c in cameras})
+        for state in init:
+            env.set_state(state)
+            for t in targets:
+                for c, f in zip(cameras, _measure(renderer, env, cameras, t, size), strict=True):
+                    report.fractions[c][t.name].append(f)
+        return report
+    finally:
+        renderer.close()
+        env.close()
+
+
+def format_objects_table(reports: dict[str, ObjectReport]) -> str:
+    """Per task and object of interest: mean (min) visible fraction per deployed camera."""
+    cams = list(next(iter(reports.values())).fractions) if reports else []
+    head = f"{'task':58s} {'object of interest':34s} " + " ".join(f"{c:>11s}" for c in cams)
+    lines = [head, "-" * len(head)]
+    for task_id, rep in reports.items():
+        for obj in next(iter(rep.fractions.values())):
+            cells = [
+                f"{rep.stat(c, obj)['mean']:.2f}({rep.stat(c, obj)['min']:.2f})".rjust(11)
+                for c in cams
+            ]
+            lines.append(f"{task_id[:58]:58s} {obj[:34]:34s} " + " ".join(cells))
     return "\n".join(lines)

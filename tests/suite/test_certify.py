@@ -132,3 +132,21 @@ def test_the_papers_section_2_holds_on_scene8_moka():
     assert at["ring_120"][step80] > at["ring_300"][step80] + 0.5
     early, late = np.mean(e.fractions["ring_240"][:40]), np.mean(e.fractions["ring_240"][-10:])
     assert early > 0.9 and late < early - 0.2, (early, late)
+
+
+def test_a_file_without_a_cue_reports_its_objects_of_interest(tmp_path, capsys):
+    """What ``certify --suite libero_goal`` prints: objects of interest at the init states."""
+    import json
+
+    lines = catalog.resolve("scene2_bowl").read_text().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("; Critical cue:"))
+    lines = lines[:start] + [ln for ln in lines[start + 1 :] if not ln.startswith(";   ")]
+    path = tmp_path / "plain.bddl"
+    path.write_text("\n".join(lines))
+    assert catalog.load(str(path)).critical_cue is None
+    init_states.save(calibrate.generate(path, 2, progress=False), init_states.path_for(path))
+    assert main(["certify", str(path), "--states", "2", "--json"]) == 0
+    objects = json.loads(capsys.readouterr().out)["objects"][str(path)]
+    assert set(objects) == {"agentview", "wrist"}
+    assert objects["agentview"]["plate_1"]["mean"] < 0.1  # behind the cabinet
+    assert objects["agentview"]["akita_black_bowl_1"]["mean"] > 0.5
