@@ -157,3 +157,26 @@ def test_the_record_has_exactly_the_documented_keys(run):
         assert isinstance(line["success"], bool) and isinstance(line["steps"], int)
         assert isinstance(line["subgoals"], dict) and line["clipped_actions"] == 0
         assert line["subgoals"] == {"(On akita_black_bowl_1 plate_1)": False}
+
+
+def test_the_episode_seed_reaches_the_envs_reset():
+    """Restoring an init state overwrites the sampled layout, but the env is still seeded.
+
+    The env's random generator after ``start_episode(seed=s, init_index=k)`` is the one
+    of a plain ``reset(seed=s)``: anything random after the reset (a noisy sensor, a
+    sampled distractor) is the episode's, not the previous episode's.
+    """
+    from occbench.protocol import start_episode
+
+    a = OccEnv(TASK, cameras=())
+    b = OccEnv(TASK, cameras=())
+    try:
+        start_episode(a, seed=5, init_index=1)
+        b.reset(seed=5)
+        draws = a.np_random.random(4)
+        np.testing.assert_array_equal(draws, b.np_random.random(4))
+        start_episode(a, seed=6, init_index=1)
+        assert not np.array_equal(a.np_random.random(4), b.np_random.random(4))
+    finally:
+        a.close()
+        b.close()
