@@ -93,10 +93,10 @@ def test_presets_and_angle_lists_name_and_size_the_cameras(scene2, tmp_path):
 def test_visibility_says_which_camera_sees_the_cue(scene2, tmp_path):
     replay(ReplayConfig(scene2, tmp_path / "vis", visibility=True), progress=False)
     ds = open_lerobot(tmp_path / "vis")
-    cols = episode_columns(ds, 0, [visibility_key(c) for c in ("agentview", "ring_240")])
-    # scene2: the cabinet hides the left plate from the agent view; ring_240 sees all of it
+    cols = episode_columns(ds, 0, [visibility_key(c) for c in ("agentview", "ring_060")])
+    # scene2: the cabinet hides the left plate from the agent view; ring_060 sees all of it
     assert cols[visibility_key("agentview")].max() < 0.05
-    assert cols[visibility_key("ring_240")].min() > 0.9
+    assert cols[visibility_key("ring_060")].min() > 0.9
 
 
 def test_decoded_ring_video_matches_the_render_in_every_episode(scene2, tmp_path):
