@@ -180,3 +180,13 @@ def test_the_episode_seed_reaches_the_envs_reset():
     finally:
         a.close()
         b.close()
+
+
+def test_subgoals_are_the_goal_atoms_of_info_as_booleans():
+    from occbench.protocol import subgoals
+
+    info = {"success": True, "model_hash": "ab" * 32, "(On bowl plate)": np.True_,
+            "(Open drawer)": 0}  # fmt: skip
+    got = subgoals(info)
+    assert got == {"(On bowl plate)": True, "(Open drawer)": False}
+    assert all(type(v) is bool for v in got.values())  # JSON-ready, not numpy booleans
