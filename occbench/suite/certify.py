@@ -451,6 +451,8 @@ class ObjectReport:
     task_id: str
     fractions: dict[str, dict[str, list[float]]] = field(default_factory=dict)
     """camera -> object -> visible fraction at each init state."""
+    unmeasured: list[str] = field(default_factory=list)
+    """Objects of interest that name no object (regions of the table)."""
 
     def stat(self, camera: str, obj: str) -> dict[str, float]:
         """Mean and minimum visible fraction of ``obj`` in ``camera``."""
@@ -458,10 +460,11 @@ class ObjectReport:
         return {"mean": float(v.mean()), "min": float(v.min())}
 
     def as_json(self) -> dict:
-        """Per camera and object: mean and min over the init states."""
-        return {
+        """Per camera and object: mean and min over the init states; what was not measured."""
+        cams = {
             cam: {obj: self.stat(cam, obj) for obj in objs} for cam, objs in self.fractions.items()
         }
+        return {"cameras": cams, "unmeasured": list(self.unmeasured)}
 
 
 def has_cue(task_id: str) -> bool:
@@ -487,8 +490,14 @@ def certify_objects(
         names = env.problem.obj_of_interest
         if not names:
             raise CertifyError(f"{task_id}: no :obj_of_interest and no 'Critical cue:' line")
-        targets = [resolve_target(env.model, env.scene.index, n) for n in names]
-        report = ObjectReport(task_id, {c: {t.name: [] for t in targets} for c in cameras})
+        targets = []
+        report = ObjectReport(task_id)
+        for n in names:
+            try:
+                targets.append(resolve_target(env.model, env.scene.index, n))
+            except (OccbenchError, KeyError):  # a region of the table: a patch, not an object
+                report.unmeasured.append(n)
+        report.fractions = {c: {t.name: [] for t in targets} for c in cameras}
         for state in init:
             env.set_state(state)
             for t in targets:
@@ -512,4 +521,6 @@ def format_objects_table(reports: dict[str, ObjectReport]) -> str:
                 for c in cams
             ]
             lines.append(f"{task_id[:58]:58s} {obj[:34]:34s} " + " ".join(cells))
+        for obj in rep.unmeasured:
+            lines.append(f"{task_id[:58]:58s} {obj[:34]:34s} " + "(a table region: not measured)")
     return "\n".join(lines)

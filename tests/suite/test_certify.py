@@ -146,7 +146,8 @@ def test_a_file_without_a_cue_reports_its_objects_of_interest(tmp_path, capsys):
     assert catalog.load(str(path)).critical_cue is None
     init_states.save(calibrate.generate(path, 2, progress=False), init_states.path_for(path))
     assert main(["certify", str(path), "--states", "2", "--json"]) == 0
-    objects = json.loads(capsys.readouterr().out)["objects"][str(path)]
-    assert set(objects) == {"agentview", "wrist"}
+    report = json.loads(capsys.readouterr().out)["objects"][str(path)]
+    objects = report["cameras"]
+    assert set(objects) == {"agentview", "wrist"} and report["unmeasured"] == []
     assert objects["agentview"]["plate_1"]["mean"] < 0.1  # behind the cabinet
     assert objects["agentview"]["akita_black_bowl_1"]["mean"] > 0.5
