@@ -172,6 +172,23 @@ def test_verify_fails_an_episode_whose_frames_differ(scene2, tmp_path):
     assert sidecar.read_episodes(tmp_path / "loose")[1]["replay"]["image_mismatches"] == 1
 
 
+def test_verify_decodes_every_stored_video(scene2, tmp_path):
+    """A cut mp4 (the frames of episode 1 half gone) fails that episode under --verify."""
+    src = tmp_path / "cut_video"
+    shutil.copytree(scene2, src)
+    key = "observation.images.wrist"
+    video = src / open_lerobot(src).meta.get_video_file_path(1, key)
+    data = video.read_bytes()
+    video.write_bytes(data[: int(len(data) * 0.7)])
+    strict = replay(ReplayConfig(src, tmp_path / "strict", verify=True), progress=False)
+    statuses = [r["status"] for r in strict.results]
+    assert statuses[0] == "ok" and statuses[1] == "failed", strict.results
+    reason = strict.results[1]["reason"]
+    assert "observation.images.wrist video" in reason
+    loose = replay(ReplayConfig(src, tmp_path / "loose"), progress=False)
+    assert not loose.failed  # without --verify the states are what is replayed
+
+
 def test_a_dataset_that_cannot_be_read_is_refused(scene2, tmp_path):
     with pytest.raises(ReplayError, match="is not a LeRobot dataset"):
         replay(ReplayConfig(tmp_path / "nothing", tmp_path / "out"))
