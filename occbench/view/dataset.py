@@ -16,32 +16,12 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from occbench.collect.dataset import episode_video
 from occbench.protocol import CONTROL_HZ, subgoals
 from occbench.view.page import ScenePage, ViewError, as_uint8, scene_cameras
 from occbench.view.task import goal_markdown
 
 IMAGE_PREFIX = "observation.images."
-
-
-def decode_episode_video(root: Path, dataset: Any, episode: int, key: str) -> np.ndarray:
-    """The frames of one episode of video feature ``key``, (T, H, W, 3) uint8, by PyAV."""
-    import av
-
-    meta = dataset.meta.episodes[episode]
-    path = Path(root) / dataset.meta.get_video_file_path(episode, key)
-    start = float(meta[f"videos/{key}/from_timestamp"])
-    stop = float(meta[f"videos/{key}/to_timestamp"])
-    half = 0.5 / float(dataset.meta.fps)
-    frames = []
-    with av.open(str(path)) as container:
-        for frame in container.decode(container.streams.video[0]):
-            t = float(frame.time)
-            if t < start - half:
-                continue
-            if t >= stop - half:
-                break
-            frames.append(frame.to_ndarray(format="rgb24"))
-    return np.stack(frames) if frames else np.zeros((0, 1, 1, 3), np.uint8)
 
 
 def model_cameras(xml: str) -> set[str]:
@@ -141,7 +121,7 @@ class DatasetViewer(ScenePage):
             return
         self.states = episode.states
         self.videos = {
-            k: decode_episode_video(self.source.root, self.source.dataset, index, k)
+            k: episode_video(self.source.dataset, index, k)
             for k in self.video_keys
         }
         r = episode.record
