@@ -12,8 +12,9 @@ recorded by CALVIN's own ``PlayTableSimEnv`` first, into a temporary folder).
    the ring, read the state back and check it) against a bare loop (the same
    restore, then ``p.getCameraImage`` per camera with matrices computed once, as
    CALVIN's ``StaticCamera`` calls it, and with the segmentation mask turned off as
-   occbench does). Runs alternate and the best of ``--repeats`` is kept (the machine
-   is shared). Goal: occbench at least 0.9x the bare loop.
+   occbench does). The loops take turns frame by frame and each frame's best of
+   ``--repeats`` is kept (the machine is shared). Goal: occbench at least 0.9x the bare
+   loop.
 2. Worker scaling: the frame loop in one process, then in two at once; and
    ``replay_calvin`` end to end (worker start-up, render, encode; assembling excluded)
    with 1 and 2 workers on the same split, frames/s over the replay.
@@ -57,7 +58,7 @@ def make_split(checkout: Path, work: Path, episodes: int, length: int) -> Path:
 
 
 def frame_loop(checkout: Path, split: Path, renderer: str, size: int, repeats: int) -> dict:
-    """Child process: occbench's frame loop against the bare loop, best of ``repeats``."""
+    """Child process: occbench's frame loop against the bare loop (interleaved per frame)."""
     import numpy as np
 
     from occbench.calvin.cameras import calvin_ring
@@ -75,39 +76,42 @@ def frame_loop(checkout: Path, split: Path, renderer: str, size: int, repeats: i
     mats = [(c.width, c.height, c.view_matrix(), c.projection_matrix()) for c in ring]
     ours.frame(frames[0])  # EGL's first renders (no shadows) are discarded inside
 
-    def run_ours() -> float:
+    def ours_one(f) -> float:
         t = time.perf_counter()
-        for f in frames:
-            ours.frame(f)
+        ours.frame(f)
         return time.perf_counter() - t
 
-    def run_bare(flags: int | None) -> float:
+    def bare_one(f, flags: int | None) -> float:
         t = time.perf_counter()
-        for f in frames:
-            scene.restore(f.robot_obs, f.scene_obs)
-            for w, h, view, proj in mats:
-                if flags is None:
-                    img = p.getCameraImage(w, h, view, proj, physicsClientId=cid)
-                else:
-                    img = p.getCameraImage(w, h, view, proj, flags=flags, physicsClientId=cid)
-                np.reshape(img[2], (h, w, 4))[:, :, :3]
+        scene.restore(f.robot_obs, f.scene_obs)
+        for w, h, view, proj in mats:
+            if flags is None:
+                img = p.getCameraImage(w, h, view, proj, physicsClientId=cid)
+            else:
+                img = p.getCameraImage(w, h, view, proj, flags=flags, physicsClientId=cid)
+            np.reshape(img[2], (h, w, 4))[:, :, :3]
         return time.perf_counter() - t
 
-    best = {"ours": 1e9, "bare": 1e9, "bare_with_mask": 1e9}
+    # frame by frame, the three loops in turn, so that the load of a shared machine falls
+    # on all three alike; per frame the best of ``repeats``
+    best = {k: np.full(len(frames), np.inf) for k in ("ours", "bare", "bare_with_mask")}
     for _ in range(repeats):
-        best["ours"] = min(best["ours"], run_ours())
-        best["bare"] = min(best["bare"], run_bare(p.ER_NO_SEGMENTATION_MASK))
-        best["bare_with_mask"] = min(best["bare_with_mask"], run_bare(None))
+        for i, f in enumerate(frames):
+            best["ours"][i] = min(best["ours"][i], ours_one(f))
+            best["bare"][i] = min(best["bare"][i], bare_one(f, p.ER_NO_SEGMENTATION_MASK))
+            best["bare_with_mask"][i] = min(best["bare_with_mask"][i], bare_one(f, None))
     scene.close()
     n = len(frames)
+    total = {k: float(v.sum()) for k, v in best.items()}
     return {
         "renderer": scene.renderer,
         "frames": n,
         "cameras": len(ring),
         "size": size,
-        **{f"{k}_frames_per_s": n / v for k, v in best.items()},
-        "ratio": best["bare"] / best["ours"],
-        "ratio_vs_bare_with_mask": best["bare_with_mask"] / best["ours"],
+        **{f"{k}_frames_per_s": n / v for k, v in total.items()},
+        "ratio": total["bare"] / total["ours"],
+        "ratio_vs_bare_with_mask": total["bare_with_mask"] / total["ours"],
+        "median_frame_ratio": float(np.median(best["bare"] / best["ours"])),
     }
 
 
@@ -215,7 +219,8 @@ def main() -> int:
                 f"{r['frames']} frames): occbench {r['ours_frames_per_s']:.2f}, bare loop "
                 f"{r['bare_frames_per_s']:.2f} -> {r['ratio']:.2f}x (goal >= 0.9x); bare loop "
                 f"with the segmentation mask {r['bare_with_mask_frames_per_s']:.2f} -> "
-                f"{r['ratio_vs_bare_with_mask']:.2f}x"
+                f"{r['ratio_vs_bare_with_mask']:.2f}x; median per-frame ratio "
+                f"{r['median_frame_ratio']:.2f}x"
             )
         if args.scaling_episodes:
             (work / "scaling").mkdir()

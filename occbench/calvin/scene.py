@@ -254,7 +254,11 @@ class CalvinScene:
             elif renderer == "egl":
                 self.close()
                 raise CalvinError("PyBullet's EGL plugin does not load here: use --renderer tiny")
-        self._load()
+        try:
+            self._load()
+        except BaseException:
+            self.close()
+            raise
         self.light_states = [0.0] * len(self.lights)
         self._warm = self.renderer == "tiny"
 
@@ -296,7 +300,7 @@ class CalvinScene:
                     physicsClientId=cid,
                 )
             )
-        self.joints: list[tuple[int, int]] = []  # doors, buttons, switches: (body, joint)
+        groups: dict[str, list[tuple[int, int]]] = {"joints": [], "buttons": [], "switches": []}
         self.lights: list[tuple[int, int, tuple[float, ...]]] = []  # (body, link, colour on)
         for name, cfg in objects.get("fixed_objects", {}).items():
             uid = p.loadURDF(
@@ -308,16 +312,18 @@ class CalvinScene:
             )
             joints = {self._info(uid, j)[1].decode(): j for j in range(self._njoints(uid))}
             links = {self._info(uid, j)[12].decode(): j for j in range(self._njoints(uid))}
-            for group in ("joints", "buttons", "switches"):
+            for group, found in groups.items():
                 for jname in cfg.get(group, {}):
                     if jname not in joints:
                         raise CalvinError(f"{cfg['file']} has no joint {jname}")
-                    self.joints.append((uid, joints[jname]))
+                    found.append((uid, joints[jname]))
             for lname, lcfg in cfg.get("lights", {}).items():
                 if lcfg["link"] not in links:
                     raise CalvinError(f"{cfg['file']} has no link {lcfg['link']} ({lname})")
                 self.lights.append((uid, links[lcfg["link"]], tuple(lcfg["color"])))
-        p.loadURDF((setup.data_path / "plane" / "plane.urdf").as_posix(), physicsClientId=cid)
+        # scene_obs order: every door, then every button, switch and light (PlayTableScene)
+        self.joints = [*groups["joints"], *groups["buttons"], *groups["switches"]]
+        p.loadURDF(self._file("plane/plane.urdf", "floor"), physicsClientId=cid)
         self.scene_obs_size = len(self.joints) + len(self.lights) + 6 * len(self.blocks)
 
     def _file(self, rel: str, what: str = "robot") -> str:
