@@ -64,6 +64,8 @@ def test_image_sha256_is_sha256_of_the_bytes():
     # a view that is not contiguous (a crop, a flip) hashes as its pixels, not its buffer
     flipped = img[::-1]
     assert image_sha256(flipped) == hashlib.sha256(flipped.copy().tobytes()).hexdigest()
+    # other integer types hash as their uint8 pixels (one byte per channel), not their buffer
+    assert image_sha256(img.astype(np.int64)) == image_sha256(img)
 
 
 def test_frame_hashes_match_an_independent_render(dataset):
