@@ -93,8 +93,8 @@ class Conventions:
         for key, value in observation.items():
             if key == "state":
                 out["observation.state"] = value
-            elif key == "sim_state":
-                out["observation.sim_state"] = value
+            elif key == "sim_state":  # occbench datasets' name: not a LeRobot policy input
+                out["sim_state"] = value
             elif np.ndim(value) == 3:
                 out[self.image_key(key)] = self.present(value)
         return out

@@ -6,8 +6,9 @@ With the ``libero`` conventions the result is laid out as LeRobot's LIBERO datas
 ``observation.images.image`` (agent view) and ``observation.images.image2`` (wrist), in
 their orientation (:mod:`occbench.libero.conventions`), ``observation.state`` (the same 8
 numbers) and ``action``; other cameras (ring views) keep their occbench names, oriented the
-same way. ``sim_state`` (the exact simulator state) is dropped unless asked for. Images keep their size; they are decoded and
-re-encoded (mp4 is lossy, so a frame moves by a few grey levels).
+same way. ``sim_state`` (the exact simulator state) is dropped unless asked for. Images keep
+their size; they are decoded and re-encoded (mp4 is lossy, so a frame moves by a few grey
+levels).
 """
 
 from __future__ import annotations
