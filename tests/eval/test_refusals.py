@@ -121,7 +121,15 @@ def test_a_summary_with_another_manifest_than_the_run_is_refused(tmp_path):
 
 @pytest.mark.parametrize(
     ("key", "value"),
-    [("errors", 0), ("episodes", 49), ("success_rate", 0.5), ("ci95", [0.0, 1.0])],
+    [
+        ("errors", 0),
+        ("episodes", 49),
+        ("success_rate", 0.5),
+        ("ci95", [0.0, 1.0]),
+        ("ci95", 0.5),
+        ("ci95", None),
+        ("successes", "20"),
+    ],  # fmt: skip
 )
 def test_every_recomputed_key_is_checked(tmp_path, key, value):
     run = fake_run(tmp_path / "run")
@@ -141,3 +149,10 @@ def test_a_refused_run_through_the_cli_is_one_line_and_nothing_stored(tmp_path, 
     err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
     assert len(err) == 1 and "warm-up 3, protocol 10" in err[0]
     assert not (root / "submissions").exists()
+
+
+def test_numbers_are_compared_to_1e_9_and_lists_item_by_item():
+    same = leaderboard._same
+    assert same(0.1 + 0.2, 0.3) and same(20, 20.0) and same([0.1, 0.2], (0.1, 0.2 + 1e-12))
+    assert not same(1.0, 1.0 + 2e-9) and not same([1, 2], [1, 2, 3]) and not same([1], [2])
+    assert not same([0.1, 0.2], None) and not same(None, [0.1]) and not same("20", 20)
