@@ -27,9 +27,11 @@ from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
 from occbench.policies.univiewvla.vocab import Vocabulary
 from occbench.policies.univiewvla.vq import VQVAE, VQConfig
 
-FORMAT = 2
-"""Format 2: image context first, then the prompt words (``sequence``); format 1 put the
-prompt first, and its weights are meaningless under the new order."""
+FORMAT = 3
+"""Format 3: the FAST normaliser maps the 1st and 99th quantiles to [-1, 1] and the model
+config keeps the world model's interval ``t -> t+k``. Format 2 (min-max FAST, MITC and
+the world model one control step ahead) and format 1 (prompt before the image context)
+are refused: their tokens and weights mean something else under this code."""
 _SPATIAL = {"spatial.weight", "saliency.weight", "saliency.bias"}
 
 
@@ -79,6 +81,13 @@ def load_checkpoint(folder: str | Path, device: str = "cpu") -> Checkpoint:
             f"context; this code reads format {FORMAT} (image context first, then the "
             "prompt) and the old weights would give garbage: retrain its world and action "
             "stages (occbench train --stage world, then --stage action)"
+        )
+    if config.get("format") == 2:
+        raise CheckpointError(
+            f"{folder} is a format-2 checkpoint: its FAST tokenizer is min-max normalised and "
+            f"its world model predicts one control step ahead; this code reads format {FORMAT} "
+            "(1st-99th quantile FAST, the interval t -> t+k kept in the config): retrain from "
+            "the tokenizer (occbench train --stage tokenizer, then world, then action)"
         )
     if config.get("format") != FORMAT:
         raise CheckpointError(

@@ -1,9 +1,13 @@
 """Training data: occbench datasets (collected, then ring-replayed) read into memory.
 
-An episode is its instruction, its actions and, per camera, its frames decoded from
-the dataset's videos. Frames are decoded with PyAV straight from LeRobot's video
-files (one sequential pass per file, the episode picked out by its timestamps),
-which is far faster than seeking frame by frame. Then, once the VQ tokenizer is
+An episode is its instruction, its actions and, per camera, its frames: either decoded
+from the dataset's videos (``frames="video"``: PyAV straight from LeRobot's video files,
+one sequential pass per file, the episode picked out by its timestamps, far faster
+than seeking frame by frame) or re-rendered from the stored simulator states
+(``frames="render"``: ``occbench.replay``'s renderer, bit for bit the images the
+collection and the ring replay hashed, and the images a policy encodes at score time;
+a frame whose hash differs from the record is refused). The h264 videos are lossy
+(``bench/frame_codes.py`` measures how many VQ codes that changes). Then, once the VQ tokenizer is
 trained, every frame becomes its ``grid**2`` codes (``encode_episodes``) and the
 stages sample examples from codes only.
 """
@@ -54,10 +58,18 @@ def dataset_cameras(root: Path) -> tuple[str, ...]:
 
 
 def load_episodes(
-    roots: Sequence[str | Path], cameras: Sequence[str], progress: bool = True
+    roots: Sequence[str | Path],
+    cameras: Sequence[str],
+    progress: bool = True,
+    frames: str = "video",
 ) -> list[Episode]:
-    """Every episode of ``roots`` with the frames of ``cameras`` (each dataset must hold them)."""
+    """Every episode of ``roots`` with the frames of ``cameras`` (each dataset must hold
+    them), decoded from the videos (``frames="video"``) or re-rendered from the states
+    (``"render"``)."""
     from occbench.collect.dataset import episode_columns, episode_video, open_lerobot
+
+    if frames not in ("video", "render"):
+        raise UniviewVLAError(f"frames must be video or render, got {frames!r}")
 
     out: list[Episode] = []
     for root in roots:
@@ -71,25 +83,65 @@ def load_episodes(
             )
         ds = open_lerobot(root)
         episodes = range(int(ds.meta.total_episodes))
-        for ep in tqdm(episodes, desc=f"decode {root.name}", disable=not progress, leave=False):
+        renderer = _Renderer(root, cameras) if frames == "render" else None
+        desc = f"{'render' if renderer else 'decode'} {root.name}"
+        for ep in tqdm(episodes, desc=desc, disable=not progress, leave=False):
             meta = ds.meta.episodes[ep]
             actions = episode_columns(ds, ep, ["action"])["action"].astype(np.float32)
             task = ds.meta.tasks.index[
                 int(ds.hf_dataset[int(meta["dataset_from_index"])]["task_index"])
             ]
-            frames = {}
-            for cam in cameras:
-                images = episode_video(ds, ep, IMAGE_PREFIX + cam)
+            if renderer is not None:
+                images_of = renderer.episode(ds, ep)
+            else:
+                images_of = {c: episode_video(ds, ep, IMAGE_PREFIX + c) for c in cameras}
+            for cam, images in images_of.items():
                 if len(images) != len(actions):
                     raise UniviewVLAError(
-                        f"{root} episode {ep}: {len(images)} {cam} frames decoded, "
-                        f"{len(actions)} actions"
+                        f"{root} episode {ep}: {len(images)} {cam} frames, {len(actions)} actions"
                     )
-                frames[cam] = images
-            out.append(Episode(str(task), actions, frames, source=f"{root}#{ep}"))
+            out.append(Episode(str(task), actions, images_of, source=f"{root}#{ep}"))
+        if renderer is not None:
+            renderer.close()
     if not out:
         raise UniviewVLAError(f"no episodes in {', '.join(map(str, roots))}")
     return out
+
+
+class _Renderer:
+    """Re-renders a dataset's episodes from their stored states, checked against the record."""
+
+    def __init__(self, root: Path, cameras: Sequence[str]) -> None:
+        from occbench.collect import sidecar
+        from occbench.replay.verify import env_for, extra_cameras
+
+        spec = sidecar.read_spec(root)
+        extra, sizes = extra_cameras(root)
+        self.root = root
+        self.sizes = {c: sizes.get(c, spec.image_size) for c in cameras}
+        self.records = {int(r["episode_index"]): r for r in sidecar.read_episodes(root)}
+        self.env = env_for(spec, extra)
+
+    def episode(self, dataset: object, index: int) -> dict[str, np.ndarray]:
+        """Camera -> ``(T, H, W, 3)`` frames of episode ``index``, as first rendered."""
+        from occbench.collect.dataset import episode_states
+        from occbench.replay.render import RenderPlan, render_episode
+
+        record = self.records.get(index)
+        if record is None:
+            raise UniviewVLAError(f"{self.root} has no occbench record of episode {index}")
+        states = episode_states(dataset, index)
+        rendered = render_episode(self.env, states, record, RenderPlan(dict(self.sizes)))
+        if rendered.image_mismatches:
+            raise UniviewVLAError(
+                f"{self.root} episode {index}: {rendered.first_mismatch()}; its states do not "
+                "re-render as recorded (run occbench replay --verify on it)"
+            )
+        return rendered.images
+
+    def close(self) -> None:
+        """Release the env."""
+        self.env.close()
 
 
 @torch.inference_mode()
@@ -121,11 +173,15 @@ def all_chunks(episodes: Sequence[Episode], horizon: int) -> np.ndarray:
     return np.stack([action_chunk(e.actions, t, horizon) for e in episodes for t in range(len(e))])
 
 
-def codes_key(roots: Sequence[str | Path], cameras: Sequence[str], vq_digest: str) -> str:
-    """What a codes cache is valid for: the datasets (as written), the cameras, the VQ weights."""
+def codes_key(
+    roots: Sequence[str | Path], cameras: Sequence[str], vq_digest: str, frames: str = "video"
+) -> str:
+    """What a codes cache is valid for: the datasets (as written), the cameras, the VQ
+    weights and where the frames came from (``video`` or ``render``)."""
     import hashlib
 
     h = hashlib.sha256(vq_digest.encode())
+    h.update(frames.encode())
     for root in roots:
         root = Path(root).resolve()
         h.update(str(root).encode())

@@ -1,16 +1,24 @@
 """FAST action tokenizer: DCT-II over time, scale and round, then byte-pair encoding.
 
-An action chunk ``(T, D)`` is normalised per dimension to ``[-1, 1]`` with a min-max
-normaliser fitted on the data, transformed by the orthonormal DCT-II along time,
-multiplied by ``scale`` and rounded to integers. The integers are flattened
-low-frequency first (coefficient 0 of every dimension, then coefficient 1 of every
-dimension, ...), shifted so the smallest fitted value is 0, mapped to one Unicode
-character each, and compressed with byte-pair encoding trained (by the HuggingFace
-``tokenizers`` BPE trainer) on the dataset's chunks.
+As published (Pertsch et al., 2025): an action chunk ``(T, D)`` is normalised per
+dimension so that the 1st and 99th quantiles of the fitted data map to -1 and 1, and
+clipped to ``[-1, 1]`` (``clipped_values`` counts what the clip moved); it is then
+transformed by the orthonormal DCT-II along time, multiplied by ``scale`` and rounded
+to integers. The integers are flattened low-frequency first (coefficient 0 of every
+dimension, then coefficient 1 of every dimension, ...), shifted so the smallest
+possible value is 0, mapped to one Unicode character each, and compressed with
+byte-pair encoding trained (by the HuggingFace ``tokenizers`` BPE trainer) on the
+dataset's chunks. The alphabet covers every coefficient a clipped chunk can have
+(``|C[k] @ x| <= sum_t |C[k, t]|`` for ``x`` in ``[-1, 1]``), so every chunk encodes.
+
+Decoding maps the coefficients back and clips the normalised actions to ``[-1, 1]``
+(the fitted quantile range) again; ``decode_counted`` also says how many values lay
+out of range by more than rounding can explain (``1 + sum_k |C[k, t]| / (2 scale)``),
+so a policy can count out-of-range decodes instead of refusing them.
 
 Exactness: ``decode(encode(x))`` equals ``dequantize(quantize(x))`` bit for bit. BPE is
-lossless over the integer coefficients, so the only loss is the rounding of the scaled
-DCT coefficients; ``decode(encode(x))`` differs from ``x`` by that rounding alone.
+lossless over the integer coefficients, so for ``x`` inside the quantile range the
+only loss is the rounding of the scaled DCT coefficients.
 """
 
 from __future__ import annotations
@@ -42,16 +50,26 @@ class FASTConfig:
         horizon: time steps per chunk (``T``).
         action_dim: action dimensions (``D``; 7 = 6 end-effector deltas + gripper).
         scale: DCT coefficients are multiplied by this before rounding.
-        vocab_size: target BPE vocabulary size (the fitted one can be smaller on small data).
-        margin: the fitted min-max range is widened by this fraction of its width on each
-            side, so actions slightly outside the training data still encode.
+        vocab_size: target BPE vocabulary size (at least the alphabet of coefficients).
+        low_quantile: the quantile of each dimension's fitted values that maps to -1.
+        high_quantile: the quantile that maps to 1.
     """
 
     horizon: int = 10
     action_dim: int = 7
     scale: float = 10.0
     vocab_size: int = 1024
-    margin: float = 0.0
+    low_quantile: float = 0.01
+    high_quantile: float = 0.99
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.low_quantile < self.high_quantile <= 1.0:
+            raise TokenizerRangeError(
+                f"quantiles must satisfy 0 <= low < high <= 1, got {self.low_quantile} "
+                f"and {self.high_quantile}"
+            )
+        if self.horizon < 1 or self.action_dim < 1 or self.scale <= 0:
+            raise TokenizerRangeError("horizon, action_dim and scale must be positive")
 
 
 def dct_matrix(n: int) -> np.ndarray:
@@ -71,21 +89,25 @@ class FASTTokenizer:
         self._dct = dct_matrix(self.config.horizon)
         self._low: np.ndarray | None = None
         self._high: np.ndarray | None = None
-        self._qmin = 0
-        self._qmax = 0
+        # every coefficient of a chunk in [-1, 1]: |C[k] @ x| <= sum_t |C[k, t]|
+        bound = int(np.ceil(np.abs(self._dct).sum(axis=1).max() * self.config.scale))
+        self._qmin, self._qmax = -bound, bound
+        # the most that rounding moves one decoded normalised value of an in-range chunk
+        self._rounding = float(np.abs(self._dct).sum(axis=0).max() * 0.5 / self.config.scale)
+        self._fit_clipped = 0.0
         self._bpe: Tokenizer | None = None
 
     # -- fitting ----------------------------------------------------------------------
 
     def fit(self, chunks: np.ndarray | Sequence[np.ndarray]) -> FASTTokenizer:
-        """Fit the normaliser, coefficient alphabet and BPE merges on ``(N, T, D)`` chunks."""
+        """Fit the quantile normaliser and the BPE merges on ``(N, T, D)`` chunks."""
+        cfg = self.config
         data = self._check_chunks(np.asarray(chunks, dtype=np.float64))
-        flat = data.reshape(-1, self.config.action_dim)
-        low, high = flat.min(axis=0), flat.max(axis=0)
-        pad = (high - low) * self.config.margin
-        self._low, self._high = low - pad, high + pad
+        flat = data.reshape(-1, cfg.action_dim)
+        self._low = np.quantile(flat, cfg.low_quantile, axis=0)
+        self._high = np.quantile(flat, cfg.high_quantile, axis=0)
+        self._fit_clipped = self.clipped_values(data) / data.size
         coeffs = np.stack([self._coefficients(self.normalize(c)) for c in data])
-        self._qmin, self._qmax = int(coeffs.min()), int(coeffs.max())
         alphabet = [chr(_FIRST_SYMBOL + v) for v in range(self._qmax - self._qmin + 1)]
         bpe = Tokenizer(models.BPE())
         trainer = trainers.BpeTrainer(
@@ -115,42 +137,54 @@ class FASTTokenizer:
         self._require()
         return self._qmin, self._qmax
 
+    @property
+    def fit_clipped(self) -> float:
+        """The share of the fitted action values outside the quantile range (clipped)."""
+        self._require()
+        return self._fit_clipped
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per dimension, the action values mapped to -1 and 1 (the fitted quantiles)."""
+        self._require()
+        assert self._low is not None and self._high is not None
+        return self._low.copy(), self._high.copy()
+
     # -- quantisation -----------------------------------------------------------------
 
-    def normalize(self, chunk: np.ndarray) -> np.ndarray:
-        """Map a ``(T, D)`` chunk to ``[-1, 1]`` per dimension; raise if it leaves that range."""
-        if self._low is None:
+    def _unclipped(self, chunks: np.ndarray) -> np.ndarray:
+        """``(..., T, D)`` chunks mapped by the quantile normaliser, before the clip."""
+        if self._low is None or self._high is None:
             self._require()
-        chunk = self._check_chunks(np.asarray(chunk, dtype=np.float64)[None])[0]
+        assert self._low is not None and self._high is not None
         half = (self._high - self._low) / 2.0
-        safe = np.where(half > 0, half, 1.0)
-        norm = (chunk - (self._low + half)) / safe
-        bad = np.abs(norm) > 1.0 + 1e-9
-        if bad.any():
-            t, d = np.argwhere(bad)[0]
-            raise TokenizerRangeError(
-                f"action[{t}, {d}] = {chunk[t, d]:.6g} is outside the fitted range "
-                f"[{self._low[d]:.6g}, {self._high[d]:.6g}] of dimension {d} "
-                "(normalised value must lie in [-1, 1]); refit on data that covers it "
-                "or raise FASTConfig.margin"
-            )
-        return np.clip(norm, -1.0, 1.0)
+        safe = np.where(half > 0, half, 1.0)  # a constant dimension maps to 0
+        return (chunks - (self._low + half)) / safe
+
+    def normalize(self, chunk: np.ndarray) -> np.ndarray:
+        """Map a ``(T, D)`` chunk to ``[-1, 1]`` per dimension (quantiles to -1 and 1, clipped)."""
+        chunk = self._check_chunks(np.asarray(chunk, dtype=np.float64)[None])[0]
+        return np.clip(self._unclipped(chunk), -1.0, 1.0)
+
+    def clipped_values(self, chunks: np.ndarray) -> int:
+        """How many values of ``(T, D)`` or ``(N, T, D)`` chunks the normaliser's clip moves."""
+        data = np.asarray(chunks, dtype=np.float64)
+        data = self._check_chunks(data[None] if data.ndim == 2 else data)
+        return int((np.abs(self._unclipped(data)) > 1.0).sum())
 
     def quantize(self, chunk: np.ndarray) -> np.ndarray:
         """The flattened, low-frequency-first integer coefficients (``T * D`` ints) of a chunk."""
-        q = self._coefficients(self.normalize(chunk))
-        if q.min() < self._qmin or q.max() > self._qmax:
-            raise TokenizerRangeError(
-                f"quantised DCT coefficients span [{q.min()}, {q.max()}] but the fitted "
-                f"alphabet covers [{self._qmin}, {self._qmax}]; refit the FAST tokenizer on "
-                "data that includes chunks like this one"
-            )
-        return q
+        return self._coefficients(self.normalize(chunk))
 
     def dequantize(self, q: np.ndarray) -> np.ndarray:
-        """The ``(T, D)`` action chunk (original units) of flattened integer coefficients."""
-        if self._low is None:
+        """The ``(T, D)`` action chunk (original units) of flattened integer coefficients,
+        clipped to the fitted quantile range."""
+        return self._dequantize(q)[0]
+
+    def _dequantize(self, q: np.ndarray) -> tuple[np.ndarray, int]:
+        if self._low is None or self._high is None:
             self._require()
+        assert self._low is not None and self._high is not None
         cfg = self.config
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (cfg.horizon * cfg.action_dim,):
@@ -159,13 +193,14 @@ class FASTTokenizer:
             )
         coeffs = q.reshape(cfg.horizon, cfg.action_dim) / cfg.scale
         norm = self._dct.T @ coeffs
+        outside = int((np.abs(norm) > 1.0 + self._rounding).sum())
         half = (self._high - self._low) / 2.0
-        return norm * half + (self._low + half)
+        return np.clip(norm, -1.0, 1.0) * half + (self._low + half), outside
 
     # -- tokens -------------------------------------------------------------------------
 
     def encode(self, chunk: np.ndarray) -> list[int]:
-        """BPE ids of a ``(T, D)`` chunk; raises ``TokenizerRangeError`` if it is out of range."""
+        """BPE ids of a ``(T, D)`` chunk (values outside the quantile range are clipped)."""
         ids = self._require().encode(self._to_text(self.quantize(chunk))).ids
         return list(ids)
 
@@ -176,6 +211,11 @@ class FASTTokenizer:
         With ``strict=False`` (for model output) a sequence with too many coefficients is
         truncated and one with too few is padded with zero coefficients instead of raising.
         """
+        return self.decode_counted(ids, strict)[0]
+
+    def decode_counted(self, ids: Sequence[int], strict: bool = False) -> tuple[np.ndarray, int]:
+        """``decode``, and how many of the chunk's values fell outside the quantile range by
+        more than rounding explains (a model's decode is clipped and counted, never refused)."""
         bpe = self._require()
         n = self.config.horizon * self.config.action_dim
         pieces = []
@@ -192,12 +232,12 @@ class FASTTokenizer:
                     f"{self.config.action_dim}) chunk needs {n}; pass strict=False to pad/truncate"
                 )
             q = (q + [0] * n)[:n]
-        return self.dequantize(np.asarray(q))
+        return self._dequantize(np.asarray(q))
 
     # -- persistence ------------------------------------------------------------------
 
     def save(self, folder: str | Path) -> None:
-        """Write ``fast.json`` (config, normaliser, alphabet) and ``fast_bpe.json``."""
+        """Write ``fast.json`` (config, quantile normaliser, alphabet) and ``fast_bpe.json``."""
         bpe = self._require()
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -207,6 +247,8 @@ class FASTTokenizer:
             "high": self._high.tolist(),
             "qmin": self._qmin,
             "qmax": self._qmax,
+            "normaliser": "quantile",
+            "fit_clipped": self._fit_clipped,
         }
         (folder / _META_FILE).write_text(json.dumps(meta, indent=2))
         bpe.save(str(folder / _BPE_FILE))
@@ -219,10 +261,17 @@ class FASTTokenizer:
             if not (folder / name).is_file():
                 raise TokenizerNotFitted(f"{folder / name} is missing; save a fitted tokenizer")
         meta = json.loads((folder / _META_FILE).read_text())
+        if meta.get("normaliser") != "quantile":
+            raise TokenizerNotFitted(
+                f"{folder / _META_FILE} was fitted with the min-max normaliser; this code "
+                "maps the 1st and 99th quantiles to [-1, 1]: train --stage tokenizer again"
+            )
         tok = cls(FASTConfig(**meta["config"]))
         tok._low = np.asarray(meta["low"], dtype=np.float64)
         tok._high = np.asarray(meta["high"], dtype=np.float64)
-        tok._qmin, tok._qmax = int(meta["qmin"]), int(meta["qmax"])
+        if (int(meta["qmin"]), int(meta["qmax"])) != (tok._qmin, tok._qmax):
+            raise TokenizerNotFitted(f"{folder / _META_FILE}: its alphabet does not fit its config")
+        tok._fit_clipped = float(meta["fit_clipped"])
         tok._bpe = Tokenizer.from_file(str(folder / _BPE_FILE))
         return tok
 

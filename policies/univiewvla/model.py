@@ -21,7 +21,7 @@ the whole prompt. ``predict_view`` and ``action_distributions`` take the cache a
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from occbench.policies.univiewvla.compression import CompactTokens
-from occbench.policies.univiewvla.config import VIEW_INPUTS
+from occbench.policies.univiewvla.config import DEFAULT_INTERVAL, VIEW_INPUTS
 from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
 from occbench.policies.univiewvla.fast import FASTTokenizer
 from occbench.policies.univiewvla.saliency import saliency_loss, top_positions
@@ -74,6 +74,8 @@ class UniviewVLAConfig:
         grid: VQ token grid side (``grid**2`` tokens per view).
         compact_k: MITC tokens kept per generated view.
         max_action_tokens: the most FAST tokens generated per chunk.
+        interval: control steps from a frame to the "next" frame the world model predicts
+            and MITC compares it with (``t -> t+k``; ``config.DEFAULT_INTERVAL``).
     """
 
     d_model: int = 512
@@ -88,10 +90,13 @@ class UniviewVLAConfig:
     grid: int = 25
     compact_k: int = 16
     max_action_tokens: int = 70
+    interval: int = DEFAULT_INTERVAL
 
     def __post_init__(self) -> None:
         if self.view_inputs not in VIEW_INPUTS:
             raise UniviewVLAError(f"view_inputs {self.view_inputs!r} is not one of {VIEW_INPUTS}")
+        if self.interval < 1:
+            raise UniviewVLAError(f"interval must be at least 1 control step, got {self.interval}")
 
     @classmethod
     def tiny(cls, **overrides: Any) -> UniviewVLAConfig:
@@ -148,12 +153,14 @@ class ActionPrediction:
 
     Attributes:
         view: the prompted auxiliary view (``None`` without one).
-        chunk: ``(T, D)`` decoded actions (FAST decode, padded/truncated if malformed).
+        chunk: ``(T, D)`` decoded actions (FAST decode, padded/truncated if malformed,
+            clipped to the FAST normaliser's quantile range).
         action_ids: the generated FAST ids.
         probs: ``(N_a, fast vocab)`` distributions the action tokens were drawn from,
             renormalised over the FAST block.
         entropy: mean Shannon entropy (nats) of ``probs``.
         compact: the generated view tokens preceding the actions (``None`` without a view).
+        clipped: decoded values outside the quantile range (clipped, never refused).
     """
 
     view: str | None
@@ -162,6 +169,7 @@ class ActionPrediction:
     probs: torch.Tensor
     entropy: float
     compact: CompactTokens | None
+    clipped: int = 0
 
 
 @dataclass(frozen=True)
@@ -334,6 +342,58 @@ class UniviewVLA(nn.Module):
         return {v: self._prediction(v, *gens[i], grammar) for i, v in enumerate(views)}
 
     @torch.inference_mode()
+    def actions_given_views(
+        self,
+        context: Context,
+        views: Mapping[str, CompactTokens | torch.Tensor],
+        cache: ContextCache | None = None,
+    ) -> dict[str, ActionPrediction]:
+        """Per view, the action chunk (greedy) after the given view tokens instead of
+        generated ones (the paper's oracle: a real camera's tokens in their place).
+
+        A view is given as ``CompactTokens`` (K codes at ascending positions, fed with
+        their spatial embeddings exactly as in training) or as its ``(grid**2,)`` full
+        codes; then ``<act>`` is fed and only the action tokens are generated.
+        """
+        if not self.config.generated_aux:
+            raise ViewError(f"{self.config.view_inputs} has no auxiliary view to be given")
+        if not views:
+            raise ViewError("no views given; pass {view: tokens}")
+        shared = self._shared(context, cache)
+        grammar = ViewGrammar(self.layout, full=None, then_actions=True)
+        steps = grammar.max_len
+        out = {}
+        for view, given in views.items():
+            words = self._suffix(context, view)  # prompt words and <view>
+            if isinstance(given, CompactTokens):
+                codes, positions = self.layout.compact_ids(given)
+                # <view> carries j1, code s carries j(s+1), the last code and <act> none
+                spatial = [-1] * (len(words) - 1) + positions + [-1, -1]
+            else:
+                codes = self.vocab.vq(self.layout.full_codes(given)).tolist()
+                spatial = None
+            ids = self._ids([[*words, *codes, self.layout.act]])
+            cache_ = shared.cache.repeat(1, reserve=ids.shape[1] + steps)
+            row = (spatial or [-1] * ids.shape[1]) + [-1] * steps
+            sp = torch.tensor([row], dtype=torch.long, device=ids.device)
+            was_training = self.training
+            self.eval()
+            try:
+                gen = generate(self.transformer, ids, steps, cache=cache_, spatial=sp,
+                               constraint=grammar, eos_id=self.vocab.eos,
+                               pad_id=self.vocab.pad)  # fmt: skip
+            finally:
+                self.train(was_training)
+            pred = self._prediction(None, (gen, None), 0, grammar)
+            if isinstance(given, CompactTokens):
+                compact = given
+            else:
+                full = torch.as_tensor(given).reshape(-1)
+                compact = CompactTokens(codes=full, positions=torch.arange(full.numel()))
+            out[view] = replace(pred, view=view, compact=compact)
+        return out
+
+    @torch.inference_mode()
     def saliency(self, context: Context, view: str) -> torch.Tensor:
         """``(grid**2,)`` the saliency head's position logits for ``view`` (compact mode)."""
         if not self.config.generated_aux:
@@ -451,11 +511,13 @@ class UniviewVLA(nn.Module):
             chosen = None if positions is None else positions[row]
             codes, where = self._view_tokens(tokens, grammar.full, chosen)
             compact = CompactTokens(codes=codes, positions=where)
+        chunk, clipped = self.fast.decode_counted(fast_ids, strict=False)
         return ActionPrediction(
             view=view,
-            chunk=self.fast.decode(fast_ids, strict=False),
+            chunk=chunk,
             action_ids=fast_ids,
             probs=probs,
             entropy=mean_entropy(probs),
             compact=compact,
+            clipped=clipped,
         )

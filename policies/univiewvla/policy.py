@@ -3,14 +3,21 @@
 Each loads a checkpoint written by ``occbench train`` and acts from the two-frame
 history (``t-1``, ``t``) of its input cameras and the task's instruction, executing
 ``execute`` steps of every decoded FAST chunk (gripper binarised) before planning again.
+Every episode record carries ``fast_clipped``: decoded action values outside the FAST
+normaliser's quantile range, clipped to it (never refused).
 
 * ``univiewvla``: agent view + wrist. Every ``reselect_every`` steps it generates, for
   every candidate ring view, the view's 16 compact tokens and the action tokens,
   and keeps the view whose action tokens have the lowest mean entropy (``views=auto``);
   ``views=<camera>`` fixes the view (the paper's Manual row); ``views=full`` selects
-  among full 625-token views (the latency comparison). Its episode records carry
-  ``views`` (each re-selection: step, view, per-view entropies) and
-  ``aux_tokens_per_view``.
+  among full 625-token views (the latency comparison); ``views=oracle`` (entropy
+  selection) or ``views=oracle:<camera>`` (fixed) is the paper's oracle: the real ring
+  camera's VQ tokens stand in for generated ones (``oracle_tokens=compact``: MITC's K
+  kept tokens of the real frames ``t-k -> t``; ``full``: all 625 codes of the real
+  frame ``t``), so the policy needs those ring cameras rendered; the real frame ``t``
+  stands in for the generated ``t+k``, which does not exist yet when the policy acts.
+  Its episode records carry ``views`` (each re-selection: step, view, per-view
+  entropies) and ``aux_tokens_per_view``.
 * ``two_camera``: agent view + wrist, no generated view.
 * ``three_camera``: agent view + wrist + a physical ring camera (its ``side_view``;
   ``side_view=manual``: each task's best fixed view, ``policies/univiewvla/manual.py``).
@@ -18,7 +25,7 @@ history (``t-1``, ``t``) of its input cameras and the task's instruction, execut
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -26,6 +33,7 @@ import torch
 
 from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
+from occbench.policies.univiewvla.compression import CompactTokens, compress
 from occbench.policies.univiewvla.errors import UniviewVLAError
 from occbench.policies.univiewvla.manual import ManualSideView, ManualView
 from occbench.policies.univiewvla.selection import SelectionConfig, ViewSelector
@@ -39,11 +47,14 @@ class PolicyConfig:
 
     Attributes:
         checkpoint: the folder ``occbench train`` wrote.
-        views: ``auto`` (entropy selection), a ring camera (fixed view) or ``full``
-            (selection among full 625-token views), ``manual`` (each task's best fixed
-            view from its ``suite.json``: the paper's Manual row); UniviewVLA only.
+        views: ``auto`` (entropy selection), a ring camera (fixed view), ``full``
+            (selection among full 625-token views), ``oracle`` or ``oracle:<camera>``
+            (real ring-camera tokens in place of generated ones), ``manual`` (each task's
+            best fixed view from its ``suite.json``: the paper's Manual row); UniviewVLA only.
         side_view: Three-Camera's physical third camera: empty (the checkpoint's),
             ``manual`` (each task's best fixed view) or a ring camera.
+        oracle_tokens: with ``views=oracle``: ``compact`` (MITC's K tokens of the real
+            frames ``t-k -> t``) or ``full`` (the real frame's ``grid**2`` codes).
         reselect_every: policy steps between view selections (30 in the paper).
         execute: steps of each action chunk executed before planning again.
         device: ``cpu`` or ``cuda``.
@@ -52,6 +63,7 @@ class PolicyConfig:
 
     checkpoint: str = ""
     views: str = "auto"
+    oracle_tokens: str = "compact"
     side_view: str = ""
     reselect_every: int = 30
     execute: int = 10
@@ -97,11 +109,12 @@ class _FamilyPolicy:
         self.queue: list[np.ndarray] = []
         self.previous: dict[str, np.ndarray] | None = None
         self.step = 0
+        self.clipped = 0
 
     def reset(self, task: EpisodeContext) -> None:
         """Start an episode: the task's instruction, an empty queue and history."""
         self.instruction = task.problem.language
-        self.queue, self.previous, self.step = [], None, 0
+        self.queue, self.previous, self.step, self.clipped = [], None, 0, 0
 
     def context(self, obs: dict[str, np.ndarray]) -> Context:
         """VQ codes of frames ``t-1`` and ``t`` of every input camera (``t-1 = t`` at the start)."""
@@ -115,10 +128,16 @@ class _FamilyPolicy:
 
     def plan(self, context: Context) -> np.ndarray:
         """A ``(T, 7)`` chunk for this context."""
-        return self.model.act(context).chunk
+        pred = self.model.act(context)
+        self.clipped += pred.clipped
+        return pred.chunk
+
+    def observe(self, observation: dict[str, np.ndarray]) -> None:
+        """Called with every observation before planning (the oracle encodes its views)."""
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """The next action: from the queue, planning a new chunk when it is empty."""
+        self.observe(observation)
         if not self.queue:
             chunk = np.array(self.plan(self.context(observation)), dtype=np.float64)
             chunk = np.clip(chunk, -1.0, 1.0)
@@ -127,6 +146,10 @@ class _FamilyPolicy:
         self.previous = {c: observation[c] for c in self.model.config.input_cameras}
         self.step += 1
         return self.queue.pop(0)
+
+    def episode_extra(self) -> dict[str, Any]:
+        """Decoded action values the FAST normaliser clipped this episode."""
+        return {"fast_clipped": self.clipped}
 
 
 class TwoCameraPolicy(_FamilyPolicy):
@@ -150,8 +173,18 @@ class UniviewVLAPolicy(ManualView, _FamilyPolicy):
         super().__init__(config)
         views = tuple(self.model.config.aux_views)
         choice = self.config.views
+        self.oracle = choice == "oracle" or choice.startswith("oracle:")
+        if self.oracle:
+            choice = choice.partition(":")[2] or "auto"
+            if self.config.oracle_tokens not in ("compact", "full"):
+                raise PolicyError(
+                    f"oracle_tokens={self.config.oracle_tokens!r}: not compact or full"
+                )
         if choice not in ("auto", "full") and choice not in views:
-            raise PolicyError(f"views={choice!r}: not auto, full or one of {', '.join(views)}")
+            raise PolicyError(
+                f"views={self.config.views!r}: not auto, full, oracle, oracle:<view> or one "
+                f"of {', '.join(views)}"
+            )
         fixed = choice not in ("auto", "full")
         self.selector = ViewSelector(
             SelectionConfig(
@@ -162,23 +195,59 @@ class UniviewVLAPolicy(ManualView, _FamilyPolicy):
                 full=choice == "full",
             )
         )
-        self.aux_tokens = (
-            self.model.config.grid**2 if choice == "full" else self.model.config.compact_k
-        )
+        full = choice == "full" or (self.oracle and self.config.oracle_tokens == "full")
+        self.aux_tokens = self.model.config.grid**2 if full else self.model.config.compact_k
+        self.real_views: tuple[str, ...] = ()
+        self.history: dict[str, list[torch.Tensor]] = {}
+        if self.oracle:
+            self.real_views = (choice,) if fixed else views
+            self.needs = replace(self.needs, cameras=(*self.needs.cameras, *self.real_views))
 
     def reset(self, task: EpisodeContext) -> None:
         """Start an episode and its selection schedule."""
         super().reset(task)
         self.selector.reset()
+        self.history = {v: [] for v in self.real_views}
+
+    def observe(self, observation: dict[str, np.ndarray]) -> None:
+        """The oracle keeps the VQ codes of its real views for the last ``interval`` steps."""
+        if not self.oracle:
+            return
+        images = np.stack([observation[v] for v in self.real_views])
+        with torch.inference_mode():
+            codes = self.vq.encode(torch.from_numpy(images).to(self.config.device)).cpu()
+        keep = self.model.config.interval + 1
+        for view, c in zip(self.real_views, codes, strict=True):
+            self.history[view] = [*self.history[view], c][-keep:]
+
+    def real_tokens(self, view: str) -> CompactTokens | torch.Tensor:
+        """The oracle's tokens of ``view``: MITC of its real frames ``t-k -> t`` (the
+        oldest kept at the start of an episode), or the real frame ``t``'s full codes."""
+        frames = self.history[view]
+        if self.config.oracle_tokens == "full":
+            return frames[-1]
+        return compress(frames[0], frames[-1], self.vq.embedding.detach().cpu(),
+                        self.model.config.compact_k)  # fmt: skip
 
     def plan(self, context: Context) -> np.ndarray:
         """Generate the candidate views (all in a due round), keep the lowest-entropy one."""
         full = self.selector.config.full
         candidates = self.selector.candidates(self.step)
-        preds = self.model.action_distributions(context, list(candidates), full=full)
+        if self.oracle:
+            given = {v: self.real_tokens(v) for v in candidates}
+            preds = self.model.actions_given_views(context, given)
+        else:
+            preds = self.model.action_distributions(context, list(candidates), full=full)
         self.selector.update(self.step, {v: p.entropy for v, p in preds.items()})  # if due
-        return preds[self.selector.current].chunk
+        pred = preds[self.selector.current]
+        self.clipped += pred.clipped
+        return pred.chunk
 
     def episode_extra(self) -> dict[str, Any]:
-        """The view chosen at each re-selection, with the entropies, and the aux-token budget."""
-        return {"views": list(self.selector.history), "aux_tokens_per_view": self.aux_tokens}
+        """The view chosen at each re-selection, with the entropies, the aux-token budget,
+        the clipped decodes and (oracle) that the views were real."""
+        extra = {**super().episode_extra(), "views": list(self.selector.history),
+                 "aux_tokens_per_view": self.aux_tokens}  # fmt: skip
+        if self.oracle:
+            extra["oracle"] = self.config.oracle_tokens
+        return extra

@@ -206,7 +206,7 @@ class SequenceLayout:
     def world(self, example: WorldExample) -> Row:
         """The Stage-1 row (no spatial ids, no saliency target)."""
         head = self.view_prompt(example.context, example.view)
-        body = [*self.vocab.vq(self._full(example.target)).tolist(), self.vocab.eos]
+        body = [*self.vocab.vq(self.full_codes(example.target)).tolist(), self.vocab.eos]
         return Row(head + body, len(head))
 
     def action(self, example: ActionExample) -> Row:
@@ -220,7 +220,7 @@ class SequenceLayout:
             return Row(head + acts, len(head))
         head = self.view_prompt(example.context, example.view)
         if example.full is not None:
-            aux = v.vq(self._full(example.full)).tolist()
+            aux = v.vq(self.full_codes(example.full)).tolist()
             return Row(head + aux + [self.act] + acts, len(head))
         if example.compact is None:
             raise UniviewVLAError(f"view {example.view!r} is prompted but no view tokens given")
@@ -268,7 +268,8 @@ class SequenceLayout:
         """The grammar after ``<view>``: compact (or full) tokens, then actions or ``<eos>``."""
         return ViewGrammar(self, full=full, then_actions=then_actions)
 
-    def _full(self, codes: torch.Tensor) -> torch.Tensor:
+    def full_codes(self, codes: torch.Tensor) -> torch.Tensor:
+        """A full view's codes, flat, checked to be ``grid**2``."""
         codes = torch.as_tensor(codes).reshape(-1)
         if codes.numel() != self.n_tokens:
             raise UniviewVLAError(f"a full view has {self.n_tokens} codes, got {codes.numel()}")

@@ -11,8 +11,15 @@ Each stage reads the checkpoint in ``init`` (default: ``out`` itself) and writes
 whole checkpoint to ``out`` (safetensors + JSON, ``checkpoint.py``), with
 ``training.json`` (what was trained, on what, for how long, the losses) and
 ``loss_<stage>.png``. Under ``torchrun`` (``WORLD_SIZE`` > 1) the model is wrapped in
-torch's ``DistributedDataParallel`` (gloo on CPU, NCCL on GPUs), each rank samples its
-own examples and rank 0 writes.
+torch's ``DistributedDataParallel`` (gloo on CPU, NCCL on GPUs), the global batch is
+split evenly across the ranks, each rank samples its own examples and rank 0 writes.
+
+Every stage follows a cosine learning rate from ``lr`` at its first step to ``lr_min`` at
+its last (``config.cosine_lr``; ``base``: 8e-5 to 5e-6, global batch 8, as the paper's
+Appendix A). The world model predicts ``interval`` steps ahead (``t -> t+k``; the
+model config keeps ``k``), and MITC compares the codes at ``t`` and ``t+k``. Action
+chunks outside the FAST normaliser's quantile range are clipped; ``training.json``
+counts them.
 """
 
 from __future__ import annotations
@@ -31,7 +38,12 @@ from torch import nn
 
 from occbench.policies.univiewvla.checkpoint import load_checkpoint, save_checkpoint
 from occbench.policies.univiewvla.compression import compress
-from occbench.policies.univiewvla.config import TrainConfig
+from occbench.policies.univiewvla.config import (
+    DEFAULT_INTERVAL,
+    TOKENIZER_LR,
+    TrainConfig,
+    cosine_lr,
+)
 from occbench.policies.univiewvla.data import (
     Episode,
     action_chunk,
@@ -61,6 +73,7 @@ class TrainResult:
     Attributes:
         out: the checkpoint folder (written by rank 0).
         losses: the loss of every step (this rank's).
+        lrs: the learning rate of every step.
         seconds: wall time of the optimisation.
         steps_per_s: optimiser steps per second.
         digest: sha256 of the trained weights (equal on every rank after DDP).
@@ -68,6 +81,7 @@ class TrainResult:
 
     out: Path
     losses: list[float] = field(default_factory=list)
+    lrs: list[float] = field(default_factory=list)
     seconds: float = 0.0
     steps_per_s: float = 0.0
     digest: str = ""
@@ -128,17 +142,43 @@ def _context(ep: Episode, t: int, cameras: Sequence[str]) -> Context:
     return Context(ep.instruction, {c: ep.codes[c][[prev, t]] for c in cameras})
 
 
+@dataclass
+class ClipCount:
+    """Action chunks the FAST normaliser clipped while a stage sampled its examples.
+
+    Attributes:
+        chunks: chunks encoded.
+        clipped_chunks: chunks with at least one value outside the quantile range.
+        clipped_values: values clipped.
+    """
+
+    chunks: int = 0
+    clipped_chunks: int = 0
+    clipped_values: int = 0
+
+    def add(self, clipped: int) -> None:
+        """Count one chunk with ``clipped`` values clipped."""
+        self.chunks += 1
+        self.clipped_chunks += int(clipped > 0)
+        self.clipped_values += clipped
+
+
+def next_index(ep: Episode, t: int, interval: int) -> int:
+    """The world model's "next" frame of ``t``: ``t + interval``, the last frame past the end."""
+    return min(t + interval, len(ep) - 1)
+
+
 def world_examples(
     episodes: Sequence[Episode], model: UniviewVLA, n: int, rng: np.random.Generator
 ) -> list[WorldExample]:
-    """``n`` random Stage-1 examples: a frame, a ring view, that view's next frame."""
+    """``n`` random Stage-1 examples: a frame, a ring view, that view ``interval`` steps on."""
     cams, views = model.config.input_cameras, model.config.aux_views
     out = []
     for _ in range(n):
         ep = episodes[rng.integers(len(episodes))]
         t = int(rng.integers(max(len(ep) - 1, 1)))
         view = views[rng.integers(len(views))]
-        nxt = min(t + 1, len(ep) - 1)
+        nxt = next_index(ep, t, model.config.interval)
         out.append(WorldExample(_context(ep, t, cams), view, ep.codes[view][nxt]))
     return out
 
@@ -149,20 +189,25 @@ def action_examples(
     embedding: torch.Tensor,
     n: int,
     rng: np.random.Generator,
+    clips: ClipCount | None = None,
 ) -> list[ActionExample]:
-    """``n`` random Stage-2 examples: the chunk's FAST ids (and a view's MITC tokens)."""
+    """``n`` random Stage-2 examples: the chunk's FAST ids (and a view's MITC tokens of
+    ``t -> t+interval``); ``clips`` counts the chunks the FAST normaliser clipped."""
     cfg = model.config
     out = []
     for _ in range(n):
         ep = episodes[rng.integers(len(episodes))]
         t = int(rng.integers(len(ep)))
-        ids = model.fast.encode(action_chunk(ep.actions, t, model.fast.config.horizon))
+        chunk = action_chunk(ep.actions, t, model.fast.config.horizon)
+        if clips is not None:
+            clips.add(model.fast.clipped_values(chunk))
+        ids = model.fast.encode(chunk)
         ctx = _context(ep, t, cfg.input_cameras)
         if not cfg.generated_aux:
             out.append(ActionExample(ctx, ids))
             continue
         view = cfg.aux_views[rng.integers(len(cfg.aux_views))]
-        nxt = min(t + 1, len(ep) - 1)
+        nxt = next_index(ep, t, cfg.interval)
         compact = compress(ep.codes[view][t], ep.codes[view][nxt], embedding, cfg.compact_k)
         out.append(ActionExample(ctx, ids, view=view, compact=compact))
     return out
@@ -186,9 +231,12 @@ def _views(config: TrainConfig) -> tuple[str, ...]:
     return views
 
 
-def _model_config(config: TrainConfig, views: tuple[str, ...], grid: int) -> UniviewVLAConfig:
+def _model_config(
+    config: TrainConfig, views: tuple[str, ...], grid: int, interval: int
+) -> UniviewVLAConfig:
     preset = UniviewVLAConfig.tiny if config.size == "tiny" else UniviewVLAConfig.base
-    return preset(view_inputs=config.policy, side_view=config.side_view, aux_views=views, grid=grid)
+    return preset(view_inputs=config.policy, side_view=config.side_view, aux_views=views,
+                  grid=grid, interval=interval)  # fmt: skip
 
 
 def _optimise(
@@ -196,28 +244,30 @@ def _optimise(
     steps: int,
     params: list[nn.Parameter],
     step_loss: Callable[[int], torch.Tensor],
-    lr: float,
+    lrs: tuple[float, float],
     show: bool,
-) -> tuple[list[float], float]:
-    opt = torch.optim.AdamW(params, lr=lr, weight_decay=0.01)
-    warm = max(1, steps // 20)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: min(1.0, (s + 1) / warm) * 0.5 * (1 + np.cos(np.pi * min(s, steps) / steps))
-    )
+) -> tuple[list[float], list[float], float]:
+    """AdamW over ``steps`` with the cosine schedule ``lrs`` (first, last): (losses, learning
+    rates, seconds)."""
+    opt = torch.optim.AdamW(params, lr=lrs[0], weight_decay=0.01)
     losses: list[float] = []
+    used: list[float] = []
     started = time.perf_counter()
     with tqdm(total=steps, desc=f"train {name}", unit="step", disable=not show) as bar:
         for s in range(steps):
+            lr = cosine_lr(s, steps, *lrs)
+            for group in opt.param_groups:
+                group["lr"] = lr
             loss = step_loss(s)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, 1.0)
             opt.step()
-            sched.step()
             losses.append(float(loss.detach()))
+            used.append(lr)
             bar.set_postfix(loss=f"{losses[-1]:.3f}", refresh=False)
             bar.update()
-    return losses, time.perf_counter() - started
+    return losses, used, time.perf_counter() - started
 
 
 def train(config: TrainConfig, progress: bool = True) -> TrainResult:
@@ -225,6 +275,7 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
     if config.threads:
         torch.set_num_threads(config.threads)
     rank, world = _distributed(config.device)
+    batch = config.rank_batch(world)
     torch.manual_seed(config.seed)
     rng = np.random.default_rng([config.seed, rank])
     show = progress and rank == 0
@@ -238,18 +289,27 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
         if ckpt.vq is None:
             raise UniviewVLAError(f"{init} has no VQ tokenizer: run --stage tokenizer first")
         model, vq = ckpt.model, ckpt.vq
+        if config.interval is not None and config.interval != model.config.interval:
+            if config.stage == "action" or model.config.view_inputs == config.policy:
+                raise UniviewVLAError(
+                    f"{init} predicts t -> t+{model.config.interval}, not --interval "
+                    f"{config.interval}; the interval is chosen when the model is made "
+                    "(--stage tokenizer, or --stage world for another policy)"
+                )
+    interval = config.interval or (DEFAULT_INTERVAL if model is None else model.config.interval)
     side = (config.side_view,) if config.policy == "three_camera" else ()
     cameras = tuple(dict.fromkeys(("agentview", "wrist", *views, *side)))
     device = config.device
     cached = None
     if config.codes_cache is not None and vq is not None:
-        key = codes_key(config.datasets, cameras, weights_digest(vq))
+        key = codes_key(config.datasets, cameras, weights_digest(vq), config.frames)
         cached = Path(config.codes_cache) / f"codes-{key}.safetensors"
     if cached is not None and cached.is_file():
         episodes = load_codes(cached)
     else:
-        episodes = load_episodes(config.datasets, cameras, progress=show)
+        episodes = load_episodes(config.datasets, cameras, progress=show, frames=config.frames)
 
+    clips = ClipCount()
     if config.stage == "tokenizer":
         vq_config = (VQConfig.tiny if config.size == "tiny" else VQConfig.base)()
         vq = VQVAE(vq_config).to(device)
@@ -258,25 +318,26 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
         net = _wrap(_VQLoss(vq), world, device)
 
         def vq_step(_: int) -> torch.Tensor:
-            flat = rng.integers(sizes.sum(), size=max(config.batch_size, 16))
+            flat = rng.integers(sizes.sum(), size=max(batch, 16))
             which = np.searchsorted(np.cumsum(sizes), flat, side="right")
             at = flat - (np.cumsum(sizes) - sizes)[which]
             images = np.stack([videos[w][t] for w, t in zip(which, at, strict=True)])
             return net(torch.from_numpy(images).to(device))
 
-        losses, seconds = _optimise("tokenizer", config.n_steps, list(vq.parameters()),
-                                    vq_step, 1e-3, show)  # fmt: skip
+        losses, lrs, seconds = _optimise("tokenizer", config.n_steps, list(vq.parameters()),
+                                         vq_step, TOKENIZER_LR, show)  # fmt: skip
         fast = FASTTokenizer(FASTConfig(vocab_size=256 if config.size == "tiny" else 1024))
         fast.fit(all_chunks(episodes, fast.config.horizon))
         vocab = Vocabulary.fit(
             {e.instruction for e in episodes}, views,
             vq_config.codebook_size, vq_config.tokens, fast.vocab_size,
         )  # fmt: skip
-        model = UniviewVLA(_model_config(config, views, vq_config.grid), vocab, fast).to(device)
+        model_config = _model_config(config, views, vq_config.grid, interval)
+        model = UniviewVLA(model_config, vocab, fast).to(device)
         if config.codes_cache is not None and rank == 0:  # the next stages start from codes
             vq.eval()
             encode_episodes(episodes, vq, progress=show)
-            key = codes_key(config.datasets, cameras, weights_digest(vq))
+            key = codes_key(config.datasets, cameras, weights_digest(vq), config.frames)
             save_codes(episodes, Path(config.codes_cache) / f"codes-{key}.safetensors")
     else:
         assert model is not None and vq is not None
@@ -287,7 +348,7 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
                     f"train --stage world for {config.policy} first"
                 )
             model = UniviewVLA(
-                _model_config(config, tuple(model.config.aux_views), vq.config.grid),
+                _model_config(config, tuple(model.config.aux_views), vq.config.grid, interval),
                 model.vocab,
                 model.fast,
             ).to(device)
@@ -303,21 +364,20 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
 
         def model_step(_: int) -> torch.Tensor:
             if config.stage == "world":
-                batch = model.world_batch(world_examples(episodes, model, config.batch_size, rng))
+                rows = model.world_batch(world_examples(episodes, model, batch, rng))
             else:
-                examples = action_examples(episodes, model, embedding, config.batch_size, rng)
-                batch = model.action_batch(examples)
-            batch = batch.to(device)
-            return model.loss(batch, net)
+                examples = action_examples(episodes, model, embedding, batch, rng, clips)
+                rows = model.action_batch(examples)
+            return model.loss(rows.to(device), net)
 
-        losses, seconds = _optimise(config.stage, config.n_steps,
-                                    list(model.transformer.parameters()), model_step,
-                                    config.lr, show)  # fmt: skip
+        losses, lrs, seconds = _optimise(config.stage, config.n_steps,
+                                         list(model.transformer.parameters()), model_step,
+                                         config.learning_rates, show)  # fmt: skip
         model.eval()
-    result = TrainResult(out, losses, seconds, len(losses) / max(seconds, 1e-9),
+    result = TrainResult(out, losses, lrs, seconds, len(losses) / max(seconds, 1e-9),
                          weights_digest(model.transformer, vq))  # fmt: skip
     if rank == 0:
-        _write(config, result, model, vq, episodes, views, world)
+        _write(config, result, model, vq, episodes, views, world, clips)
     if world > 1:
         import torch.distributed as dist
 
@@ -333,6 +393,7 @@ def _write(
     episodes: Sequence[Episode],
     views: tuple[str, ...],
     world: int,
+    clips: ClipCount,
 ) -> None:
     from occbench.policies.univiewvla.plots import loss_curve
 
@@ -350,11 +411,19 @@ def _write(
         "first_loss": result.losses[0] if result.losses else None,
         "final_loss": float(np.mean(result.losses[-10:])) if result.losses else None,
         "processes": world,
+        "global_batch": config.global_batch,
+        "batch_per_process": config.global_batch // world,
+        "lr": _schedule(result.lrs),
         "settings": json.loads(json.dumps(asdict(config), default=str)),
     }
+    if config.stage == "tokenizer":
+        stages[config.stage]["fast_fit_clipped"] = model.fast.fit_clipped
+    if config.stage == "action":  # rank 0's examples
+        stages[config.stage]["fast_clipped"] = asdict(clips)
     info = {
         "policy": config.policy,
         "views": list(views),
+        "interval": model.config.interval,
         "datasets": [str(d) for d in config.datasets],
         "episodes": len(episodes),
         "frames": int(sum(len(e) for e in episodes)),
@@ -362,3 +431,10 @@ def _write(
     }
     (out / TRAINING_FILE).write_text(json.dumps(info, indent=2) + "\n")
     loss_curve(result.losses, out / f"loss_{config.stage}.png", f"{config.policy}: {config.stage}")
+
+
+def _schedule(lrs: Sequence[float]) -> dict[str, float] | None:
+    """The learning rate at the first, middle and last step."""
+    if not lrs:
+        return None
+    return {"first": lrs[0], "middle": lrs[(len(lrs) - 1) // 2], "last": lrs[-1]}

@@ -71,7 +71,17 @@ def test_a_univiewvla_checkpoint_without_the_saliency_head_says_so(tmp_path):
 def test_a_prompt_first_checkpoint_is_refused_with_retrain(tmp_path):
     save_checkpoint(tmp_path, _model())
     config = json.loads((tmp_path / "config.json").read_text())
-    assert config["format"] == 2
+    assert config["format"] == 3
     (tmp_path / "config.json").write_text(json.dumps({**config, "format": 1}))
     with pytest.raises(CheckpointError, match="prompt before the image context.*retrain"):
+        load_checkpoint(tmp_path)
+
+
+def test_a_min_max_one_step_checkpoint_is_refused_with_retrain(tmp_path):
+    save_checkpoint(tmp_path, _model())
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["model"]["interval"] == 10  # the world model's t -> t+k travels with it
+    assert load_checkpoint(tmp_path).model.config.interval == 10
+    (tmp_path / "config.json").write_text(json.dumps({**config, "format": 2}))
+    with pytest.raises(CheckpointError, match="format-2.*min-max.*retrain from the tokenizer"):
         load_checkpoint(tmp_path)

@@ -301,3 +301,24 @@ def test_views_with_prompts_of_different_lengths_equal_one_at_a_time(monkeypatch
             torch.testing.assert_close(alone.probs, pred.probs, atol=1e-5, rtol=1e-5)
             torch.testing.assert_close(pred.probs, _uncached_action_probs(model, ctx, view,
                                        pred, full), atol=1e-5, rtol=1e-5)  # fmt: skip
+
+
+def test_given_view_tokens_reproduce_the_generated_ones():
+    """The oracle's path: the tokens the model generated itself, fed back as given, give
+    the same actions; other tokens give other action distributions."""
+    model = _model().eval()
+    ctx = _context(3, ("agentview", "wrist"))
+    generated = model.action_distributions(ctx, ["ring_060"])["ring_060"]
+    given = model.actions_given_views(ctx, {"ring_060": generated.compact})["ring_060"]
+    assert given.view == "ring_060" and given.compact is generated.compact
+    assert given.action_ids == generated.action_ids
+    assert torch.allclose(given.probs, generated.probs, atol=1e-5)
+    assert given.entropy == pytest.approx(generated.entropy, abs=1e-5)
+    other = compress(torch.zeros(25, dtype=torch.long), torch.arange(25) % CODES,
+                     torch.randn(CODES, 4), k=K)  # fmt: skip
+    moved = model.actions_given_views(ctx, {"ring_060": other})["ring_060"]
+    assert not torch.allclose(moved.probs[0], generated.probs[0], atol=1e-4)
+    full = model.actions_given_views(ctx, {"overhead": torch.arange(25) % CODES})["overhead"]
+    assert full.compact.positions.tolist() == list(range(25)) and len(full.action_ids) >= 1
+    with pytest.raises(ViewError, match="has no auxiliary view to be given"):
+        _model("two_camera").actions_given_views(ctx, {"ring_060": other})

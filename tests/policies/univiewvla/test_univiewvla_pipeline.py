@@ -3,6 +3,7 @@
 import json
 import os
 import socket
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,11 @@ def test_stages_write_a_loadable_checkpoint_with_its_record(checkpoints, ring_da
     info = json.loads((ck / "training.json").read_text())
     assert list(info["stages"]) == ["tokenizer", "world", "action"]
     assert info["stages"]["action"]["steps"] == 2 and info["views"] == RING
+    assert info["interval"] == 10 and load_checkpoint(ck).model.config.interval == 10
+    action = info["stages"]["action"]
+    assert action["global_batch"] == 4 and action["batch_per_process"] == 4
+    assert action["fast_clipped"]["chunks"] == 2 * 4  # every sampled chunk counted
+    assert 0.0 <= info["stages"]["tokenizer"]["fast_fit_clipped"] < 0.05
     assert info["episodes"] == 2 and info["frames"] == 24
     assert (ck / "loss_world.png").stat().st_size > 1000
     loaded = load_checkpoint(ck)
@@ -113,7 +119,7 @@ def _ddp_rank(rank: int, world: int, port: int, data: str, init: str, out: str) 
 
     result = train(
         TrainConfig("two_camera", (Path(data),), "action", out=Path(out), init=Path(init),
-                    steps=3, threads=1, seed=0),
+                    steps=3, threads=1, seed=0, batch_size=4),
         progress=False,
     )  # fmt: skip
     Path(out, f"digest_{rank}.txt").write_text(result.digest)
@@ -135,6 +141,8 @@ def test_two_gloo_processes_train_one_model(checkpoints, ring_data, tmp_path):
         join=True,
     )
     d0, d1 = ((out / f"digest_{r}.txt").read_text() for r in (0, 1))
+    stage = json.loads((out / "training.json").read_text())["stages"]["action"]
+    assert stage["global_batch"] == 4 and stage["batch_per_process"] == 2  # split, not doubled
     assert d0 == d1  # gradients were averaged: both ranks hold the same weights
     saved = load_checkpoint(out)
     assert weights_digest(saved.model.transformer, saved.vq) == d0
@@ -183,7 +191,7 @@ def test_fixed_and_full_view_modes(checkpoints):
     full.reset(ctx)
     full.act(_obs(rng, ("agentview", "wrist")))
     assert full.episode_extra()["aux_tokens_per_view"] == 625
-    with pytest.raises(PolicyError, match="views='ring_999': not auto, full or one of"):
+    with pytest.raises(PolicyError, match="views='ring_999': not auto, full, oracle, oracle:"):
         build("univiewvla", {"checkpoint": str(checkpoints["univiewvla"]), "views": "ring_999"})
 
 
@@ -220,7 +228,7 @@ def test_scoring_the_three_policies(checkpoints, tmp_path):
             assert [v["step"] for v in record.extra["views"]] == [0, 30]
             assert record.extra["aux_tokens_per_view"] == 16
         else:
-            assert record.extra == {}
+            assert set(record.extra) == {"fast_clipped"} and record.extra["fast_clipped"] >= 0
 
 
 def test_policy_keys_sit_at_the_top_of_the_episode_line():
@@ -252,3 +260,118 @@ def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path,
     plain = _train("two_camera", ring_data, "action", tmp_path / "plain", 2,
                    init=checkpoints["two_camera"])  # fmt: skip
     assert runs[0].digest == runs[1].digest == plain.digest
+
+
+def test_the_learning_rate_follows_the_cosine_it_records(checkpoints, ring_data, tmp_path):
+    result = _train("two_camera", ring_data, "action", tmp_path / "lr", 5,
+                    init=checkpoints["two_camera"], lr=1e-3, lr_min=1e-4)  # fmt: skip
+    np.testing.assert_allclose(result.lrs, [1e-3, 8.681980515e-4, 5.5e-4, 2.318019485e-4, 1e-4])
+    lr = json.loads((tmp_path / "lr" / "training.json").read_text())["stages"]["action"]["lr"]
+    assert lr == pytest.approx({"first": 1e-3, "middle": 5.5e-4, "last": 1e-4})
+
+
+def test_the_interval_is_fixed_when_the_model_is_made(checkpoints, ring_data, tmp_path):
+    with pytest.raises(UniviewVLAError, match=r"predicts t -> t\+10, not --interval 4"):
+        _train("univiewvla", ring_data, "action", tmp_path / "x", 1,
+               init=checkpoints["univiewvla"], interval=4)  # fmt: skip
+    # a new model made from the tokenizer's checkpoint takes the interval given
+    _train("two_camera", ring_data, "world", tmp_path / "k4", 1,
+           init=checkpoints["univiewvla"], interval=4)  # fmt: skip
+    assert load_checkpoint(tmp_path / "k4").model.config.interval == 4
+
+
+def test_examples_look_interval_steps_ahead_and_count_clips(checkpoints):
+    from types import SimpleNamespace
+
+    from occbench.policies.univiewvla.compression import compress
+    from occbench.policies.univiewvla.data import Episode
+    from occbench.policies.univiewvla.train import ClipCount, action_examples, world_examples
+
+    model = load_checkpoint(checkpoints["univiewvla"]).model
+    cfg = replace(model.config, interval=3, aux_views=("ring_120",))
+    fake = SimpleNamespace(config=cfg, fast=model.fast)
+    n = 8
+    # frame t of every camera has all codes equal to t: a target names its frame
+    codes = {c: torch.arange(n)[:, None].repeat(1, 625) for c in ("agentview", "wrist", "ring_120")}
+    low, high = model.fast.bounds
+    actions = np.tile((low + high) / 2, (n, 1)).astype(np.float32)
+    actions[5, 0] = high[0] + 1.0  # one value beyond the 99th quantile
+    ep = Episode("put the bowl", actions, {}, codes)
+    rng = np.random.default_rng(0)
+    for ex in world_examples([ep], fake, 40, rng):
+        t = int(ex.context.frames["agentview"][1, 0])
+        assert int(ex.target[0]) == min(t + 3, n - 1)
+    embedding = torch.randn(n, 8)
+    clips = ClipCount()
+    examples = action_examples([ep], fake, embedding, 30, rng, clips)
+    for ex in examples:
+        t = int(ex.context.frames["agentview"][1, 0])
+        want = compress(codes["ring_120"][t], codes["ring_120"][min(t + 3, n - 1)], embedding, 16)
+        assert torch.equal(ex.compact.codes, want.codes)
+    # the chunk from t covers action 5 when t <= 5 < t + 10: every start but 6 and 7
+    starts = [int(ex.context.frames["agentview"][1, 0]) for ex in examples]
+    assert clips.chunks == 30 and clips.clipped_values == sum(t <= 5 for t in starts)
+    assert clips.clipped_chunks == clips.clipped_values
+
+
+def test_frames_render_are_the_recorded_images(ring_data):
+    from occbench.collect import sidecar
+    from occbench.collect.sidecar import image_sha256
+    from occbench.policies.univiewvla.data import load_episodes
+
+    cams = ["agentview", "ring_120"]
+    rendered = load_episodes([ring_data], cams, progress=False, frames="render")
+    decoded = load_episodes([ring_data], cams, progress=False, frames="video")
+    records = sidecar.read_episodes(ring_data)
+    for ep, rec in zip(rendered, records, strict=True):
+        for cam in cams:
+            assert [image_sha256(f) for f in ep.frames[cam]] == rec["frame_sha256"][cam]
+    # the mp4 is lossy: the decoded frames are near, not equal
+    diff = np.abs(rendered[0].frames["agentview"].astype(int) - decoded[0].frames["agentview"])
+    assert diff.max() > 0 and diff.mean() < 8
+
+
+def test_the_oracle_reads_the_real_ring_cameras(checkpoints):
+    from occbench import catalog
+    from occbench.policies.univiewvla.compression import compress
+    from occbench.protocol import EpisodeContext
+
+    ck = str(checkpoints["univiewvla"])
+    ctx = EpisodeContext(TASK, catalog.load(TASK))
+    fixed, _ = build("univiewvla", {"checkpoint": ck, "views": "oracle:ring_120"})
+    assert fixed.needs.cameras == ("agentview", "wrist", "ring_120")
+    auto, _ = build("univiewvla", {"checkpoint": ck, "views": "oracle", "oracle_tokens": "full"})
+    assert auto.needs.cameras == ("agentview", "wrist", *RING)
+    rng = np.random.default_rng(2)
+    fixed.reset(ctx)
+    seen = []
+    for _ in range(12):
+        obs = _obs(rng, ("agentview", "wrist", "ring_120"))
+        seen.append(fixed.vq.encode(torch.from_numpy(obs["ring_120"][None]))[0])
+        fixed.act(obs)
+    # the real frames t-k -> t (k = 10): MITC of frames 1 and 11
+    want = compress(seen[1], seen[11], fixed.vq.embedding.detach(), 16)
+    got = fixed.real_tokens("ring_120")
+    assert torch.equal(got.codes, want.codes) and torch.equal(got.positions, want.positions)
+    extra = fixed.episode_extra()
+    assert extra["oracle"] == "compact" and extra["aux_tokens_per_view"] == 16
+    assert [v["view"] for v in extra["views"]] == ["ring_120"]
+    auto.reset(ctx)
+    auto.act(_obs(rng, ("agentview", "wrist", *RING)))
+    (first,) = auto.episode_extra()["views"]
+    assert sorted(first["entropies"]) == sorted(RING)
+    assert auto.episode_extra()["aux_tokens_per_view"] == 625
+    with pytest.raises(PolicyError, match="oracle_tokens='some': not compact or full"):
+        build("univiewvla", {"checkpoint": ck, "views": "oracle", "oracle_tokens": "some"})
+
+
+def test_scoring_the_oracle_renders_its_ring_camera(checkpoints, tmp_path):
+    from occbench.eval.runner import read_records
+    from occbench.eval.score import score
+
+    score(policy="univiewvla", tasks=[TASK], episodes=1, workers=1, out=tmp_path / "o",
+          policy_args={"checkpoint": str(checkpoints["univiewvla"]), "views": "oracle:ring_120"},
+          max_steps=12, progress=False)  # fmt: skip
+    (record,) = read_records(tmp_path / "o")
+    assert record.error is None and record.steps == 12
+    assert record.extra["oracle"] == "compact" and record.extra["views"][0]["view"] == "ring_120"
