@@ -9,6 +9,14 @@ from occbench.policies.univiewvla.config import TrainConfig, cosine_lr
 from occbench.policies.univiewvla.errors import UniviewVLAError
 
 
+@pytest.fixture(autouse=True)
+def _dataset(tmp_path, monkeypatch):
+    """A folder that passes TrainConfig's dataset check (meta/info.json), as ./data."""
+    (tmp_path / "data" / "meta").mkdir(parents=True)
+    (tmp_path / "data" / "meta" / "info.json").write_text("{}")
+    monkeypatch.chdir(tmp_path)
+
+
 def _config(**kw) -> TrainConfig:
     return TrainConfig("univiewvla", (Path("data"),), kw.pop("stage", "world"), **kw)
 
