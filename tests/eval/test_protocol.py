@@ -190,3 +190,12 @@ def test_subgoals_are_the_goal_atoms_of_info_as_booleans():
     got = subgoals(info)
     assert got == {"(On bowl plate)": True, "(Open drawer)": False}
     assert all(type(v) is bool for v in got.values())  # JSON-ready, not numpy booleans
+
+
+def test_init_index_and_seed_rules_at_their_edges():
+    from occbench.protocol import episode_seed, init_index
+
+    assert [init_index(i, 3) for i in range(7)] == [0, 1, 2, 0, 1, 2, 0]
+    assert [init_index(i, 1) for i in range(3)] == [0, 0, 0]  # one state: every episode's
+    assert [init_index(i, 0) for i in range(3)] == [0, 0, 0]  # none stored: no division by 0
+    assert [episode_seed(11, i) for i in range(3)] == [11, 12, 13]
