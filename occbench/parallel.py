@@ -1,8 +1,12 @@
-"""Work spread over Ray actors, for any step that runs items independently (score, replay).
+"""Work spread over processes or Ray actors, for any step that runs items independently.
 
-``connect`` joins ``--ray-address`` (or ``RAY_ADDRESS``) when given, else starts a local
-cluster; ``run_on_actors`` keeps N actors of one worker class busy and replaces one
-that dies. Install Ray with ``pip install 'occbench[ray]'``.
+A worker class is built once per process (``worker_class(*args)``) and asked
+``run(item)`` per item; ``close()`` frees it. ``run_local`` runs it in this process
+(one worker) or in N spawned processes; ``run_on_actors`` on N Ray actors after
+``connect`` joins ``--ray-address`` (or ``RAY_ADDRESS``), else a local cluster
+(``pip install 'occbench[ray]'``). Either way a worker that dies costs its item, which
+``failed(item, error)`` turns into a result, and the others go on. Used by score's
+runner (actors), ``occbench replay`` and CALVIN's replay.
 """
 
 from __future__ import annotations
@@ -33,6 +37,63 @@ def stop_now(executor: Any) -> None:
     executor.shutdown(wait=False, cancel_futures=True)
     for proc in list(getattr(executor, "_processes", {}).values()):
         proc.kill()
+
+
+_WORKER: Any = None
+
+
+def _init_worker(cls: type, args: tuple[Any, ...]) -> None:
+    """Process-pool initializer: this process's worker (it dies with its parent)."""
+    global _WORKER
+    die_with_parent()
+    _WORKER = cls(*args)
+
+
+def _run_item(item: Any) -> Any:
+    """Process-pool task: one item on this process's worker."""
+    assert _WORKER is not None, "the pool's initializer did not run in this process"
+    return _WORKER.run(item)
+
+
+def run_local(
+    worker: tuple[type, tuple[Any, ...]],
+    items: list[Any],
+    n: int,
+    failed: Callable[[Any, Exception], Any],
+) -> Iterator[Any]:
+    """``worker_class(*args).run(item)`` for every item, here (``n`` 1) or in ``n`` processes.
+
+    Processes are spawned, never forked (a GL context does not survive a fork); results
+    come as items end. On Ctrl-C or SIGTERM the items not started are cancelled and the
+    processes killed, so no worker goes on writing.
+    """
+    cls, args = worker
+    if n <= 1:
+        one = cls(*args)
+        try:
+            for item in items:
+                yield one.run(item)
+        finally:
+            one.close()
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    pool = ProcessPoolExecutor(
+        n, mp_context=mp.get_context("spawn"), initializer=_init_worker, initargs=(cls, args)
+    )
+    try:
+        futures = {pool.submit(_run_item, item): item for item in items}
+        for future in as_completed(futures):
+            try:
+                yield future.result()
+            except BrokenProcessPool as exc:
+                yield failed(futures[future], exc)
+    except BaseException:
+        stop_now(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def connect(address: str | None, error: type[Exception]) -> Any:

@@ -31,15 +31,19 @@ from occbench.calvin.worker import (
     STATIC,
     CalvinJob,
     CalvinWorker,
-    init_process,
     output_features,
-    run_in_process,
 )
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
-from occbench.progress import tqdm
 from occbench.replay.fragment import PREVIEW_FILE, assemble, fragment_dir, read_fragment_record
-from occbench.replay.run import REPLAY_FILE, SETTINGS_FILE, ReplaySummary, parts_dir
+from occbench.replay.run import (
+    REPLAY_FILE,
+    SETTINGS_FILE,
+    ReplaySummary,
+    dispatch,
+    parts_dir,
+    run_fragments,
+)
 
 BACKENDS = ("local", "ray")
 AUTO = "auto"
@@ -171,47 +175,6 @@ def _prepare(config: CalvinReplayConfig, settings: dict[str, Any]) -> Path:
     return parts
 
 
-def _local(job: CalvinJob, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
-    if workers <= 1:
-        worker = CalvinWorker(job)
-        try:
-            for row in todo:
-                yield worker.run(row)
-        finally:
-            worker.close()
-        return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-
-    ctx = mp.get_context("spawn")  # one PyBullet client (and GL context) per fresh process
-    with ProcessPoolExecutor(
-        workers, mp_context=ctx, initializer=init_process, initargs=(job,)
-    ) as pool:
-        futures = {pool.submit(run_in_process, r): r for r in todo}
-        for future in as_completed(futures):
-            try:
-                yield future.result()
-            except BrokenProcessPool as exc:
-                yield {
-                    "episode": futures[future],
-                    "status": "failed",
-                    "frames": 0,
-                    "reason": f"its worker died ({exc})",
-                }
-
-
-def _ray(job: CalvinJob, todo: list[int], workers: int, address: str | None):
-    from occbench.parallel import connect, run_on_actors
-
-    def failed(row: int, exc: Exception) -> dict[str, Any]:
-        why = f"its Ray worker failed ({type(exc).__name__})"
-        return {"episode": row, "status": "failed", "frames": 0, "reason": why}
-
-    ray = connect(address, CalvinError)
-    yield from run_on_actors(ray, (CalvinWorker, (job,)), todo, workers, failed)
-
-
 def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySummary:
     """Replay every episode of the CALVIN split ``config.source`` into ``config.out``."""
     if config.backend not in BACKENDS:
@@ -264,32 +227,15 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
         threads,
     )
     rows = list(range(len(split)))
-    done = {r: read_fragment_record(fragment_dir(parts, r)) for r in rows}
-    results = {
-        r: {"episode": r, "status": "ok", "frames": rec["length"], "resumed": True}
-        for r, rec in done.items()
-        if rec is not None
-    }
-    todo = [r for r in rows if done[r] is None]
     started = time.perf_counter()
-    if todo:
-        run = (
-            _ray(job, todo, config.workers, config.ray_address)
-            if config.backend == "ray"
-            else _local(job, todo, config.workers)
+
+    def results_of(todo: list[int]) -> Iterator[dict[str, Any]]:
+        worker = (CalvinWorker, (job,))
+        return dispatch(
+            worker, todo, config.workers, config.backend, config.ray_address, CalvinError
         )
-        frames = 0
-        with tqdm(total=len(todo), desc="calvin replay", unit="ep", disable=not progress) as bar:
-            for result in run:
-                results[result["episode"]] = result
-                frames += result["frames"]
-                bar.set_postfix(
-                    frames=frames, failed=sum(r["status"] != "ok" for r in results.values())
-                )
-                bar.update()
-    ordered = [results[r] for r in rows]
-    whole = [r for r in rows if results[r]["status"] == "ok"]
-    replay_s = time.perf_counter() - started
+
+    ordered, whole, replay_s = run_fragments(parts, rows, results_of, "calvin replay", progress)
     if not whole:
         return ReplaySummary(None, ordered, replay_s)
     _finish(config, setup, settings, parts, whole, cameras, ordered)

@@ -242,18 +242,3 @@ class CalvinWorker:
         if self.renderer is not None:
             self.renderer.scene.close()
             self.renderer, self.scene = None, None
-
-
-_WORKER: CalvinWorker | None = None
-
-
-def init_process(job: CalvinJob) -> None:
-    """Process-pool initializer: this process's worker."""
-    global _WORKER
-    _WORKER = CalvinWorker(job)
-
-
-def run_in_process(row: int) -> dict[str, Any]:
-    """Process-pool task: one episode on this process's worker."""
-    assert _WORKER is not None, "init_process was not run in this process"
-    return _WORKER.run(row)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,7 +35,7 @@ from occbench.replay.fragment import (
 )
 from occbench.replay.render import RenderPlan
 from occbench.replay.source import Source
-from occbench.replay.worker import Job, ReplayWorker, init_process, run_in_process
+from occbench.replay.worker import Job, ReplayWorker
 from occbench.scene.cameras import CameraSpec
 from occbench.scene.render import MAX_IMAGE_SIZE
 from occbench.scene.ring import parse_ring, ring
@@ -175,50 +175,65 @@ def _prepare(config: ReplayConfig, source: Source) -> Path:
     return parts
 
 
-def _local(job: Job, todo: list[int], workers: int) -> Iterator[dict[str, Any]]:
-    if workers <= 1:
-        worker = ReplayWorker(job)
-        try:
-            for index in todo:
-                yield worker.run(index)
-        finally:
-            worker.close()
-        return
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from concurrent.futures.process import BrokenProcessPool
-
-    from occbench.parallel import stop_now
-
-    ctx = mp.get_context("spawn")  # a GL context does not survive a fork
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=init_process, initargs=(job,))
-    try:
-        futures = {pool.submit(run_in_process, i): i for i in todo}
-        for future in as_completed(futures):
-            try:
-                yield future.result()
-            except BrokenProcessPool as exc:
-                yield {
-                    "episode": futures[future],
-                    "status": "failed",
-                    "frames": 0,
-                    "reason": f"its worker died ({exc})",
-                }
-    except BaseException:  # Ctrl-C, SIGTERM: no worker goes on writing fragments
-        stop_now(pool)
-        raise
-    pool.shutdown(wait=True)
+def failure(index: int, exc: Exception) -> dict[str, Any]:
+    """The result of an episode whose worker died (a process or a Ray actor)."""
+    return {
+        "episode": index,
+        "status": "failed",
+        "frames": 0,
+        "reason": f"its worker died ({type(exc).__name__}: {exc})",
+    }
 
 
-def _ray(job: Job, todo: list[int], workers: int, address: str | None) -> Iterator[dict[str, Any]]:
-    from occbench.parallel import connect, run_on_actors
+def dispatch(
+    worker: tuple[type, tuple[Any, ...]],
+    todo: list[int],
+    workers: int,
+    backend: str,
+    address: str | None,
+    error: type[Exception],
+) -> Iterator[dict[str, Any]]:
+    """Episode results from ``worker`` on this machine's processes or on Ray actors."""
+    from occbench import parallel
 
-    def failed(index: int, exc: Exception) -> dict[str, Any]:
-        why = f"its Ray worker failed ({type(exc).__name__})"
-        return {"episode": index, "status": "failed", "frames": 0, "reason": why}
+    if backend == "ray":
+        ray = parallel.connect(address, error)
+        return parallel.run_on_actors(ray, worker, todo, workers, failure)
+    return parallel.run_local(worker, todo, workers, failure)
 
-    ray = connect(address, ReplayError)
-    yield from run_on_actors(ray, (ReplayWorker, (job,)), todo, workers, failed)
+
+def run_fragments(
+    parts: Path,
+    indices: list[int],
+    results_of: Callable[[list[int]], Iterator[dict[str, Any]]],
+    desc: str,
+    progress: bool,
+) -> tuple[list[dict[str, Any]], list[int], float]:
+    """Render the episodes whose fragment is not whole yet; every episode's result in order.
+
+    Returns the results, the episodes with a whole fragment and the seconds it took.
+    """
+    done = {i: read_fragment_record(fragment_dir(parts, i)) for i in indices}
+    results = {
+        i: {"episode": i, "status": "ok", "frames": r["length"], "resumed": True}
+        for i, r in done.items()
+        if r is not None
+    }
+    todo = [i for i in indices if done[i] is None]
+    started = time.perf_counter()
+    if todo:
+        frames = 0
+        with tqdm(total=len(todo), desc=desc, unit="ep", disable=not progress) as bar:
+            for result in results_of(todo):
+                results[result["episode"]] = result
+                frames += result["frames"]
+                bar.set_postfix(
+                    frames=frames, failed=sum(r["status"] != "ok" for r in results.values())
+                )
+                bar.update()
+    ordered = [results[i] for i in indices]
+    whole = [i for i in indices if results[i]["status"] == "ok"]
+    return ordered, whole, time.perf_counter() - started
 
 
 def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
@@ -232,32 +247,15 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
     threads = config.encoder_threads or (1 if config.workers > 1 else None)
     job = Job(str(source.root), str(parts), inject, plan, features, config.verify, threads)
     indices = source.episode_indices
-    done = {i: read_fragment_record(fragment_dir(parts, i)) for i in indices}
-    results = {
-        i: {"episode": i, "status": "ok", "frames": r["length"], "resumed": True}
-        for i, r in done.items()
-        if r is not None
-    }
-    todo = [i for i in indices if done[i] is None]
     started = time.perf_counter()
-    if todo:
-        run = (
-            _ray(job, todo, config.workers, config.ray_address)
-            if config.backend == "ray"
-            else _local(job, todo, config.workers)
+
+    def results_of(todo: list[int]) -> Iterator[dict[str, Any]]:
+        worker = (ReplayWorker, (job,))
+        return dispatch(
+            worker, todo, config.workers, config.backend, config.ray_address, ReplayError
         )
-        frames = 0
-        with tqdm(total=len(todo), desc="replay", unit="ep", disable=not progress) as bar:
-            for result in run:
-                results[result["episode"]] = result
-                frames += result["frames"]
-                bar.set_postfix(
-                    frames=frames, failed=sum(r["status"] != "ok" for r in results.values())
-                )
-                bar.update()
-    ordered = [results[i] for i in indices]
-    whole = [i for i in indices if results[i]["status"] == "ok"]
-    replay_s = time.perf_counter() - started
+
+    ordered, whole, replay_s = run_fragments(parts, indices, results_of, "replay", progress)
     if not whole:
         return ReplaySummary(None, ordered, replay_s)
     _finish(config, source, parts, whole, inject, plan, ordered)

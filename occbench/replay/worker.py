@@ -148,21 +148,3 @@ class ReplayWorker:
         if self.env is not None:
             self.env.close()
             self.env = None
-
-
-_WORKER: ReplayWorker | None = None
-
-
-def init_process(job: Job) -> None:
-    """Process-pool initializer: this process's worker (it dies with its parent)."""
-    global _WORKER
-    from occbench.parallel import die_with_parent
-
-    die_with_parent()
-    _WORKER = ReplayWorker(job)
-
-
-def run_in_process(index: int) -> dict[str, Any]:
-    """Process-pool task: one episode on this process's worker."""
-    assert _WORKER is not None, "init_process was not run in this process"
-    return _WORKER.run(index)
