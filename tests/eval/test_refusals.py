@@ -156,3 +156,5 @@ def test_numbers_are_compared_to_1e_9_and_lists_item_by_item():
     assert same(0.1 + 0.2, 0.3) and same(20, 20.0) and same([0.1, 0.2], (0.1, 0.2 + 1e-12))
     assert not same(1.0, 1.0 + 2e-9) and not same([1, 2], [1, 2, 3]) and not same([1], [2])
     assert not same([0.1, 0.2], None) and not same(None, [0.1]) and not same("20", 20)
+    assert same(0.0, 1e-9) and not same(0.0, 2e-9)  # the tolerance itself is accepted
+    assert same("a", "a") and same(None, None) and not same("a", "b")
