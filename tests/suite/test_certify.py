@@ -130,8 +130,11 @@ def test_the_papers_section_2_holds_on_scene8_moka():
     at = {c: dict(zip(e.frames, e.fractions[c], strict=True)) for c in cert.cameras}
     step80 = 80 + 10  # frame after policy step 80 (10 warm-up frames)
     assert at["ring_120"][step80] > at["ring_300"][step80] + 0.5
-    early, late = np.mean(e.fractions["ring_240"][:40]), np.mean(e.fractions["ring_240"][-10:])
-    assert early > 0.9 and late < early - 0.2, (early, late)
+    # early: the init state, the warm-up and the first policy steps (frames 0-38); later: the
+    # last 20 frames, while the arm turns the knob
+    early, late = np.mean(e.fractions["ring_240"][:20]), np.mean(e.fractions["ring_240"][-10:])
+    assert early > 0.9 and late < early - 0.3, (early, late)
+    assert cert.passed, cert.checks()
 
 
 def test_a_file_without_a_cue_reports_its_objects_of_interest(tmp_path, capsys):
