@@ -1,10 +1,12 @@
 """scene8_moka: turn off the stove and put the moka pot on top of the cabinet.
 
-The pot stands in front of the stove's knob, so it goes first: the fingers close
-across its jug rim (at right angles to the handle and spout, palm above the lid),
-lift it well above the cabinet and set it on the cabinet's top. Then the open
-fingers come down astride the knob's lever, close on it, and the gripper turns
-about the knob's axis, leading the lever round until the knob reads off.
+The pot goes first (it stands between the stove and the cabinet; the knob, hidden
+from the agent view by a storage box, stays out of the wrist's view until the
+gripper comes over the stove): the fingers close across its jug rim (at right
+angles to the handle and spout, palm above the lid), lift it well above the
+cabinet and set it on the cabinet's top. Then the open fingers come down astride
+the knob's lever, close on it, and the gripper turns about the knob's axis,
+leading the lever round until the knob reads off.
 """
 
 from __future__ import annotations
@@ -73,6 +75,6 @@ def knob_off(m: Motion, view: SceneView) -> Actions:
 
 @plan("scene8_moka")
 def moka_and_stove(m: Motion, view: SceneView) -> Actions:
-    """The pot onto the cabinet first (it hides the knob), then the knob to off."""
+    """The pot onto the cabinet first, then the knob to off."""
     yield from pot_to_cabinet(m, view)
     yield from knob_off(m, view)
