@@ -114,8 +114,22 @@ def test_cue_hidden_from_the_agent_view_and_seen_by_the_ring_at_the_init_states(
     assert cert.best_ring[1] >= 0.70
 
 
+NOT_YET = {  # the cue leaves its occluder when the expert handles it (leaderboard/certificate.md)
+    "scene1_bowl": "the drawer slides out past the storage box when opened",
+    "scene4_drawer": "the bowl is in the agent view from its lift until the drawer closes",
+}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize(
+    "task",
+    [
+        pytest.param(t, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[t]))
+        if t in NOT_YET
+        else t
+        for t in TASKS
+    ],
+)
 def test_certificate_along_an_expert_episode(task):
     """The whole rule on init state 0's expert episode (``certify --states 1 --every 4``)."""
     cert = certify_task(task, states=1)
