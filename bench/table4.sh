@@ -11,9 +11,11 @@
 #
 # Defaults are the paper's: 60 demonstrations per task, 50 scored episodes, the base
 # config (Stage 1 30K steps, Stage 2 24K, global batch 8, cosine 8e-5 -> 5e-6). Tiny on
-# a CPU (about an hour on two free cores):
-#   bench/table4.sh --out out/table4-tiny --demos 2 --episodes 2 --config tiny \
-#     --tok-steps 200 --world-steps 50 --action-steps 100
+# a CPU (2026-12-15, two tasks, one thread, a 2-core VM under load 13: 35 min, of which
+# collect + replay 9, training 22, scoring 4.5; every cell 0%, a pipeline check):
+#   bench/table4.sh --out out/table4-tiny --demos 2 --episodes 1 --config tiny \
+#     --tok-steps 150 --world-steps 30 --action-steps 60 --workers 1 --threads 1 \
+#     --tasks "scene2_bowl scene8_moka"
 # Full on a GPU machine with 8 GPUs (torchrun splits the global batch over the ranks):
 #   bench/table4.sh --out out/table4 --config base --nproc 8 --device cuda --workers 16
 #
@@ -53,7 +55,7 @@ while [ $# -gt 0 ]; do
     --workers) WORKERS=$2 ;;
     --threads) THREADS=$2 ;;
     --tasks) TASKS=$2 ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
     *) echo "table4.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   [ $# -ge 2 ] || { echo "table4.sh: $1 needs a value" >&2; exit 2; }
@@ -134,7 +136,7 @@ if [ ! -f "$OUT/board/board.json" ]; then  # the board ranks the tasks run, N ep
 fi
 for row in "${rows[@]}"; do
   IFS='|' read -r name policy extra <<< "$row"
-  run="$OUT/score/$(echo "$name" | tr 'A-Z' 'a-z' | tr -c 'a-z0-9\n' '-' | sed 's/-*$//')"
+  run="$OUT/score/$(echo "$name" | tr 'A-Z' 'a-z' | tr -c 'a-z0-9\n' '-' | tr -s '-' | sed 's/-*$//')"
   if [ ! -f "$run/summary.json" ]; then
     stamp "score $name"
     resume=(); [ -f "$run/run.json" ] && resume=(--resume)
