@@ -55,7 +55,7 @@ while [ $# -gt 0 ]; do
     --workers) WORKERS=$2 ;;
     --threads) THREADS=$2 ;;
     --tasks) TASKS=$2 ;;
-    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
     *) echo "table4.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   [ $# -ge 2 ] || { echo "table4.sh: $1 needs a value" >&2; exit 2; }
