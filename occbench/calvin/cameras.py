@@ -5,12 +5,13 @@ target, up, vertical field of view, near and far) plus its image size, exactly a
 CALVIN's ``StaticCamera`` builds its matrices, so CALVIN's own static camera re-renders
 bit for bit.
 
-The ring's angle convention is occbench's (``occbench.scene.ring``) with CALVIN's
-static camera in the role of the agent view: azimuth 0 is the static camera's
-horizontal direction seen from its ``look_at`` point, azimuths grow counter-clockwise
-seen from above (about world +z), and every ring camera looks at the static camera's
-``look_at`` from the static camera's elevation. ``overhead`` looks straight down at
-that point with image-up towards azimuth 0.
+The ring's angle convention is occbench's (``occbench.scene.ring``, the paper's) with
+CALVIN's static camera in the role of the agent view: the static camera stands at
+azimuth 180, so azimuth 0 is the opposite side (the robot's), seen from the static
+camera's ``look_at`` point; azimuths grow counter-clockwise seen from above (about
+world +z), and every ring camera looks at that point from the static camera's
+elevation. ``overhead`` looks straight down at it with image-up towards the static
+camera.
 """
 
 from __future__ import annotations
@@ -186,7 +187,7 @@ def calvin_ring(
     target = tuple(float(v) for v in static.look_at)
     cams = []
     for azimuth, name in zip(azimuths, names, strict=True):
-        a = a0 + math.radians(azimuth)
+        a = a0 + math.pi + math.radians(azimuth)  # the static camera at azimuth 180
         eye = (
             target[0] + distance * math.cos(el) * math.cos(a),
             target[1] + distance * math.cos(el) * math.sin(a),

@@ -27,14 +27,14 @@ def horizontal_angle(cam: BulletCamera) -> float:
     return math.atan2(d[1], d[0])
 
 
-def test_azimuths_are_counted_counter_clockwise_from_the_static_camera(setup):
+def test_azimuths_put_the_static_camera_at_180_counting_counter_clockwise(setup):
     static = setup.static_camera
     assert math.degrees(azimuth_zero(static)) == pytest.approx(-36.4, abs=0.1)
     cams = calvin_ring(static, (0.0, 90.0, 216.0), 128, overhead=False)
     assert [c.name for c in cams] == ["ring_000", "ring_090", "ring_216"]
     for cam, az in zip(cams, (0.0, 90.0, 216.0), strict=True):
         turned = math.degrees(horizontal_angle(cam) - azimuth_zero(static)) % 360
-        assert turned == pytest.approx(az, abs=1e-9)
+        assert turned == pytest.approx((az + 180.0) % 360, abs=1e-9)  # occbench's convention
         assert elevation(cam) == pytest.approx(elevation(static), abs=1e-12)
         assert cam.look_at == static.look_at and cam.width == cam.height == 128
     # counter-clockwise seen from above: azimuth 90 is 90 degrees left of azimuth 0
@@ -46,12 +46,12 @@ def test_azimuths_are_counted_counter_clockwise_from_the_static_camera(setup):
         calvin_ring(static, (30.0, 390.0))
 
 
-def test_overhead_looks_down_with_azimuth_zero_up_in_the_image(setup):
+def test_overhead_looks_down_with_the_static_camera_up_in_the_image(setup):
     static = setup.static_camera
     over = calvin_ring(static, (), 100)[0]
     e = over.extrinsics()
     assert np.allclose(e[2, :3], [0, 0, -1])  # the optical axis points down
-    # a point towards azimuth 0 from the centre appears above the image centre
+    # a point towards the static camera from the centre appears above the image centre
     a0 = azimuth_zero(static)
     ahead = np.add(static.look_at, [0.1 * math.cos(a0), 0.1 * math.sin(a0), 0.0])
     u, v, _ = over.project(ahead)
