@@ -48,7 +48,6 @@ def test_train_through_the_cli_writes_a_checkpoint_and_its_record(ring_data, tmp
     assert (out / "loss_tokenizer.png").stat().st_size > 1000
 
 
-@pytest.mark.xfail(strict=True, reason="a missing --dataset raises FileNotFoundError (traceback)")
 def test_train_on_a_missing_dataset_is_one_line(tmp_path, capsys):
     assert main(args(tmp_path / "no_such_dataset", tmp_path / "x")) == 2
     err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
