@@ -73,7 +73,7 @@ class BulletCamera:
 
     def view_matrix(self) -> tuple[float, ...]:
         """PyBullet's view matrix (16 floats, column-major), as CALVIN computes it."""
-        from occbench.calvin.scene import bullet
+        from occbench.calvin.bullet import bullet
 
         return tuple(
             bullet().computeViewMatrix(
@@ -85,7 +85,7 @@ class BulletCamera:
 
     def projection_matrix(self) -> tuple[float, ...]:
         """PyBullet's projection matrix (16 floats, column-major)."""
-        from occbench.calvin.scene import bullet
+        from occbench.calvin.bullet import bullet
 
         return tuple(
             bullet().computeProjectionMatrixFOV(

@@ -22,9 +22,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from occbench.calvin.bullet import bullet
 from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
 from occbench.calvin.errors import CalvinError
-from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, bullet, load_setup
+from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
 from occbench.calvin.source import CalvinSplit
 from occbench.calvin.worker import (
     GRIPPER,
@@ -109,7 +110,8 @@ def resolve_renderer(requested: str) -> str:
         raise CalvinError(f"--renderer must be one of {', '.join(RENDERERS)}, got {requested!r}")
     if requested != "auto":
         return requested
-    from occbench.calvin.scene import bullet, egl_plugin, quiet_stdout
+    from occbench.calvin.bullet import quiet_stdout
+    from occbench.calvin.scene import egl_plugin
 
     plugin = egl_plugin()
     if plugin is None:

@@ -13,19 +13,15 @@ changed; no physics is stepped.
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import importlib.util
-import os
 import re
-import sys
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from occbench.calvin.bullet import bullet, quiet_stdout
 from occbench.calvin.cameras import BulletCamera
 from occbench.calvin.errors import CalvinError
 
@@ -186,31 +182,6 @@ def _robot(folder: Path, name: str) -> dict[str, Any]:
             merged.update(_robot(folder, d))
     merged.update({k: v for k, v in cfg.items() if k != "defaults"})
     return merged
-
-
-@contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Silence what PyBullet's C code prints to stdout (its build time on import, the EGL
-    plugin's device report), so that a command's own output stays its own."""
-    sys.stdout.flush()
-    libc = ctypes.CDLL(None)
-    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        yield
-    finally:
-        libc.fflush(None)
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
-
-
-def bullet() -> Any:
-    """The ``pybullet`` module, imported quietly."""
-    if "pybullet" not in sys.modules:
-        with quiet_stdout():
-            import pybullet  # noqa: F401
-    return sys.modules["pybullet"]
 
 
 def egl_plugin() -> str | None:

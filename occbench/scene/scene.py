@@ -11,7 +11,6 @@ import hashlib
 import math
 import re
 from collections.abc import Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
@@ -20,7 +19,6 @@ import mujoco
 import numpy as np
 from robosuite.controllers import load_composite_controller_config
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
-from robosuite.models.arenas import Arena
 from robosuite.models.objects import MujocoObject
 from robosuite.models.tasks import ManipulationTask
 
@@ -107,14 +105,6 @@ def geom_footprints(
             placement.Footprint(float(centre[0]), float(centre[1]), float(hx), float(hy), yaw)
         )
     return boxes
-
-
-class KitchenTableArena(Arena):
-    """occbench's kitchen tabletop arena (assets/kitchen_table.xml)."""
-
-    def __init__(self) -> None:
-        path = resources.files("occbench.scene") / "assets" / "kitchen_table.xml"
-        super().__init__(str(path))
 
 
 def is_workspace(name: str, category: str) -> bool:

@@ -25,6 +25,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from importlib import resources
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Literal
@@ -101,9 +102,15 @@ class World:
     arena: ArenaSpec
 
 
-def _builtin_arena() -> Arena:
-    from occbench.scene.scene import KitchenTableArena
+class KitchenTableArena(Arena):
+    """occbench's kitchen tabletop arena (assets/kitchen_table.xml)."""
 
+    def __init__(self) -> None:
+        path = resources.files("occbench.scene") / "assets" / "kitchen_table.xml"
+        super().__init__(str(path))
+
+
+def _builtin_arena() -> Arena:
     return KitchenTableArena()
 
 
