@@ -158,3 +158,46 @@ def test_numbers_are_compared_to_1e_9_and_lists_item_by_item():
     assert not same([0.1, 0.2], None) and not same(None, [0.1]) and not same("20", 20)
     assert same(0.0, 1e-9) and not same(0.0, 2e-9)  # the tolerance itself is accepted
     assert same("a", "a") and same(None, None) and not same("a", "b")
+
+
+def _edit(path, change):
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+
+
+@pytest.mark.parametrize(
+    ("file", "change", "message"),
+    [
+        ("summary.json", lambda s: s.pop("tasks"), "the run covers"),
+        ("summary.json", lambda s: s["tasks"].pop(TASKS[2]), "the run covers"),
+        ("run.json", lambda r: r["manifest"].pop("task_sha256"), "scored on file sha256 None"),
+        ("run.json", lambda r: r["manifest"].pop("model_hash"), "scored on model None"),
+        ("run.json", lambda r: r["manifest"].pop("init_state_sha256"), "from init states None"),
+        ("run.json", lambda r: r["settings"].pop("max_steps"), "ran with max_steps None"),
+        ("run.json", lambda r: r.update(manifest={}), "has no settings or no manifest"),
+        ("run.json", lambda r: r.update(settings=[]), "has no settings or no manifest"),
+    ],
+)
+def test_a_malformed_run_is_refused_naming_the_folder(tmp_path, file, change, message):
+    """Keys missing from a run's files are refused in words, never with a traceback."""
+    run = fake_run(tmp_path / "run")
+    _edit(run / file, change)
+    if file == "run.json":  # keep the summary's copy of the manifest in step
+        manifest = json.loads((run / file).read_text()).get("manifest")
+        _edit(run / "summary.json", lambda s: s.update(manifest=manifest))
+    with pytest.raises(leaderboard.SubmissionError, match=message) as err:
+        leaderboard.validate(run)
+    assert str(err.value).startswith(f"{run}: ")
+
+
+def test_unreadable_files_are_refused_naming_the_folder(tmp_path):
+    run = fake_run(tmp_path / "run")
+    (run / "summary.json").write_text("{not json")
+    with pytest.raises(leaderboard.SubmissionError, match="summary.json is not readable") as err:
+        leaderboard.validate(run)
+    assert str(err.value).startswith(f"{run}: ")
+    (run / "summary.json").unlink()
+    with pytest.raises(leaderboard.SubmissionError, match="not a finished occbench run") as err:
+        leaderboard.validate(run)
+    assert str(err.value).startswith(f"{run}: ")
