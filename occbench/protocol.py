@@ -16,7 +16,6 @@ import numpy as np
 
 if TYPE_CHECKING:
     from occbench.bddl import Problem
-    from occbench.env import OccEnv
     from occbench.scene.view import SceneView
 
 CONTROL_HZ = 20
@@ -49,9 +48,9 @@ def episode_seed(seed: int, episode: int) -> int:
 
 
 def start_episode(
-    env: OccEnv, *, seed: int | None = None, init_index: int | None = None
+    env: Any, *, seed: int | None = None, init_index: int | None = None
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Reset (to fixed init state ``init_index`` when given), then the warm-up steps.
+    """Reset ``env`` (an ``OccEnv``; to init state ``init_index`` when given), then warm up.
 
     Returns the observation and ``info`` after the last warm-up step: what the first
     decision is made on.

@@ -45,7 +45,6 @@ def tiny_act_config(**overrides: object) -> object:
 def train_act(dataset_root: Path, out: Path, steps: int = 4, batch_size: int = 4) -> Path:
     """Train a tiny ACT for ``steps`` steps; save it and its processors in ``out``."""
     import torch
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
 
     from occbench.collect.dataset import open_lerobot
 
@@ -55,6 +54,15 @@ def train_act(dataset_root: Path, out: Path, steps: int = 4, batch_size: int = 4
     dataset = open_lerobot(
         dataset_root, delta_timestamps={"action": [i / fps for i in range(CHUNK)]}
     )
+    return fit_and_save(config, dataset, out, steps, batch_size)
+
+
+def fit_and_save(config: object, dataset: object, out: Path, steps: int, batch_size: int) -> Path:
+    """Train a LeRobot policy from ``config`` on ``dataset`` for ``steps``; save it with its
+    processors in ``out`` (what ``lerobot-train`` writes)."""
+    import torch
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
     policy = make_policy(config, ds_meta=dataset.meta)
     preprocessor, postprocessor = make_pre_post_processors(config, dataset_stats=dataset.meta.stats)
     loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=True)

@@ -62,7 +62,7 @@ def train_act(dataset_root: Path, out: Path, steps: int = 3, batch_size: int = 2
     import torch
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.policies.act.configuration_act import ACTConfig
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot_tiny import fit_and_save
 
     torch.manual_seed(0)
     config = ACTConfig(
@@ -74,22 +74,4 @@ def train_act(dataset_root: Path, out: Path, steps: int = 3, batch_size: int = 2
         "occbench/libero_layout", root=dataset_root,
         delta_timestamps={"action": [i / 20 for i in range(CHUNK)]},
     )
-    policy = make_policy(config, ds_meta=dataset.meta)
-    pre, post = make_pre_post_processors(config, dataset_stats=dataset.meta.stats)
-    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=True)
-    optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-3)
-    policy.train()
-    done = 0
-    while done < steps:
-        for batch in loader:
-            loss, _ = policy.forward(pre(batch))
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            done += 1
-            if done == steps:
-                break
-    policy.save_pretrained(out)
-    pre.save_pretrained(out)
-    post.save_pretrained(out)
-    return out
+    return fit_and_save(config, dataset, out, steps, batch_size)
