@@ -17,14 +17,14 @@ def _register() -> None:
 
     from occbench import catalog
 
-    for task_id, path in catalog.task_files().items():
+    for task_id in catalog.task_files():
         env_id = catalog.gym_id(task_id)
         if env_id not in gymnasium.registry:
             gymnasium.register(
                 env_id,
                 entry_point="occbench.env:OccEnv",
                 kwargs={"task": task_id},
-                max_episode_steps=catalog.max_steps(path),
+                max_episode_steps=catalog.max_steps(task_id),
             )
 
 

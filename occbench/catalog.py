@@ -1,12 +1,23 @@
 """Where task files live, and how a task id or a path becomes a parsed ``Problem``.
 
 Tasks come in suites. The shipped suites are the ``.bddl`` files under
-``tasks/<suite>/`` (installed as the ``occbench.tasks`` package), a task's id its
+``tasks/<folder>/`` (installed as the ``occbench.tasks`` package), a task's id its
 file name without the suffix, its init states in ``init_states/<id>.npz`` beside it
 and its max steps in the folder's ``suite.json``. Other suites register under the
 entry-point group ``occbench.task_suites`` (LIBERO's five: ids ``<suite>/<stem>``);
 each is an object with the ``TaskSuite`` methods. ``task_files()`` without a suite
 lists the shipped suites only; a registered suite is read when it is named.
+
+Looks: one folder's files may form several suites, one per world they are built in.
+A ``suite.json`` with a ``looks`` object names them (the occlusion folder: ``occlusion``,
+LIBERO's kitchen and objects, provider ``libero``; ``occlusion-lite``, the built-in
+objects). Each look has its own provider, init-state folder and per-task entries (max
+steps, expert record, best view). A look with ``"bare_ids": true`` (``occlusion-lite``)
+keeps the files' stems as its ids (``scene2_bowl``: what every stored run, model hash
+and the official board were made with) and also answers to ``<look>/<stem>``; the
+others' ids are ``<look>/<stem>`` (``occlusion/scene2_bowl``). A task given by its file
+path is a task of the folder's bare look. The provider follows the id: ``OccEnv``
+builds a task in its suite's world (``provider_of``).
 """
 
 from __future__ import annotations
@@ -68,38 +79,91 @@ def task_root() -> Path:
 class FolderSuite:
     """A folder of task files with ``init_states/<id>.npz`` and ``suite.json`` beside them.
 
-    The shipped suites are the folders of ``tasks/``; a loose task file is read as a
-    task of its folder.
+    The shipped suites are the folders of ``tasks/`` (or their looks); a loose task file
+    is read as a task of its folder.
+
+    Args:
+        folder: the folder of ``.bddl`` files.
+        name: the suite's name (default: the folder's).
+        look: the ``suite.json`` look this suite is (None: the folder has no looks).
     """
 
-    def __init__(self, folder: Path, name: str | None = None) -> None:
+    def __init__(self, folder: Path, name: str | None = None, look: str | None = None) -> None:
         self.folder = Path(folder)
-        self.name = name or self.folder.name
+        self.name = name or look or self.folder.name
+        self.look = look
+        section = self._raw().get("looks", {}).get(look, {}) if look else {}
+        if look and not section:
+            raise TaskNotFoundError(f"{self.folder / SUITE_FILE}: no look {look!r}")
+        self.provider: str | None = section.get("provider")
+        """The object provider (world) the suite's tasks are built with (None: the default)."""
+        self.bare_ids = bool(section.get("bare_ids", look is None))
+        self.states_dir = self.folder / section.get("init_states", init_states_dir())
+
+    def __repr__(self) -> str:
+        return f"FolderSuite({str(self.folder)!r}, {self.name!r}, look={self.look!r})"
+
+    def _raw(self) -> dict[str, Any]:
+        path = self.folder / SUITE_FILE
+        return json.loads(path.read_text()) if path.is_file() else {}
+
+    def task_id(self, stem: str) -> str:
+        """The id of the folder's file ``<stem>.bddl`` in this suite."""
+        return stem if self.bare_ids else f"{self.name}/{stem}"
+
+    def stem(self, task_id: str) -> str:
+        """The file stem of one of the suite's ids (``occlusion/scene2_bowl``: ``scene2_bowl``)."""
+        prefix = f"{self.name}/"
+        return task_id[len(prefix) :] if task_id.startswith(prefix) else task_id
 
     def task_files(self) -> dict[str, Path]:
         """``{task_id: path}``: every ``.bddl`` file of the folder."""
-        return {p.stem: p for p in sorted(self.folder.glob("*.bddl"))}
+        return {self.task_id(p.stem): p for p in sorted(self.folder.glob("*.bddl"))}
 
     def path(self, task_id: str) -> Path:
         """The task's file."""
-        return self.folder / f"{task_id}.bddl"
+        return self.folder / f"{self.stem(task_id)}.bddl"
 
     def meta(self) -> dict[str, Any]:
-        """The folder's ``suite.json`` (per task ``max_steps`` and more)."""
-        path = self.folder / SUITE_FILE
-        if not path.is_file():
+        """This suite's ``suite.json`` entries: ``tasks`` (per file stem: ``max_steps``...).
+
+        For a look: the look's section, with the file's shared keys (``max_steps_rule``).
+        """
+        raw = self._raw()
+        if not raw:
             return {"suite": self.name, "tasks": {}}
-        return json.loads(path.read_text())
+        if self.look is None:
+            return raw
+        shared = {k: v for k, v in raw.items() if k not in ("looks", "suite")}
+        return {**shared, **raw["looks"][self.look], "suite": self.name}
+
+    def write_meta(self, meta: dict[str, Any]) -> Path:
+        """Write ``meta`` (as ``meta()`` returns it) back into ``suite.json`` atomically."""
+        path = self.folder / SUITE_FILE
+        if self.look is None:
+            doc = meta
+        else:
+            doc = self._raw()
+            section = dict(doc["looks"][self.look])
+            for key, value in meta.items():
+                if key in ("suite", "max_steps_rule"):
+                    doc[key] = self.folder.name if key == "suite" else value
+                else:
+                    section[key] = value
+            doc["looks"][self.look] = section
+        return write_atomic(path, json.dumps(doc, indent=2, sort_keys=True) + "\n")
+
+    def entry(self, task_id: str) -> dict[str, Any]:
+        """The task's ``suite.json`` entry (``max_steps``, ``expert``, ``best_view``)."""
+        return self.meta().get("tasks", {}).get(self.stem(task_id), {})
 
     def max_steps(self, task_id: str) -> int | None:
         """From ``suite.json`` (written by ``occbench init-states --calibrate``)."""
-        return self.meta().get("tasks", {}).get(task_id, {}).get("max_steps")
+        return self.entry(task_id).get("max_steps")
 
     def init_state_file(self, task_id: str) -> Path | None:
-        """``init_states/<task_id>.npz``."""
-        from occbench import init_states
-
-        return init_states.path_for(self.path(task_id))
+        """``<the look's init-state folder>/<stem>.npz``."""
+        return self.states_dir / f"{self.stem(task_id)}.npz"
 
     def load_init_states(self, task_id: str, env: Any) -> np.ndarray:
         """The stored states, refused if they were made for another model."""
@@ -115,12 +179,46 @@ class FolderSuite:
         with np.load(store, allow_pickle=False) as z:
             return int(z["states"].shape[0])
 
+    def provenance(self) -> dict[str, Any]:
+        """What the run's manifest records of the suite: its folder, look and provider."""
+        return {
+            "kind": "folder",
+            "folder": self.folder.name,
+            "look": self.look,
+            "provider": self.provider,
+            "init_states": self.states_dir.relative_to(self.folder).as_posix(),
+        }
+
+
+def init_states_dir() -> str:
+    """The init-state folder's name beside a suite's task files."""
+    from occbench.init_states import STATE_DIR
+
+    return STATE_DIR
+
+
+def _looks(folder: Path) -> tuple[str, ...]:
+    """The looks a folder's ``suite.json`` names (empty: the folder is one suite)."""
+    path = folder / SUITE_FILE
+    if not path.is_file():
+        return ()
+    return tuple(json.loads(path.read_text()).get("looks", {}))
+
+
+def _shipped() -> dict[str, tuple[Path, str | None]]:
+    """``{suite name: (folder, look)}`` for every shipped suite."""
+    found: dict[str, tuple[Path, str | None]] = {}
+    for folder in sorted(p for p in task_root().iterdir() if p.is_dir()):
+        if not any(folder.glob("*.bddl")):
+            continue
+        for look in _looks(folder) or (None,):
+            found[look or folder.name] = (folder, look)
+    return found
+
 
 def shipped_suites() -> tuple[str, ...]:
-    """Names of the shipped suites (sub-folders of the task root with task files)."""
-    return tuple(
-        sorted(p.name for p in task_root().iterdir() if p.is_dir() and any(p.glob("*.bddl")))
-    )
+    """Names of the shipped suites (task folders of the task root, or their looks)."""
+    return tuple(sorted(_shipped()))
 
 
 def registered_suites() -> tuple[str, ...]:
@@ -137,8 +235,10 @@ def suites() -> tuple[str, ...]:
 @cache
 def suite(name: str) -> TaskSuite:
     """The suite called ``name``."""
-    if name in shipped_suites():
-        return FolderSuite(task_root() / name)
+    shipped = _shipped()
+    if name in shipped:
+        folder, look = shipped[name]
+        return FolderSuite(folder, name, look)
     eps = {ep.name: ep for ep in metadata.entry_points(group=SUITES_GROUP)}
     if name not in eps:
         raise TaskNotFoundError(f"no suite {name!r}; known suites: {', '.join(suites())}")
@@ -151,6 +251,12 @@ def suite(name: str) -> TaskSuite:
         raise TaskNotFoundError(f"suite {name!r} ({eps[name].value}): {exc}") from None
 
 
+def _bare_first() -> list[str]:
+    """Shipped suites, those whose ids are bare stems first (they own a file given by path)."""
+    names = shipped_suites()
+    return sorted(names, key=lambda n: not getattr(suite(n), "bare_ids", True))
+
+
 def task_files(suite_name: str | None = None) -> dict[str, Path]:
     """``{task_id: path}`` of one suite, or of every shipped suite."""
     names = (suite_name,) if suite_name else shipped_suites()
@@ -158,13 +264,18 @@ def task_files(suite_name: str | None = None) -> dict[str, Path]:
 
 
 def _suite_of_id(task: str) -> tuple[TaskSuite, str] | None:
-    """The suite that has task id ``task``, and the id (None: no suite has it)."""
+    """The suite that has task id ``task``, and its id there (None: no suite has it).
+
+    ``<look>/<stem>`` of a bare-id look is that look's ``<stem>``.
+    """
     if "/" in task and not task.endswith(".bddl"):
         name = task.split("/", 1)[0]
-        if name in suites() and name not in shipped_suites():
+        if name in suites():
             s = suite(name)
+            if isinstance(s, FolderSuite):
+                task = s.task_id(s.stem(task))
             return (s, task) if task in s.task_files() else None
-    for name in shipped_suites():
+    for name in _bare_first():
         s = suite(name)
         if task in s.task_files():
             return s, task
@@ -205,7 +316,7 @@ def find_task(task: str | Path) -> tuple[TaskSuite, str] | None:
     path = Path(task)
     if not path.is_file():
         return None
-    for name in suites():
+    for name in _bare_first() + list(registered_suites()):
         try:
             files = suite(name).task_files()
         except OccbenchError:  # a registered suite whose data is not installed
@@ -217,19 +328,42 @@ def find_task(task: str | Path) -> tuple[TaskSuite, str] | None:
 
 
 def suite_of(task_file: Path) -> str:
-    """The shipped suite a shipped task file belongs to (its folder's name)."""
-    return task_file.parent.name
+    """The suite a task file given by path belongs to (of a folder with looks: its bare look)."""
+    found = find_task(task_file)
+    return found[0].name if found is not None else Path(task_file).parent.name
+
+
+def provider_of(task: str | Path) -> str | None:
+    """The object provider a task id's suite builds it with (None: the default choice).
+
+    The provider follows the id: ``occlusion/scene2_bowl`` is ``libero``,
+    ``scene2_bowl`` (``occlusion-lite``) ``builtin``, though both are one file.
+    """
+    found = find_task(task)
+    return getattr(found[0], "provider", None) if found is not None else None
+
+
+def canonical_id(task: str) -> str:
+    """The id a run records for a task (``occlusion-lite/scene2_bowl`` -> ``scene2_bowl``).
+
+    Anything that names no suite's task is returned as given.
+    """
+    found = _suite_of_id(str(task))
+    return found[1] if found is not None else str(task)
 
 
 def suite_meta(name: str) -> dict[str, Any]:
-    """A shipped suite's metadata (``tasks/<suite>/suite.json``): per task ``max_steps``..."""
-    return FolderSuite(task_root() / name).meta()
+    """A shipped suite's metadata (its ``suite.json`` section): per task ``max_steps``..."""
+    found = suite(name)
+    return found.meta() if isinstance(found, FolderSuite) else {"suite": name, "tasks": {}}
 
 
 def write_suite_meta(name: str, meta: dict[str, Any]) -> Path:
-    """Write a shipped suite's metadata atomically."""
-    path = task_root() / name / SUITE_FILE
-    return write_atomic(path, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    """Write a shipped suite's metadata atomically (a look's into its section)."""
+    found = suite(name)
+    if not isinstance(found, FolderSuite):
+        raise TaskNotFoundError(f"suite {name!r} is not a shipped folder: it has no suite.json")
+    return found.write_meta(meta)
 
 
 def _found(task: str | Path) -> tuple[TaskSuite, str]:
@@ -283,6 +417,7 @@ class TaskInfo:
     problem: Problem
     max_steps: int | None
     init_states: int
+    provider: str | None = None
 
     def as_json(self) -> dict[str, Any]:
         """The listing's JSON object."""
@@ -294,6 +429,7 @@ class TaskInfo:
             "sha256": self.problem.sha256,
             "max_steps": self.max_steps,
             "init_states": self.init_states,
+            "provider": self.provider,
             "sheet": self.problem.sheet,
         }
 
@@ -309,4 +445,5 @@ def task_info(task: str) -> TaskInfo:
         parse_file(path),
         s.max_steps(task_id),
         s.count_init_states(task_id),
+        getattr(s, "provider", None),
     )

@@ -197,6 +197,7 @@ def _leaderboard(args: argparse.Namespace) -> int:
             return EXIT_BAD_INPUT
         path = leaderboard.add(args.run_dir, args.name, root, args.episodes, args.replace)
         print(f"added {path}")
+        root = root or path.parent.parent  # the board of the run's look
     md, page = leaderboard.build(root)
     print(f"wrote {md} and {page}")
     return 0

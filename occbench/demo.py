@@ -56,7 +56,9 @@ def run_score_demo(out: str | Path, episodes: int = 2, workers: int = 2) -> dict
         import shutil
 
         shutil.rmtree(run_dir)
-    summary = score("scripted", suite="occlusion", episodes=episodes, workers=workers, out=run_dir)
+    summary = score(
+        "scripted", suite="occlusion-lite", episodes=episodes, workers=workers, out=run_dir
+    )
     print(table_rows([summary], list(summary["tasks"])), end="")
     print(f"wrote {run_dir}/ (episodes.jsonl, summary.json, table.md, success.png)")
     md, page = leaderboard.build()

@@ -53,7 +53,10 @@ class OccEnv(gymnasium.Env):
         model_xml: compile this stored model (from a recorded dataset) instead of
             building one from the task; ``extra_cameras`` are injected into it.
         provider: the world to build in, by object provider name (``libero``: LIBERO's
-            objects and arenas); default: the first provider that knows every category.
+            objects and arenas); default: the provider of the task id's suite
+            (``occlusion/<stem>``: ``libero``; ``occlusion-lite/<stem>`` or a bare
+            ``<stem>`` or the file's path: ``builtin``), else the first provider that
+            knows every category.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": CONTROL_HZ}
@@ -76,6 +79,8 @@ class OccEnv(gymnasium.Env):
     ) -> None:
         self.problem = task if isinstance(task, Problem) else catalog.load(task)
         self.task = task if isinstance(task, str) else self.problem.path
+        if provider is None and not isinstance(task, Problem):
+            provider = catalog.provider_of(task)  # the provider follows the id's suite
         self.scene = TabletopScene(
             self.problem,
             cameras=extra_cameras,

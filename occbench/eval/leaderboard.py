@@ -5,6 +5,12 @@ made on the suite's current task files (sha256) and models, and under the suite'
 protocol (episodes per task, warm-up, max steps); anything else is refused with
 the reason. ``build`` renders every stored submission with its intervals and the
 manifest behind it.
+
+Looks are kept apart, a board per look: ``leaderboard/`` ranks ``occlusion-lite`` (the
+built-in objects; bare task ids), ``leaderboard/looks/<suite>/`` another look
+(``looks/occlusion/``: LIBERO's world), its ``board.json`` naming the suite. ``add``
+without a root files a run on the board of its tasks' suite; a board refuses a run of
+another look (its task ids, and under them its models, are not the board's).
 """
 
 from __future__ import annotations
@@ -24,6 +30,9 @@ from occbench.protocol import CONTROL_HZ, WARMUP_STEPS
 
 PROTOCOL_EPISODES = 50
 BOARD_FILE = "board.json"
+DEFAULT_SUITE = "occlusion-lite"
+"""The suite (look) the official board ranks."""
+LOOKS_DIR = "looks"
 
 
 class SubmissionError(OccbenchError, ValueError):
@@ -33,6 +42,42 @@ class SubmissionError(OccbenchError, ValueError):
 def leaderboard_root() -> Path:
     """``leaderboard/`` of the source tree."""
     return Path(__file__).resolve().parents[2] / "leaderboard"
+
+
+def look_root(suite: str) -> Path:
+    """The board of a suite: ``leaderboard/`` for occlusion-lite, ``leaderboard/looks/<suite>/``."""
+    if suite == DEFAULT_SUITE:
+        return leaderboard_root()
+    return leaderboard_root() / LOOKS_DIR / suite
+
+
+def board_suite(root: Path | None = None) -> str:
+    """The suite a board ranks: its ``board.json``'s ``suite``, a look board's folder name,
+    else occlusion-lite."""
+    root = root or leaderboard_root()
+    path = root / BOARD_FILE
+    if path.is_file():
+        named = json.loads(path.read_text()).get("suite")
+        if named:
+            return str(named)
+    if root.resolve().parent == (leaderboard_root() / LOOKS_DIR).resolve():
+        return root.name
+    return DEFAULT_SUITE
+
+
+def run_suite(run_dir: str | Path) -> str:
+    """The suite of a run's tasks (``occlusion`` for ``occlusion/<stem>``); the default if
+    they are of several suites or of none (the board then refuses the run in words)."""
+    try:
+        run = json.loads((Path(run_dir) / RUN_FILE).read_text())
+        tasks = run["settings"]["tasks"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return DEFAULT_SUITE  # validate() says what is wrong with the folder
+    names = set()
+    for task in tasks if isinstance(tasks, list) else ():
+        found = catalog.find_task(str(task)) if isinstance(task, str) else None
+        names.add(found[0].name if found is not None else None)
+    return names.pop() if len(names) == 1 and None not in names else DEFAULT_SUITE
 
 
 def board_episodes(root: Path | None = None, episodes: int | None = None) -> int:
@@ -99,9 +144,11 @@ def recompute(run_dir: Path, summary: dict[str, Any], tasks: list[str]) -> dict[
     return fresh
 
 
-def board_tasks(root: Path | None = None, suite: str = "occlusion") -> list[str]:
-    """The tasks a board ranks: the suite's, or the subset its ``board.json`` names."""
+def board_tasks(root: Path | None = None, suite: str | None = None) -> list[str]:
+    """The tasks a board ranks: the suite's (default: the board's), or the subset its
+    ``board.json`` names."""
     root = root or leaderboard_root()
+    suite = suite or board_suite(root)
     path = root / BOARD_FILE
     tasks = list(catalog.task_files(suite))
     if path.is_file():
@@ -116,7 +163,7 @@ def board_tasks(root: Path | None = None, suite: str = "occlusion") -> list[str]
 
 def validate(
     run_dir: str | Path,
-    suite: str = "occlusion",
+    suite: str = DEFAULT_SUITE,
     episodes: int = PROTOCOL_EPISODES,
     tasks: list[str] | None = None,
 ) -> dict[str, Any]:
@@ -206,10 +253,20 @@ def add(
     """Validate a run and store it as a row (``episodes``: see board_episodes).
 
     The row keeps the recomputed summary and a copy of the episodes it came from. A
-    row of the same name is only replaced with ``replace``.
+    row of the same name is only replaced with ``replace``. Without ``root``, the run
+    goes to the board of its tasks' suite (``look_root``).
     """
-    root = root or leaderboard_root()
-    summary = validate(run_dir, episodes=board_episodes(root, episodes), tasks=board_tasks(root))
+    if root is None:
+        suite = run_suite(run_dir)
+        root = look_root(suite)
+        if suite != DEFAULT_SUITE and not (root / BOARD_FILE).is_file():
+            root.mkdir(parents=True, exist_ok=True)
+            doc = {"episodes": PROTOCOL_EPISODES, "suite": suite}
+            write_atomic(root / BOARD_FILE, json.dumps(doc) + "\n")
+    suite = board_suite(root)
+    summary = validate(
+        run_dir, suite, episodes=board_episodes(root, episodes), tasks=board_tasks(root, suite)
+    )
     sub = root / "submissions"
     label = name or summary["policy"]
     path = sub / f"{slug(label)}.json"
@@ -262,11 +319,14 @@ def sections(subs: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, 
 
 
 def markdown(
-    subs: list[dict[str, Any]], tasks: list[str], episodes: int = PROTOCOL_EPISODES
+    subs: list[dict[str, Any]],
+    tasks: list[str],
+    episodes: int = PROTOCOL_EPISODES,
+    suite: str = DEFAULT_SUITE,
 ) -> str:
     """The leaderboard tables in Markdown (vision, then privileged), each row's manifest below."""
     lines = [
-        "# occbench leaderboard: occlusion suite",
+        f"# occbench leaderboard: {suite} suite",
         "",
         f"Success rate (%) over {episodes} fixed init states per task, with 95% Wilson "
         "intervals. Built by `occbench leaderboard build`; add a run with "
@@ -353,11 +413,17 @@ def board_links(root: Path) -> str:
         boards = sorted(p.parent for p in (here / "experiments").glob("*/index.html"))
         boards += sorted(p.parent for p in (here / "experiments").glob("*/board.json")
                          if not (p.parent / "index.html").exists())  # fmt: skip
+        looks = sorted({p.parent for p in (here / LOOKS_DIR).glob("*/board.json")})
+        out = ""
+        if looks:
+            items = "".join(f"<li><a href='{LOOKS_DIR}/{b.name}/index.html'>{html.escape(b.name)}"
+                            "</a></li>" for b in looks)  # fmt: skip
+            out += f"<h2>Other looks of the suite</h2><ul>{items}</ul>"
         if not boards:
-            return ""
+            return out
         items = "".join(f"<li><a href='experiments/{b.name}/index.html'>{html.escape(b.name)}</a>"
                         "</li>" for b in sorted(set(boards)))  # fmt: skip
-        return f"<h2>Experiment boards</h2><ul>{items}</ul>"
+        return out + f"<h2>Experiment boards</h2><ul>{items}</ul>"
     if official in here.parents:
         rel = "/".join([".."] * len(here.relative_to(official).parts))
         return f"<p><a href='{rel}/index.html'>&larr; the official leaderboard</a></p>"
@@ -380,6 +446,7 @@ def html_page(
     tasks: list[str],
     episodes: int = PROTOCOL_EPISODES,
     root: Path | None = None,
+    suite: str = DEFAULT_SUITE,
 ) -> str:
     """The tables as a standalone HTML page: a chart per section and per row, manifests folded."""
     esc = html.escape
@@ -411,7 +478,7 @@ def html_page(
         "td:first-child{text-align:left}.gallery{display:flex;flex-wrap:wrap;gap:12px}"
         "figure{margin:0}figure img{max-width:360px;border:1px solid #ddd}"
         "pre{text-align:left;font-size:11px}</style></head><body>"
-        "<h1>occbench leaderboard: occlusion suite</h1>"
+        f"<h1>occbench leaderboard: {esc(suite)} suite</h1>"
         f"{board_links(root)}"
         f"<p>Success rate (%) over {episodes} "
         "fixed init states per task, 95% Wilson intervals in brackets and as whiskers. Every "
@@ -420,13 +487,14 @@ def html_page(
     )
 
 
-def build(root: Path | None = None, suite: str = "occlusion") -> tuple[Path, Path]:
-    """Write ``README.md`` and ``index.html`` from the stored submissions."""
+def build(root: Path | None = None, suite: str | None = None) -> tuple[Path, Path]:
+    """Write ``README.md`` and ``index.html`` from the stored submissions (suite: the board's)."""
     root = root or leaderboard_root()
+    suite = suite or board_suite(root)
     tasks = board_tasks(root, suite)
     subs = submissions(root)
     md, page = root / "README.md", root / "index.html"
     episodes = board_episodes(root)
-    write_atomic(md, markdown(subs, tasks, episodes) + "\n")
-    write_atomic(page, html_page(subs, tasks, episodes, root))
+    write_atomic(md, markdown(subs, tasks, episodes, suite) + "\n")
+    write_atomic(page, html_page(subs, tasks, episodes, root, suite))
     return md, page

@@ -122,7 +122,8 @@ class ScoreConfig:
     Attributes:
         policy: a policy name (see ``occbench policies``) or ``package.module:Class``.
         policy_args: ``KEY=VALUE`` options of the policy's ``Config`` (repeatable).
-        suite: the suite whose tasks are scored (when no tasks are given).
+        suite: the suite whose tasks are scored (when no tasks are given): ``occlusion-lite``
+            (built-in objects, the official board's) or ``occlusion`` (LIBERO's world).
         tasks: comma-separated task ids (instead of the suite's).
         episodes: episodes per task; episode i starts from init state i (the protocol: 50).
         seed: seed of episode 0; episode i is seeded seed + i.
@@ -138,7 +139,7 @@ class ScoreConfig:
 
     policy: str
     policy_args: dict[str, str] = field(default_factory=dict, metadata={"flag": "--policy-arg"})
-    suite: str | None = "occlusion"
+    suite: str | None = "occlusion-lite"
     tasks: tuple[str, ...] = ()
     episodes: int = 50
     seed: int = 0
@@ -177,6 +178,8 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
     task_ids = tuple(config.tasks or catalog.task_files(config.suite))
     for t in task_ids:
         catalog.resolve(t)
+    # one id per task in the run's records (occlusion-lite/<stem> is recorded as <stem>)
+    task_ids = tuple(catalog.canonical_id(t) for t in task_ids)
     check_needs(getattr(policy, "needs", None))
     unsupported = getattr(policy, "unsupported", None)
     for t in task_ids if callable(unsupported) else ():

@@ -39,27 +39,40 @@ class ExpertRun:
 
 
 def generate(
-    task_file: str | Path, count: int = init_states.DEFAULT_COUNT, progress: bool = True
+    task: str | Path, count: int = init_states.DEFAULT_COUNT, progress: bool = True
 ) -> init_states.InitStates:
-    """States right after ``reset(seed=i)`` for i in 0..count-1: the same on every machine."""
+    """States right after ``reset(seed=i)`` for i in 0..count-1: the same on every machine.
+
+    ``task``: a task id (built in its suite's world: ``occlusion/<stem>`` in LIBERO's,
+    with LIBERO's placement) or a file path (the folder's bare look).
+    """
     from occbench.env import OccEnv
 
-    env = OccEnv(task_file, cameras=())
+    found = catalog.find_task(task)
+    task_id = found[1] if found is not None else Path(task).stem
+    env = OccEnv(task, cameras=())
     try:
         seeds = np.arange(count)
         states = []
-        for seed in tqdm(seeds, desc=Path(task_file).stem, disable=not progress, leave=False):
+        for seed in tqdm(seeds, desc=str(task_id), disable=not progress, leave=False):
             env.reset(seed=int(seed))
             states.append(env.get_state())
-        return init_states.InitStates(Path(task_file).stem, np.stack(states), seeds, env.model_hash)
+        return init_states.InitStates(task_id, np.stack(states), seeds, env.model_hash)
     finally:
         env.close()
 
 
 def make_init_states(task_id: str, count: int = init_states.DEFAULT_COUNT) -> Path:
-    """Generate and store a task's init states; returns the file."""
-    path = catalog.resolve(task_id)
-    return init_states.save(generate(path, count), init_states.path_for(path))
+    """Generate and store a task's init states (in its suite's init-state folder); the file."""
+    catalog.resolve(task_id)  # an unknown task is one line
+    found = catalog.find_task(task_id)
+    assert found is not None
+    suite, canonical = found
+    path = suite.init_state_file(canonical)
+    if path is None:
+        raise init_states.InitStateError(f"{task_id}: its suite {suite.name} stores no init states")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return init_states.save(generate(canonical, count), path)
 
 
 def run_expert(task_id: str, limit: int = CALIBRATION_LIMIT) -> ExpertRun:
@@ -88,18 +101,20 @@ def run_expert(task_id: str, limit: int = CALIBRATION_LIMIT) -> ExpertRun:
 def calibrate_task(task_id: str) -> ExpertRun:
     """Run the expert on a task's init states and write its max steps into the suite metadata."""
     run = run_expert(task_id)
-    suite = catalog.suite_of(catalog.resolve(task_id))
-    meta = catalog.suite_meta(suite)
-    meta["suite"] = suite
+    found = catalog.find_task(task_id)
+    assert found is not None
+    suite, canonical = found
+    meta = catalog.suite_meta(suite.name)
     meta["max_steps_rule"] = (
         f"{MAX_STEPS_FACTOR} x the scripted expert's longest success, rounded up to 10"
     )
     # keep the task's other entries (its best fixed view, written by certify --record)
-    meta.setdefault("tasks", {}).setdefault(task_id, {}).update(
+    stem = suite.stem(canonical) if isinstance(suite, catalog.FolderSuite) else canonical
+    meta.setdefault("tasks", {}).setdefault(stem, {}).update(
         max_steps=run.max_steps,
         expert={"successes": run.successes, "episodes": run.episodes, "longest": run.longest},
     )
-    catalog.write_suite_meta(suite, meta)
+    catalog.write_suite_meta(suite.name, meta)
     return run
 
 

@@ -88,7 +88,9 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
         from occbench.env import OccEnv
 
         t0 = time.perf_counter()
-        env = OccEnv(problem, cameras=("agentview", "wrist"))
+        # the provider follows the id (occlusion/<stem>: libero), not the shared file
+        provider = catalog.provider_of(target)
+        env = OccEnv(problem, cameras=("agentview", "wrist"), provider=provider)
         built = time.perf_counter() - t0
         try:
             gymnasium_check(env)
@@ -97,6 +99,7 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
                 obs, _, _, _, info = env.step(protocol.WARMUP_ACTION)
             report.summary.update(
                 model_hash=env.model_hash,
+                provider=env.scene.world.provider,
                 cameras=[s.name for s in env.scene.camera_specs] + ["wrist"],
                 evaluate=info,
                 build_s=round(built, 3),

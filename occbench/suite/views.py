@@ -18,48 +18,58 @@ class BestViewError(OccbenchError, LookupError):
     """A task whose suite records no best fixed view."""
 
 
-def _meta(task: str) -> tuple[dict[str, Any], str]:
+def _entry(task: str) -> tuple[dict[str, Any], str]:
+    """The task's ``suite.json`` entry (of its look) and its id."""
     from occbench import catalog
 
     found = catalog.find_task(task)
     if found is None:
         return {}, task
     suite, task_id = found
-    meta = getattr(suite, "meta", None)
-    return (meta() if callable(meta) else {}), task_id
+    entry = getattr(suite, "entry", None)
+    return (entry(task_id) if callable(entry) else {}), task_id
 
 
 def best_view(task: str) -> str:
-    """The ring camera ``suite.json`` records as ``task``'s best fixed view."""
-    meta, task_id = _meta(task)
-    entry = meta.get("tasks", {}).get(task_id, {}).get("best_view")
-    if not entry:
+    """The ring camera ``suite.json`` records as ``task``'s best fixed view (per look)."""
+    entry, task_id = _entry(task)
+    best = entry.get("best_view")
+    if not best:
         raise BestViewError(
             f"{task}: its suite records no best fixed view; measure it with "
             f"`occbench certify {task_id} --record`"
         )
-    return str(entry["camera"])
+    return str(best["camera"])
 
 
-def best_views(suite: str = "occlusion") -> dict[str, str]:
-    """Task id -> best fixed view, for every task of a shipped suite that records one."""
+def best_views(suite: str = "occlusion-lite") -> dict[str, str]:
+    """Task id -> best fixed view, for every task of a shipped suite (look) that records one."""
     from occbench import catalog
 
-    tasks = catalog.suite_meta(suite).get("tasks", {})
-    return {t: str(v["best_view"]["camera"]) for t, v in tasks.items() if v.get("best_view")}
+    found = catalog.suite(suite)
+    out = {}
+    for task_id in found.task_files():
+        entry = found.entry(task_id) if isinstance(found, catalog.FolderSuite) else {}
+        if entry.get("best_view"):
+            out[task_id] = str(entry["best_view"]["camera"])
+    return out
 
 
 def record(certs: dict[str, Any]) -> list[str]:
-    """Write each certificate's best view into its task's ``suite.json``; the files written."""
+    """Write each certificate's best view into its task's look in ``suite.json``; the files."""
     from occbench import catalog
 
     written = []
     for task, cert in certs.items():
-        path = catalog.resolve(task)
-        suite = catalog.suite_of(path)
-        meta = catalog.suite_meta(suite)
+        catalog.resolve(task)
+        found = catalog.find_task(task)
+        assert found is not None
+        suite, task_id = found
+        if not isinstance(suite, catalog.FolderSuite):
+            raise BestViewError(f"{task}: suite {suite.name} has no suite.json to record into")
+        meta = catalog.suite_meta(suite.name)
         cam, mean = cert.best_view
-        entry = meta.setdefault("tasks", {}).setdefault(path.stem, {})
+        entry = meta.setdefault("tasks", {}).setdefault(suite.stem(task_id), {})
         entry["best_view"] = {
             "camera": cam,
             "episode_mean": round(mean, 4),
@@ -68,5 +78,5 @@ def record(certs: dict[str, Any]) -> list[str]:
             "size": cert.size,
             "rule": "ring camera with the highest mean cue visibility over the expert's episodes",
         }
-        written.append(str(catalog.write_suite_meta(suite, meta)))
+        written.append(str(catalog.write_suite_meta(suite.name, meta)))
     return written

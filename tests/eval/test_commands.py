@@ -15,7 +15,7 @@ from occbench.eval.score import manifest
 from occbench.eval.summary import write_outputs
 
 TASK = "scene2_bowl"
-TASKS = tuple(catalog.task_files("occlusion"))
+TASKS = tuple(catalog.task_files("occlusion-lite"))
 
 
 def test_score_video_writes_a_decodable_mp4_per_episode(tmp_path, capsys):

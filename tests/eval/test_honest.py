@@ -28,7 +28,7 @@ from occbench.eval.runner import (
 from occbench.eval.score import manifest, score
 from occbench.eval.summary import write_outputs
 
-TASKS = tuple(catalog.task_files("occlusion"))
+TASKS = tuple(catalog.task_files("occlusion-lite"))
 TASK = "scene2_bowl"
 REPO = Path(__file__).resolve().parents[2]
 

@@ -11,7 +11,7 @@ from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_m
 from occbench.eval.score import manifest
 from occbench.eval.summary import write_outputs
 
-TASKS = tuple(catalog.task_files("occlusion"))
+TASKS = tuple(catalog.task_files("occlusion-lite"))
 
 
 def fake_run(path, *, wins=25, drop=None, tamper=None, episodes=50, tasks=TASKS):

@@ -21,7 +21,7 @@ from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_m
 from occbench.eval.score import manifest
 from occbench.eval.summary import write_outputs
 
-TASKS = tuple(catalog.task_files("occlusion"))
+TASKS = tuple(catalog.task_files("occlusion-lite"))
 SUITE_STEPS = resolve_max_steps(TASKS)
 
 

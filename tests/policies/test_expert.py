@@ -8,7 +8,7 @@ from occbench.eval.episode import rollout
 from occbench.policies.scripted import NoPlanError, ScriptedPolicy
 from occbench.protocol import EpisodeContext
 
-TASKS = sorted(catalog.task_files("occlusion"))
+TASKS = sorted(catalog.task_files("occlusion-lite"))
 
 
 @pytest.mark.parametrize("task", TASKS)

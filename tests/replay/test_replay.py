@@ -16,7 +16,7 @@ from occbench.replay import run as replay_run
 from occbench.replay.fragment import RECORD_FILE, fragment_dir, visibility_key
 from occbench.replay.verify import verify_dataset
 
-TASKS = sorted(catalog.task_files("occlusion"))
+TASKS = sorted(catalog.task_files("occlusion-lite"))
 LIBERO_RING = ["ring_060", "ring_120", "ring_240", "ring_300", "overhead"]
 STEPS = 8
 

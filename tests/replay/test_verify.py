@@ -9,7 +9,7 @@ from occbench.collect.dataset import open_lerobot
 from occbench.env import OccEnv
 from occbench.replay.verify import verify_dataset, verify_episode
 
-TASKS = sorted(catalog.task_files("occlusion"))
+TASKS = sorted(catalog.task_files("occlusion-lite"))
 DEFAULT = "scene2_bowl"
 
 

@@ -28,7 +28,7 @@ TASKS = sorted(PAPER)
 
 
 def test_suite_is_the_papers_six_tasks():
-    files = catalog.task_files("occlusion")
+    files = catalog.task_files("occlusion-lite")
     assert sorted(files) == TASKS
     for task_id, path in files.items():
         assert catalog.load(path).language == PAPER[task_id]
@@ -45,7 +45,7 @@ def test_sheet_says_what_is_randomised_success_and_cue(task):
 
 
 def test_tasks_json_lists_the_documented_keys(capsys):
-    assert main(["tasks", "--suite", "occlusion", "--json"]) == 0
+    assert main(["tasks", "--suite", "occlusion-lite", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["id"] for r in rows] == TASKS
     keys = {"id", "instruction", "bddl", "sha256", "max_steps", "init_states", "sheet"}

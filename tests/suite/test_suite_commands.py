@@ -14,7 +14,7 @@ from occbench.cli import main
 from occbench.suite import calibrate
 
 TASK = "scene2_bowl"
-TASKS = sorted(catalog.task_files("occlusion"))
+TASKS = sorted(catalog.task_files("occlusion-lite"))
 
 
 @pytest.fixture()
@@ -34,7 +34,7 @@ def scratch_tasks(tmp_path, monkeypatch):
 
 @pytest.mark.slow  # the expert from 2 init states: ~40 s
 def test_init_states_calibrate_writes_states_and_max_steps(scratch_tasks, capsys):
-    before = json.loads((scratch_tasks / "suite.json").read_text())
+    before = json.loads((scratch_tasks / "suite.json").read_text())["looks"]["occlusion-lite"]
     stored = init_states.load(scratch_tasks / "init_states" / f"{TASK}.npz")
     shipped = catalog.init_state_file(TASK)  # (the copy, since task_root is patched)
     assert shipped.parent.parent == scratch_tasks
@@ -47,7 +47,11 @@ def test_init_states_calibrate_writes_states_and_max_steps(scratch_tasks, capsys
     np.testing.assert_array_equal(made.seeds, [0, 1])
     assert made.model_hash == stored.model_hash
     # max steps: 1.5 x the expert's longest success over those 2 states, rounded up to ten
-    after = json.loads((scratch_tasks / "suite.json").read_text())
+    doc = json.loads((scratch_tasks / "suite.json").read_text())
+    after = doc["looks"]["occlusion-lite"]  # the bare id's look: only its section changed
+    assert doc["looks"]["occlusion"] == json.loads(
+        (catalog.task_root() / "occlusion" / "suite.json").read_text()
+    )["looks"]["occlusion"]
     entry = after["tasks"][TASK]
     assert entry["expert"]["episodes"] == 2 and entry["expert"]["successes"] == 2
     longest = entry["expert"]["longest"]
