@@ -16,9 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from occbench import catalog, init_states
+from occbench.errors import OccbenchError
 from occbench.progress import tqdm
 
 MAX_STEPS_FACTOR = 1.5
+
+
+class CalibrationError(OccbenchError, RuntimeError):
+    """An expert run that cannot set max steps (it never succeeded)."""
+
 CALIBRATION_LIMIT = 1000  # policy steps an expert episode may take while calibrating
 
 
@@ -99,8 +105,16 @@ def run_expert(task_id: str, limit: int = CALIBRATION_LIMIT) -> ExpertRun:
 
 
 def calibrate_task(task_id: str) -> ExpertRun:
-    """Run the expert on a task's init states and write its max steps into the suite metadata."""
+    """Run the expert on a task's init states and write its max steps into the suite metadata.
+
+    An expert that solves none of them sets nothing (``CalibrationError``).
+    """
     run = run_expert(task_id)
+    if run.successes == 0:
+        raise CalibrationError(
+            f"{task_id}: the scripted expert solved 0 of {run.episodes} init states; "
+            "no max steps written"
+        )
     found = catalog.find_task(task_id)
     assert found is not None
     suite, canonical = found

@@ -25,6 +25,17 @@ class NoPlanError(OccbenchError, LookupError):
     """A task the scripted expert has no plan for."""
 
 
+def plan_key(task_id: str) -> str:
+    """The plan of a task id: its file's stem for every look of a shipped folder
+    (``occlusion/scene2_bowl`` and ``scene2_bowl`` play one plan), else the id."""
+    from occbench import catalog
+
+    found = catalog.find_task(task_id) if "/" in task_id else None
+    if found is not None and isinstance(found[0], catalog.FolderSuite):
+        return found[0].stem(found[1])
+    return task_id
+
+
 def plan(task_id: str) -> Callable[[PlanFn], PlanFn]:
     """Register ``fn`` as the scripted plan of ``task_id``."""
 
@@ -53,6 +64,7 @@ class ScriptedPolicy:
         """Why the expert cannot play ``task_id`` (no plan), or None: asked before a run."""
         from occbench.policies.scripted import plans
 
+        task_id = plan_key(task_id)
         plans.load(task_id)
         if task_id in PLANS:
             return None
@@ -69,7 +81,7 @@ class ScriptedPolicy:
         if task.view is None:
             raise ValueError("the scripted expert needs privileged access (EpisodeContext.view)")
         motion = Motion(task.view)
-        self._actions = PLANS[task.task_id](motion, task.view)
+        self._actions = PLANS[plan_key(task.task_id)](motion, task.view)
         self._hold = WARMUP_ACTION.copy()
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
