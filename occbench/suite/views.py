@@ -55,6 +55,13 @@ def best_views(suite: str = "occlusion-lite") -> dict[str, str]:
     return out
 
 
+def every_best_view() -> set[str]:
+    """The cameras any shipped suite (look) records as a task's best fixed view."""
+    from occbench import catalog
+
+    return {cam for name in catalog.shipped_suites() for cam in best_views(name).values()}
+
+
 def record(certs: dict[str, Any]) -> list[str]:
     """Write each certificate's best view into its task's look in ``suite.json``; the files."""
     from occbench import catalog

@@ -5,9 +5,13 @@ A task's best fixed view is the ring camera its ``suite.json`` records
 over the scripted expert's episodes, measured by ``occbench certify --record``).
 
 * ``ManualSideView`` (Three-Camera): ``side_view=manual`` renders every camera the
-  suite names as a best view and feeds, per task, that task's camera in the place of
+  suites name as a best view and feeds, per task, that task's camera in the place of
   the checkpoint's side view; ``side_view=ring_NNN`` (or ``overhead``) feeds that
-  camera in every task; empty keeps the checkpoint's.
+  camera in every task; empty keeps the checkpoint's. A checkpoint trained with
+  ``--side-view manual`` keeps its per-task map (``UniviewVLAConfig.side_views``) and
+  is fed the same camera per task it was trained with; a task outside the map gets its
+  look's recorded best view. Best views are per look (``occlusion/<stem>`` and
+  ``<stem>`` each have their own).
 * ``ManualView`` (UniviewVLA): ``views=manual`` fixes, per task, the generated view to
   the task's best view (the paper's Manual row).
 """
@@ -49,29 +53,32 @@ class ManualSideView:
     def __init__(self, config: Any = None) -> None:
         super().__init__(config)  # type: ignore[call-arg]
         trained = self.model.config.side_view
+        self.trained_views = dict(self.model.config.side_views)
         choice = self.config.side_view or trained
-        if choice == "manual":
-            from occbench.suite.views import best_views
+        self.manual = choice == "manual"
+        if self.manual:
+            from occbench.suite.views import every_best_view
 
-            rendered = sorted(set(best_views().values()))
+            rendered = sorted(set(self.trained_views.values()) | every_best_view())
             if not rendered:
                 raise PolicyError(
-                    "side_view=manual: no task records a best fixed view; "
-                    "run `occbench certify --suite occlusion --record`"
+                    "side_view=manual: no task records a best fixed view; run "
+                    "`occbench certify --suite occlusion-lite --record` (or --suite occlusion)"
                 )
         elif _is_ring(choice):
             rendered = [choice]
         else:
             raise PolicyError(f"side_view={choice!r}: not manual, ring_<degrees> or overhead")
-        self.side = "" if choice == "manual" else choice
+        self.side = "" if self.manual else choice
         keep = [c for c in self.needs.cameras if c != trained]
         self.needs = replace(self.needs, cameras=(*keep, *rendered))
 
     def reset(self, task: EpisodeContext) -> None:
-        """Start an episode; ``side_view=manual`` takes the task's best fixed view."""
+        """Start an episode; ``side_view=manual`` takes the task's best fixed view (the one
+        the checkpoint was trained with for the task, else its look's recorded one)."""
         super().reset(task)  # type: ignore[misc]
-        if self.config.side_view == "manual":
-            self.side = task_view(task.task_id)
+        if self.manual:
+            self.side = self.trained_views.get(task.task_id) or task_view(task.task_id)
             if self.side not in self.needs.cameras:
                 raise PolicyError(
                     f"{task.task_id}: its best view {self.side} is not among the rendered "

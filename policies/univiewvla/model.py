@@ -69,7 +69,11 @@ class UniviewVLAConfig:
         max_len: longest token sequence (prefix + generated).
         dropout: dropout rate in training.
         view_inputs: ``two_camera``, ``three_camera`` or ``univiewvla``.
-        side_view: the physical third camera of ``three_camera``.
+        side_view: the physical third camera of ``three_camera`` (``manual``: a slot fed,
+            per task, that task's best fixed view; see ``side_views``).
+        side_views: with ``side_view="manual"``: ``(task id, ring camera)`` per task the
+            model was trained on (each task's best fixed view of its look, from
+            ``suite.json``); the policy feeds the same camera per task.
         aux_views: candidate auxiliary views (world-model targets, prompted views).
         grid: VQ token grid side (``grid**2`` tokens per view).
         compact_k: MITC tokens kept per generated view.
@@ -86,6 +90,7 @@ class UniviewVLAConfig:
     dropout: float = 0.0
     view_inputs: str = "univiewvla"
     side_view: str = "ring_120"
+    side_views: tuple[tuple[str, str], ...] = ()
     aux_views: tuple[str, ...] = LIBERO_VIEWS
     grid: int = 25
     compact_k: int = 16
@@ -121,12 +126,14 @@ class UniviewVLAConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields."""
-        return {**asdict(self), "aux_views": list(self.aux_views)}
+        return {**asdict(self), "aux_views": list(self.aux_views),
+                "side_views": [list(p) for p in self.side_views]}  # fmt: skip
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> UniviewVLAConfig:
         """Inverse of ``to_dict``."""
-        return cls(**{**data, "aux_views": tuple(data["aux_views"])})
+        pairs = tuple((str(t), str(c)) for t, c in data.get("side_views", ()))
+        return cls(**{**data, "aux_views": tuple(data["aux_views"]), "side_views": pairs})
 
 
 @dataclass(frozen=True)

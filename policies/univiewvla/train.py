@@ -231,12 +231,59 @@ def _views(config: TrainConfig) -> tuple[str, ...]:
     return views
 
 
+MANUAL = "manual"
+"""``--side-view manual``: three_camera's side slot fed, per task, its best fixed view."""
+
+
+def side_plan(config: TrainConfig) -> tuple[dict[str, str], dict[str, str]]:
+    """Three-Camera's side view per task and per dataset: ``({task id: camera},
+    {resolved dataset folder: camera})``; empty unless ``--side-view manual``.
+
+    Each dataset's task is its recorded id (``occlusion/<stem>`` or a bare stem, so the
+    look decides), its camera the best fixed view its look's ``suite.json`` records.
+    """
+    if config.policy != "three_camera" or config.side_view != MANUAL:
+        return {}, {}
+    from occbench import catalog
+    from occbench.collect import sidecar
+    from occbench.suite.views import BestViewError, best_view
+
+    by_task: dict[str, str] = {}
+    by_root: dict[str, str] = {}
+    for root in config.datasets:
+        task = catalog.canonical_id(sidecar.read_spec(Path(root)).task_id)
+        try:
+            camera = best_view(task)
+        except BestViewError as exc:
+            raise UniviewVLAError(f"--side-view manual: {exc}") from None
+        by_task[task] = camera
+        by_root[str(Path(root).resolve())] = camera
+    return by_task, by_root
+
+
+def _feed_side(episodes: Sequence[Episode], by_root: dict[str, str]) -> None:
+    """Give each episode the side slot's codes: its task's best view's (no copy)."""
+    for ep in episodes:
+        root = str(Path(ep.source.rsplit("#", 1)[0]).resolve())
+        ep.codes[MANUAL] = ep.codes[by_root[root]]
+
+
+def _side_of(cfg: UniviewVLAConfig) -> tuple[object, ...]:
+    """What three_camera's side slot is fed (nothing for the other policies)."""
+    return (cfg.side_view, cfg.side_views) if cfg.view_inputs == "three_camera" else ()
+
+
 def _model_config(
-    config: TrainConfig, views: tuple[str, ...], grid: int, interval: int
+    config: TrainConfig,
+    views: tuple[str, ...],
+    grid: int,
+    interval: int,
+    side_views: dict[str, str] | None = None,
 ) -> UniviewVLAConfig:
     preset = UniviewVLAConfig.tiny if config.size == "tiny" else UniviewVLAConfig.base
     return preset(view_inputs=config.policy, side_view=config.side_view, aux_views=views,
-                  grid=grid, interval=interval)  # fmt: skip
+                  grid=grid, interval=interval,
+                  side_views=tuple(sorted((side_views or {}).items())))  # fmt: skip
 
 
 def _optimise(
@@ -297,7 +344,11 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
                     "(--stage tokenizer, or --stage world for another policy)"
                 )
     interval = config.interval or (DEFAULT_INTERVAL if model is None else model.config.interval)
-    side = (config.side_view,) if config.policy == "three_camera" else ()
+    side_by_task, side_by_root = side_plan(config)
+    if side_by_task:
+        side = tuple(sorted(set(side_by_task.values())))
+    else:
+        side = (config.side_view,) if config.policy == "three_camera" else ()
     cameras = tuple(dict.fromkeys(("agentview", "wrist", *views, *side)))
     device = config.device
     cached = None
@@ -332,7 +383,7 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
             {e.instruction for e in episodes}, views,
             vq_config.codebook_size, vq_config.tokens, fast.vocab_size,
         )  # fmt: skip
-        model_config = _model_config(config, views, vq_config.grid, interval)
+        model_config = _model_config(config, views, vq_config.grid, interval, side_by_task)
         model = UniviewVLA(model_config, vocab, fast).to(device)
         if config.codes_cache is not None and rank == 0:  # the next stages start from codes
             vq.eval()
@@ -341,23 +392,32 @@ def train(config: TrainConfig, progress: bool = True) -> TrainResult:
             save_codes(episodes, Path(config.codes_cache) / f"codes-{key}.safetensors")
     else:
         assert model is not None and vq is not None
+        wanted = _model_config(
+            config, tuple(model.config.aux_views), vq.config.grid, interval, side_by_task
+        )
         if model.config.view_inputs != config.policy:  # the tokenizer, another policy's model
             if config.stage == "action":
                 raise UniviewVLAError(
                     f"{config.init or out} holds a {model.config.view_inputs} model; "
                     f"train --stage world for {config.policy} first"
                 )
-            model = UniviewVLA(
-                _model_config(config, tuple(model.config.aux_views), vq.config.grid, interval),
-                model.vocab,
-                model.fast,
-            ).to(device)
+            model = UniviewVLA(wanted, model.vocab, model.fast).to(device)
+        elif _side_of(model.config) != _side_of(wanted):  # three_camera's side view changed
+            if config.stage == "action":
+                raise UniviewVLAError(
+                    f"{config.init or out} was trained with side view "
+                    f"{model.config.side_view} {dict(model.config.side_views) or ''}, not "
+                    f"{config.side_view} {side_by_task or ''}: train --stage world with it first"
+                )
+            model = UniviewVLA(wanted, model.vocab, model.fast).to(device)
         if not all(ep.codes for ep in episodes):
             encode_episodes(episodes, vq, progress=show)
             for ep in episodes:
                 ep.frames.clear()  # the stages read codes only
             if cached is not None and rank == 0:
                 save_codes(episodes, cached)
+        if side_by_root:
+            _feed_side(episodes, side_by_root)  # after the cache: it keeps real cameras only
         embedding = vq.embedding.detach().cpu()
         model.train()
         net = _wrap(model.transformer, world, device)
@@ -423,6 +483,8 @@ def _write(
     info = {
         "policy": config.policy,
         "views": list(views),
+        "side_view": model.config.side_view if config.policy == "three_camera" else None,
+        "side_views": dict(model.config.side_views),
         "interval": model.config.interval,
         "datasets": [str(d) for d in config.datasets],
         "episodes": len(episodes),

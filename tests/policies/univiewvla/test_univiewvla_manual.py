@@ -87,5 +87,5 @@ def test_manual_without_a_recorded_view_says_which_command(tmp_path, monkeypatch
 
     monkeypatch.setattr(views, "best_views", lambda suite="occlusion-lite": {})
     ckpt = _checkpoint(tmp_path, "three_camera")
-    with pytest.raises(PolicyError, match="certify --suite occlusion --record"):
+    with pytest.raises(PolicyError, match="certify --suite occlusion-lite --record"):
         ThreeCameraPolicy(PolicyConfig(checkpoint=ckpt, side_view="manual"))
