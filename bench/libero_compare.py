@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/libero_compare.py [--tasks ID,ID] [--out out/libero_compare]
         [--venv /work/venvs/libero-ref] [--size 128] [--warmup 20] [--speed-steps 20]
+        [--libero-fixtures centre|drawn]
     .venv/bin/python bench/libero_compare.py --joints [--tasks ...]
 
 LIBERO's side runs in the reference venv (``bench/libero_ref_setup.sh``: robosuite 1.5.2,
@@ -10,6 +11,12 @@ occbench's side runs here. Per task, from LIBERO's init state 0 in both:
 
 - every object's position difference right after restoring the state and after
   ``--warmup`` no-op steps (goal: under 2 mm), fixtures reported apart;
+- fixtures: LIBERO draws each fixture anew at every reset, uniformly in its BDDL region
+  (1-2 cm wide) and yaw range, into the model (no init state holds it); occbench puts it at
+  the region's centre and mid-yaw. ``--libero-fixtures centre`` (default) pins LIBERO's
+  draw there too (``bench/libero_ref_worker.py``), so the difference is the models';
+  ``drawn`` keeps LIBERO's draw, and each fixture's region half-diagonal (the most a draw
+  can lie from the centre) is reported beside it;
 - the agent views side by side (``<out>/<task>.png``: LIBERO | occbench | difference x4)
   and their PSNR;
 - env steps/s of both with agentview + wrist at ``--size`` and with cameras off, timed in
@@ -106,7 +113,7 @@ def reference_job(tasks: list[str], mode: str, args: argparse.Namespace) -> dict
         rows.append({"id": tid, "bddl": str(bddl), "init": str(init)})
     return {
         "mode": mode, "tasks": rows, "size": args.size, "warmup": args.warmup,
-        "speed_steps": args.speed_steps,
+        "speed_steps": args.speed_steps, "fixtures": args.libero_fixtures,
     }
 
 
@@ -177,6 +184,7 @@ def run_occbench(tid: str, args: argparse.Namespace) -> dict:
     images = {"agentview": obs["agentview"], "wrist": obs["wrist"]}
     cams = _speed(env, args.speed_steps)
     fixtures = [d.name for d in env.problem.declarations if d.fixture]
+    spread = {name: 1000 * _region_half_diagonal(env.problem, name) for name in fixtures}
     env.close()
     blind = OccEnv(path, cameras=(), **options)
     blind.reset(seed=0)
@@ -185,8 +193,21 @@ def run_occbench(tid: str, args: argparse.Namespace) -> dict:
     blind.close()
     return {
         "pos_init": pos_init, "pos_warm": pos_warm, "images": images, "fixtures": fixtures,
+        "fixture_region_half_diag_mm": spread,
         "steps_per_s_cameras": cams, "steps_per_s_blind": no_cams, "build_s": build_s,
     }
+
+
+def _region_half_diagonal(problem, name: str) -> float:
+    """Half the diagonal of the table region a fixture stands in (0 if it has none)."""
+    for pred in problem.init:
+        if pred.name == "On" and pred.args and pred.args[0] == name:
+            try:
+                xmin, ymin, xmax, ymax = problem.region(pred.args[1]).ranges[0]
+            except Exception:  # not a table region
+                return 0.0
+            return 0.5 * float(np.hypot(xmax - xmin, ymax - ymin))
+    return 0.0
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -244,6 +265,11 @@ def compare(tasks: list[str], args: argparse.Namespace) -> list[dict]:
             "objects_mm_warm": {k: 1000 * v for k, v in warm_per.items()},
             "objects_mm_init": {k: 1000 * v for k, v in init_per.items()},
             "fixtures_mm": {k: 1000 * v for k, v in fix_per.items()},
+            "fixtures_max_mm_init": 1000 * _max_diff(ref["pos_init"], occ["pos_init"], fixed)[0],
+            "libero_fixtures": args.libero_fixtures,
+            "fixture_region_half_diag_mm": {
+                k: v for k, v in occ["fixture_region_half_diag_mm"].items() if k in fixed
+            },
             "psnr_agentview_db": psnr(ref_view, occ_view),
             "psnr_wrist_db": psnr(ref["images"]["robot0_eye_in_hand"][::-1], occ_wrist),
             "ref_steps_per_s_cameras": ref["steps_per_s_cameras"],
@@ -258,7 +284,8 @@ def compare(tasks: list[str], args: argparse.Namespace) -> list[dict]:
         print(
             f"{tid}: objects {row['objects_max_mm_init']:.2f} mm after restore, "
             f"{row['objects_max_mm_warm']:.2f} mm after {args.warmup} no-ops "
-            f"(fixtures {row['fixtures_max_mm']:.1f} mm); PSNR {row['psnr_agentview_db']:.1f} dB; "
+            f"(fixtures {row['fixtures_max_mm']:.2f} mm, LIBERO's {args.libero_fixtures}); "
+            f"PSNR {row['psnr_agentview_db']:.1f}/{row['psnr_wrist_db']:.1f} dB; "
             f"steps/s cameras {row['ref_steps_per_s_cameras']:.2f} -> "
             f"{row['occ_steps_per_s_cameras']:.2f} (x{row['speedup_cameras']:.1f}), "
             f"blind {row['ref_steps_per_s_blind']:.1f} -> {row['occ_steps_per_s_blind']:.1f} "
@@ -278,6 +305,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=20, help="no-op steps before the 2nd poses")
     p.add_argument("--speed-steps", type=int, default=20, help="steps timed with cameras")
     p.add_argument("--robot-look", choices=("simple", "mesh"), help="occbench's robot look")
+    p.add_argument(
+        "--libero-fixtures", choices=("centre", "drawn"), default="centre",
+        help="LIBERO's per-reset fixture draw pinned at the region centre, or kept as drawn",
+    )
     p.add_argument("--joints", action="store_true", help="verify the joint order only")
     args = p.parse_args(argv)
     if args.tasks:
@@ -302,7 +333,10 @@ def main(argv: list[str] | None = None) -> int:
         report = {"mode": "joints", "verified": ok, "tasks": rows}
     else:
         rows = compare(tasks, args)
-        report = {"mode": "compare", "size": args.size, "warmup": args.warmup, "tasks": rows}
+        report = {
+            "mode": "compare", "size": args.size, "warmup": args.warmup,
+            "libero_fixtures": args.libero_fixtures, "tasks": rows,
+        }
     (args.out / "report.json").write_text(json.dumps(report, indent=1))
     return 0
 

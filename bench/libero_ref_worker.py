@@ -3,7 +3,15 @@
     LIBERO_CONFIG_PATH=<venv>/libero-config <venv>/bin/python bench/libero_ref_worker.py JOB.json
 
 JOB.json: {"mode": "joints" | "compare", "tasks": [{"id", "bddl", "init"}], "out": folder,
-"size": image size, "warmup": no-op steps, "speed_steps": steps timed per setting}.
+"size": image size, "warmup": no-op steps, "speed_steps": steps timed per setting,
+"fixtures": "centre" | "drawn"}.
+
+LIBERO draws every fixture anew at each reset, uniformly in its BDDL region (1-2 cm wide)
+and its yaw range (``MultiRegionRandomSampler`` in ``_reset_internal``, written into the
+model's ``body_pos``/``body_quat``: no init state holds it). ``"fixtures": "centre"``
+(the default) pins that one draw to the middle of the region and of the yaw range, where
+occbench puts fixtures, so what is left is a difference of the two models; ``"drawn"``
+leaves LIBERO's draw as it is (the fixture then lies anywhere in its region).
 Writes one ``<out>/<n>.json`` per task (and ``<n>.npz`` with images in compare mode), and
 prints one JSON line per task. Reads only public LIBERO/robosuite APIs; imports nothing of
 occbench (it runs on numpy 1.26, robosuite 1.5.2).
@@ -52,10 +60,48 @@ def _patch_ground_robot() -> None:
     BASE_MAPPING.setdefault(None, NullMount)
 
 
-def _make(bddl: str, size: int, cameras: bool):
+def _pin_fixture_draw() -> None:
+    """LIBERO's fixture sampler draws the middle of its ranges (objects keep their samplers).
+
+    The fixture samplers are the plain ``MultiRegionRandomSampler`` named
+    ``<fixture>_sampler`` that ``BDDLBaseDomain._add_placement_initializer`` makes; movable
+    objects use its subclasses. Only the three draws change: x, y and the yaw angle.
+    """
+    from libero.libero.envs.regions import base_region_sampler as brs
+
+    cls = brs.MultiRegionRandomSampler
+    if getattr(cls, "_occbench_pinned", False):
+        return
+    draw_x, draw_y, draw_quat = cls._sample_x, cls._sample_y, cls._sample_quat
+
+    def is_fixture(self) -> bool:
+        return type(self) is cls and self.name.endswith("_sampler")
+
+    def sample_x(self, radius):
+        return float(np.mean(self.x_ranges[self.idx])) if is_fixture(self) else draw_x(self, radius)
+
+    def sample_y(self, radius):
+        return float(np.mean(self.y_ranges[self.idx])) if is_fixture(self) else draw_y(self, radius)
+
+    def sample_quat(self):
+        if not is_fixture(self) or self.rotation is None or np.isscalar(self.rotation):
+            return draw_quat(self)
+        kept, self.rotation = self.rotation, float(np.mean(self.rotation))
+        try:
+            return draw_quat(self)
+        finally:
+            self.rotation = kept
+
+    cls._sample_x, cls._sample_y, cls._sample_quat = sample_x, sample_y, sample_quat
+    cls._occbench_pinned = True
+
+
+def _make(bddl: str, size: int, cameras: bool, fixtures: str = "centre"):
     from libero.libero.envs import OffScreenRenderEnv
 
     _patch_ground_robot()
+    if fixtures == "centre":
+        _pin_fixture_draw()
 
     kwargs = {"bddl_file_name": bddl, "camera_heights": size, "camera_widths": size}
     if not cameras:
@@ -84,6 +130,16 @@ def _positions(env) -> dict[str, list[float]]:
     }
 
 
+def _fixture_model_pos(env) -> dict[str, list[float]]:
+    """Each fixture's body position as the reset wrote it into the model."""
+    inner = env.env
+    model = inner.sim.model
+    return {
+        name: model.body_pos[model.body_name2id(obj.root_body)].tolist()
+        for name, obj in inner.fixtures_dict.items()
+    }
+
+
 def _speed(env, steps: int) -> float:
     env.step(NOOP)
     start = time.perf_counter()
@@ -96,7 +152,8 @@ def run_task(task: dict, job: dict, index: int) -> dict:
     """One task: joint layout, and in compare mode poses, images and speed."""
     t0 = time.perf_counter()
     size = int(job.get("size", 128))
-    env = _make(task["bddl"], size, cameras=job["mode"] == "compare")
+    fixtures = job.get("fixtures", "centre")
+    env = _make(task["bddl"], size, cameras=job["mode"] == "compare", fixtures=fixtures)
     env.reset()
     model = env.sim.model._model
     result = {
@@ -112,6 +169,7 @@ def run_task(task: dict, job: dict, index: int) -> dict:
         init = _load_init(task["init"])[0]
         obs = env.set_init_state(init)
         result["pos_init"] = _positions(env)
+        result["fixture_body_pos"] = _fixture_model_pos(env)
         for _ in range(int(job.get("warmup", 20))):
             obs, _, _, _ = env.step(NOOP)
         result["pos_warm"] = _positions(env)
@@ -119,7 +177,7 @@ def run_task(task: dict, job: dict, index: int) -> dict:
         steps = int(job.get("speed_steps", 20))
         result["steps_per_s_cameras"] = _speed(env, steps)
         env.close()
-        blind = _make(task["bddl"], size, cameras=False)
+        blind = _make(task["bddl"], size, cameras=False, fixtures=fixtures)
         blind.reset()
         blind.set_init_state(init)
         result["steps_per_s_blind"] = _speed(blind, steps * 5)
