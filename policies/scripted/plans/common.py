@@ -16,6 +16,7 @@ from occbench.policies.scripted.motion import (
     axis_angle,
     closing_yaw,
 )
+from occbench.policies.scripted.parts import Handle, drawer, region_half
 from occbench.scene.view import SceneView
 
 BOWL_RIM = 0.058  # metres from the bowl's axis to the middle of its wall
@@ -132,37 +133,41 @@ HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
 HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
 
 
-def drawer_rot(view: SceneView, cabinet: str) -> np.ndarray:
-    """Closed fingers along a drawer's handle bar, leaning into the front; width axis up-back."""
-    frame = view.rotation(cabinet)
-    finger = leaning(frame[:, 0], HOOK_LEAN)
-    rot = grip_rot(frame[:, 1], finger)
-    return rot if rot[2, 1] > 0 else grip_rot(-frame[:, 1], finger)
+def drawer_rot(view: SceneView, out: np.ndarray) -> np.ndarray:
+    """Closed fingers along a drawer's handle bar, leaning into the front; width axis up-back.
+
+    ``out`` is the direction the drawer comes out along (its front's normal).
+    """
+    finger = leaning(out, HOOK_LEAN)
+    along = np.cross([0.0, 0.0, 1.0], out)
+    rot = grip_rot(along, finger)
+    return rot if rot[2, 1] > 0 else grip_rot(-along, finger)
 
 
-def hook_pose(view: SceneView, cabinet: str, level: str, rot: np.ndarray) -> np.ndarray:
+def hook_pose(bar: Handle, rot: np.ndarray) -> np.ndarray:
     """Grip-site position with the closed fingers' underside resting on the bar's back-top."""
-    bar, _, size = view.geom(f"{cabinet}_{level}_drawer_handle")
-    return bar + (FINGER_HALF + size[0]) * rot[:, 1] - (FINGER_TIP - HOOK_OVERHANG) * rot[:, 2]
+    return (
+        bar.centre + (FINGER_HALF + bar.radius) * rot[:, 1] - (FINGER_TIP - HOOK_OVERHANG) * rot[:, 2]
+    )
 
 
 def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
     """Hook the closed fingertips over a drawer's handle bar and drag it out to joint ``until``."""
-    region = f"{cabinet}_{level}_region"
-    front = view.rotation(cabinet)[:, 0]
-    rot = drawer_rot(view, cabinet)
+    d = drawer(view, cabinet, level)
+    front = d.out
+    rot = drawer_rot(view, front)
     width, finger = rot[:, 1], rot[:, 2]
     out = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]  # first away from the handles
     yield from m.move(out, grip=CLOSE, speed=0.6, tol=0.02)
-    above = hook_pose(view, cabinet, level, rot) + 0.008 * width
+    above = hook_pose(d.handle(view), rot) + 0.008 * width
     yield from move_pose(m, above - 0.08 * finger, rot, speed=0.5, tol=0.006, max_steps=150)
     yield from move_pose(m, above, rot, speed=0.25, tol=0.003)
-    hooked = hook_pose(view, cabinet, level, rot) - HOOK_PRESS * width
+    hooked = hook_pose(d.handle(view), rot) - HOOK_PRESS * width
     yield from move_pose(m, hooked, rot, speed=0.2, tol=0.003, max_steps=20)
     for _ in range(300):
-        if view.joint(region, "open") < until:
+        if view.joint(d.region, "open") < until:
             break
-        target = hook_pose(view, cabinet, level, rot) - HOOK_PRESS * width + 0.02 * front
+        target = hook_pose(d.handle(view), rot) - HOOK_PRESS * width + 0.02 * front
         yield pose_action(m, target, rot, m.grip, 0.3)
     yield from move_pose(m, view.eef_pos + 0.02 * width, rot, speed=0.3, tol=0.005, max_steps=20)
     yield from move_pose(m, view.eef_pos - 0.06 * finger, rot, speed=0.5, tol=0.01)
@@ -170,29 +175,29 @@ def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: flo
 
 def push_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
     """Press the closed fingertips on a drawer's handle bar from the front, push it to ``until``."""
-    region = f"{cabinet}_{level}_region"
-    front = view.rotation(cabinet)[:, 0]
-    rot = drawer_rot(view, cabinet)
+    d = drawer(view, cabinet, level)
+    front = d.out
+    rot = drawer_rot(view, front)
     finger = rot[:, 2]
-    bar, _, size = view.geom(f"{cabinet}_{level}_drawer_handle")
-    touch = bar - (size[0] + FINGER_TIP) * finger  # fingertips square on the bar's front-top
+    bar = d.handle(view)
+    touch = bar.centre - (bar.radius + FINGER_TIP) * finger  # fingertips square on the bar
     m.grip = CLOSE
     ready = touch - 0.06 * finger
     yield from move_pose(m, ready + [0.0, 0.0, 0.05], rot, speed=0.6, tol=0.01, max_steps=150)
     yield from move_pose(m, ready, rot, speed=0.5, tol=0.006)
     yield from move_pose(m, touch - 0.01 * finger, rot, speed=0.3, tol=0.003)
     for _ in range(300):
-        if view.joint(region, "open") > until:
+        if view.joint(d.region, "open") > until:
             break
-        bar = view.geom(f"{cabinet}_{level}_drawer_handle")[0]
-        target = bar - (size[0] + FINGER_TIP) * finger - 0.03 * front
+        centre = d.handle(view).centre
+        target = centre - (bar.radius + FINGER_TIP) * finger - 0.03 * front
         yield pose_action(m, target, rot, m.grip, 0.3)
     yield from move_pose(m, view.eef_pos - 0.08 * finger, rot, speed=0.5, tol=0.01)
 
 
 BOWL_LEAN = math.radians(25)  # lean of a bowl grip near the cabinet: keeps the forearm off its top
 BOWL_GRIP_HEIGHT = 0.038  # grip height on the bowl's wall above its bottom
-BOWL_INSET = (0.072, 0.055)  # bowl centre in a drawer: behind its front's inside face, and to +x
+BOWL_INSET = (0.072, 0.055)  # bowl centre in a drawer: behind its front's inside face, and aside
 BOWL_RIM_CLEAR = 0.067  # bowl rim radius plus margin, kept from the handle above the drawer
 BOWL_DROP = 0.012  # release height of the bowl's bottom above the drawer floor
 BOWL_UNDER = 0.015  # bowl bottom below the drawer front's top while it slides in under the handle
@@ -205,25 +210,30 @@ def drawer_path(view: SceneView, cabinet: str, level: str) -> list[np.ndarray]:
 
     The bowl comes down where its rim stays clear of the next drawer's handle, to just
     below the top of the drawer front, then slides back into place and down to the floor.
+    The spot is ``BOWL_INSET`` behind the front's inside face and aside of the region's
+    centre, towards the agent-view camera (+x) or, for a drawer coming out along x, +y.
     """
-    front = view.rotation(cabinet)[:, 0]
-    centre, _, half = view.site(f"{cabinet}_{level}_region")
-    inner = centre + front * half[0]  # inside face of the drawer front
-    spot = inner - front * BOWL_INSET[0] + [BOWL_INSET[1], 0.0, 0.0]
-    spot[2] = centre[2] - half[2] + BOWL_DROP
+    d = drawer(view, cabinet, level)
+    front = d.out
+    centre, _, half = view.site(d.region)
+    inner = centre + front * region_half(view, d.region, front)  # inside face of the front
+    aside = np.cross([0.0, 0.0, 1.0], front)
+    aside *= 1.0 if (aside[0] if abs(aside[0]) > 0.5 else aside[1]) > 0 else -1.0
+    room = region_half(view, d.region, aside) - BOWL_RIM_CLEAR  # rim kept off the side wall
+    spot = inner - front * BOWL_INSET[0] + aside * min(BOWL_INSET[1], max(room, 0.0))
+    spot[2] = centre[2] - region_half(view, d.region, np.array([0.0, 0.0, 1.0])) + BOWL_DROP
     entry = spot
     if level in ABOVE:
-        handle, _, size = view.geom(f"{cabinet}_{ABOVE[level]}_drawer_handle")
-        reach = np.dot(handle - inner, -front) - size[0] - BOWL_RIM_CLEAR
+        handle = drawer(view, cabinet, ABOVE[level]).handle(view)
+        reach = np.dot(handle.centre - inner, -front) - handle.radius - BOWL_RIM_CLEAR
         entry = spot + front * max(0.0, np.dot(spot - inner, -front) - reach)
-    panel, _, panel_size = view.geom(f"{cabinet}_{level}_drawer_front")
-    low = np.array([0.0, 0.0, panel[2] + panel_size[2] - BOWL_UNDER - spot[2]])
+    low = np.array([0.0, 0.0, d.top(view) - BOWL_UNDER - spot[2]])
     return [entry + low, spot + low, spot]
 
 
 def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level: str) -> Actions:
     """Grip the bowl's -x wall with leaning fingers, lower it into an open drawer's front part."""
-    front = view.rotation(cabinet)[:, 0]
+    front = drawer(view, cabinet, level).out
     grasp, normal = bowl_wall(view, bowl, np.array([-1.0, 0.0]), BOWL_GRIP_HEIGHT)
     rot = grip_rot(normal, leaning(front, BOWL_LEAN))
     above = grasp + [0.0, 0.0, 0.10]

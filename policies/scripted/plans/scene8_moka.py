@@ -17,32 +17,35 @@ import numpy as np
 
 from occbench.policies.scripted import plan
 from occbench.policies.scripted.motion import Actions, Motion, closing_yaw
+from occbench.policies.scripted.parts import footing, height, knob
 from occbench.scene.view import SceneView
 
 POT = "moka_pot_1"
 STOVE = "flat_stove_1"
-POT_GRIP_Z = 0.118  # grip site above the pot's bottom: pads on the jug rim, palm over the lid
+POT_GRIP_DOWN = 0.025  # grip site below the pot's top: pads on the jug rim, palm over the lid
 CLEAR = 0.05  # pot bottom above the cabinet's top while carrying
-LEVER_GRIP = 0.0115  # grip site above the knob's top: fingertips clear of it, pads on the lever
-OFF = -0.12  # knob angle to turn to (off is below 0, the joint stops at -0.5)
+LEVER_DEPTH = 0.015  # grip site at most this far below the knob's top: pads on the lever
+LEVER_FLOOR = 0.0275  # and at least this far above its base: fingertips clear of the dial
+OFF = -0.12  # knob angle to turn to (off is below 0; the built-in knob stops at -0.5)
 LEAD = 0.3  # rad the gripper's yaw runs ahead of the lever while turning
 
 
 def pot_to_cabinet(m: Motion, view: SceneView) -> Actions:
     """Pick the pot by its jug rim and stand it on the middle of the cabinet's top."""
     yaw = closing_yaw(view.rotation(POT)[:, 0])  # handle and spout lie along the pot's y
-    grasp = view.position(POT) + [0.0, 0.0, POT_GRIP_Z]
+    grip_z = height(view, POT) - POT_GRIP_DOWN
+    grasp = footing(view, POT) + [0.0, 0.0, grip_z]
     yield from m.move([*view.eef_pos[:2], grasp[2] + 0.08], yaw, grip=-1.0, tol=0.01)
     yield from m.move(grasp + [0.0, 0.0, 0.08], yaw, tol=0.006)
-    grasp = view.position(POT) + [0.0, 0.0, POT_GRIP_Z]
+    grasp = footing(view, POT) + [0.0, 0.0, grip_z]
     yield from m.move(grasp, yaw, speed=0.4, tol=0.003)
     yield from m.close(yaw, steps=15)
 
     centre, _, half = view.site("wooden_cabinet_1_top_side")
     top = centre[2] + half[2]
-    high = top + CLEAR + POT_GRIP_Z
+    high = top + CLEAR + grip_z
     yield from m.move([*view.eef_pos[:2], high], yaw, speed=0.6, tol=0.01)
-    held = view.eef_pos - view.position(POT)
+    held = view.eef_pos - footing(view, POT)
     yield from m.move([*centre[:2], high], yaw, speed=0.6, tol=0.006)
     yield from m.hold(5, yaw)
     release = np.array([*centre[:2], top]) + held
@@ -54,23 +57,30 @@ def pot_to_cabinet(m: Motion, view: SceneView) -> Actions:
 
 def knob_off(m: Motion, view: SceneView) -> Actions:
     """Close the fingers on the knob's lever and turn it about the knob's axis to off."""
-    knob, _, size = view.geom(f"{STOVE}_knob")
-    axis = np.array([knob[0], knob[1], knob[2] + size[1] + LEVER_GRIP])  # knob top + clearance
-    q = view.joint(STOVE, "turn")
-    # the lever lies along (-sin q, cos q): close across it, along (cos q, sin q)
-    yaw = q - math.pi / 2
-    yield from m.move([*axis[:2], view.eef_pos[2]], yaw, grip=-1.0, tol=0.01)  # over, then down
-    yield from m.move(axis + [0.0, 0.0, 0.06], yaw, tol=0.005)
-    yield from m.move(axis, yaw, speed=0.3, tol=0.003)
-    yield from m.close(yaw, steps=12)
+    k = knob(view, STOVE)
+    depth = min(LEVER_DEPTH, max(0.0, k.top - k.base - LEVER_FLOOR))
+    axis = np.array([k.axis[0], k.axis[1], k.top - depth])
+    # close across the lever: the yaw that closes along the lever's normal, as the knob turns
+    start = math.atan2(-k.lever[0], k.lever[1]) - k.q  # the lever's heading at q = 0, less pi/2
+
+    def yaw(q: float) -> float:
+        return start + q - math.pi / 2
+
+    yield from m.move([*axis[:2], view.eef_pos[2]], yaw(k.q), grip=-1.0, tol=0.01)
+    yield from m.move(axis + [0.0, 0.0, 0.06], yaw(k.q), tol=0.005)
+    yield from m.move(axis, yaw(k.q), speed=0.3, tol=0.003)
+    yield from m.close(yaw(k.q), steps=12)
+    off = max(OFF, k.lowest / 2)  # LIBERO's knob stops at -0.005, just past off (below 0)
+    q = k.q
     for _ in range(150):
         q = view.joint(STOVE, "turn")
-        if q < OFF:
+        if q < off:
             break
-        yield m.action(axis, q - math.pi / 2 - LEAD, m.grip, speed=0.3)
-    yield from m.hold(5, q - math.pi / 2)
-    yield from m.open(q - math.pi / 2, steps=10)
-    yield from m.move(view.eef_pos + [0.0, 0.0, 0.1], q - math.pi / 2, speed=0.6, tol=0.01)
+        yield m.action(axis, yaw(q) - LEAD, m.grip, speed=0.3)
+    # let go where the hand is: turning back first would drag LIBERO's knob (stopped at
+    # -0.005) back above off
+    yield from m.open(yaw(q) - LEAD, steps=10)
+    yield from m.move(view.eef_pos + [0.0, 0.0, 0.1], yaw(q) - LEAD, speed=0.6, tol=0.01)
 
 
 @plan("scene8_moka")
