@@ -88,6 +88,7 @@ class OccEnv(gymnasium.Env):
             model_xml=model_xml,
             provider=provider,
         )
+        self.scene.outputs_elsewhere = True  # observation, success, visuals: step() below
         self.model: mujoco.MjModel = self.scene.sim.model._model
         self.data: mujoco.MjData = self.scene.sim.data._data
         self.image_size = image_size

@@ -75,6 +75,10 @@ class LiberoProvider:
 
     name = "libero"
 
+    def __init__(self) -> None:
+        # per stove instance: (the model the ids belong to, glow geom id, knob addresses)
+        self._glow: dict[str, tuple] = {}
+
     def categories(self) -> tuple[str, ...]:
         """The categories whose files are on this machine, sorted (none without the assets)."""
         if not assets.available():
@@ -122,15 +126,27 @@ class LiberoProvider:
         """The stove's burner glows while its knob reads on; a no-op for other categories."""
         if category not in VISUAL_CHANGE:
             return
-        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{instance}_{BURNER_GLOW}")
+        cached = self._glow.get(instance)
+        if cached is None or cached[0] is not model:
+            cached = (model, *self._glow_refs(category, instance, model))
+            self._glow[instance] = cached
+        _, gid, knobs = cached
         if gid < 0:
             return
-        on = False
+        on = any(art.is_on(float(data.qpos[adr])) for adr, art in knobs)
+        model.geom_rgba[gid, 3] = 1.0 if on else 0.0
+
+    def _glow_refs(
+        self, category: str, instance: str, model: object
+    ) -> tuple[int, tuple[tuple[int, Articulation], ...]]:
+        """The burner glow's geom id and each knob's qpos address in ``model`` (once per model)."""
+        gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{instance}_{BURNER_GLOW}")
+        knobs = []
         for art in self.info(category).articulations:
             jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{instance}_{art.joint}")
-            if jid >= 0 and art.is_on(float(data.qpos[model.jnt_qposadr[jid]])):
-                on = True
-        model.geom_rgba[gid, 3] = 1.0 if on else 0.0
+            if jid >= 0:
+                knobs.append((int(model.jnt_qposadr[jid]), art))
+        return gid, tuple(knobs)
 
 
 @lru_cache(maxsize=64)

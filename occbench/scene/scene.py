@@ -28,6 +28,7 @@ from occbench.objects.base import ObjectProvider
 from occbench.protocol import CONTROL_HZ
 from occbench.scene import placement
 from occbench.scene.cameras import CameraSpec
+from occbench.scene.control import LeanControl
 from occbench.scene.index import (
     TABLE_TOP_Z,
     InstanceIndex,
@@ -168,7 +169,18 @@ class TabletopScene(ManipulationEnv):
             built from the problem; ``cameras`` are injected into it and its asset paths
             are moved to this install. It must hold the problem's objects, by name.
         **kwargs: passed to robosuite's ``ManipulationEnv``.
+
+    ``lean_control`` (class attribute, True): control substeps between policy steps run
+    through :class:`occbench.scene.control.LeanControl` (robosuite's numbers, fewer
+    Python calls); False keeps robosuite's own path throughout.
+    ``outputs_elsewhere`` (False): set by :class:`occbench.env.OccEnv`, which computes
+    its own observation, success and visuals after each step; robosuite's step then
+    skips its per-substep observables, its reward (a second goal evaluation) and the
+    visual refresh. None of them feeds the physics.
     """
+
+    lean_control = True
+    outputs_elsewhere = False
 
     def __init__(
         self,
@@ -191,6 +203,7 @@ class TabletopScene(ManipulationEnv):
         self._objects: dict[str, tuple[MujocoObject, ObjectProvider, str, bool]] = {}
         self._fixture_footprints: list[placement.Footprint] = []
         self.index: SceneIndex | None = None
+        self._lean: LeanControl | None = None
         options: dict[str, Any] = dict(
             robots="Panda",
             controller_configs=load_composite_controller_config(robot="Panda"),
@@ -399,9 +412,18 @@ class TabletopScene(ManipulationEnv):
         self._save_controller_state()
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
+        lean = self._lean
+        if not policy_step and lean is not None and lean.current():
+            lean.substep()  # robosuite's substep, same numbers (occbench.scene.control)
+            return
         super()._pre_action(action, policy_step)
         if policy_step:
             self._save_controller_state()
+            if self.lean_control and len(self.robots) == 1:
+                robot = self.robots[0]
+                if lean is None or not lean.current():
+                    fits = LeanControl.fits(robot, self.sim)
+                    self._lean = LeanControl(robot, self.sim) if fits else None
 
     def _save_controller_state(self) -> None:
         gripper = self.robots[0].gripper["right"]
@@ -577,15 +599,25 @@ class TabletopScene(ManipulationEnv):
     # -- robosuite hooks -------------------------------------------------------
 
     def reward(self, action: np.ndarray | None = None) -> float:
-        """1.0 when the goal holds, else 0.0 (occbench scores success, not reward)."""
+        """1.0 when the goal holds, else 0.0 (occbench scores success, not reward).
+
+        0.0 without evaluating while ``outputs_elsewhere`` (OccEnv evaluates the goal).
+        """
+        if self.outputs_elsewhere:
+            return 0.0
         return float(self._check_success())
 
     def _check_success(self) -> bool:
         return bool(self.evaluate()["success"])
 
     def _post_action(self, action: np.ndarray) -> tuple[float, bool, dict]:
-        self.refresh_visuals()
+        if not self.outputs_elsewhere:
+            self.refresh_visuals()
         return super()._post_action(action)
+
+    def _update_observables(self, force: bool = False) -> None:
+        if force or not self.outputs_elsewhere:
+            super()._update_observables(force)
 
     # -- occbench API ----------------------------------------------------------
 
