@@ -133,7 +133,7 @@ HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
 HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
 
 
-def drawer_rot(view: SceneView, out: np.ndarray) -> np.ndarray:
+def drawer_rot(out: np.ndarray) -> np.ndarray:
     """Closed fingers along a drawer's handle bar, leaning into the front; width axis up-back.
 
     ``out`` is the direction the drawer comes out along (its front's normal).
@@ -146,16 +146,15 @@ def drawer_rot(view: SceneView, out: np.ndarray) -> np.ndarray:
 
 def hook_pose(bar: Handle, rot: np.ndarray) -> np.ndarray:
     """Grip-site position with the closed fingers' underside resting on the bar's back-top."""
-    return (
-        bar.centre + (FINGER_HALF + bar.radius) * rot[:, 1] - (FINGER_TIP - HOOK_OVERHANG) * rot[:, 2]
-    )
+    width, finger = rot[:, 1], rot[:, 2]
+    return bar.centre + (FINGER_HALF + bar.radius) * width - (FINGER_TIP - HOOK_OVERHANG) * finger
 
 
 def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
     """Hook the closed fingertips over a drawer's handle bar and drag it out to joint ``until``."""
     d = drawer(view, cabinet, level)
     front = d.out
-    rot = drawer_rot(view, front)
+    rot = drawer_rot(front)
     width, finger = rot[:, 1], rot[:, 2]
     out = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]  # first away from the handles
     yield from m.move(out, grip=CLOSE, speed=0.6, tol=0.02)
@@ -177,7 +176,7 @@ def push_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: flo
     """Press the closed fingertips on a drawer's handle bar from the front, push it to ``until``."""
     d = drawer(view, cabinet, level)
     front = d.out
-    rot = drawer_rot(view, front)
+    rot = drawer_rot(front)
     finger = rot[:, 2]
     bar = d.handle(view)
     touch = bar.centre - (bar.radius + FINGER_TIP) * finger  # fingertips square on the bar
