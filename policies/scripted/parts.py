@@ -98,11 +98,13 @@ class Drawer:
         region: the region key (``wooden_cabinet_1_bottom_region``).
         body: the drawer's body id.
         out: world unit vector the drawer moves along when it opens (its front's normal).
+        travel: the slide joint's range (lo, hi); (-inf, inf) when unlimited.
     """
 
     region: str
     body: int
     out: np.ndarray
+    travel: tuple[float, float] = (-np.inf, np.inf)
 
     def handle(self, view: SceneView) -> Handle:
         """The collision geom reaching furthest out along ``out``: the handle bar."""
@@ -124,7 +126,10 @@ def drawer(view: SceneView, cabinet: str, level: str) -> Drawer:
     jid, below = joint_of(view, region, "open")
     axis = joint_axis(view, jid)
     out = -axis if below else axis
-    return Drawer(region, int(view.model.site_bodyid[site]), out / np.linalg.norm(out))
+    travel = (-np.inf, np.inf)
+    if view.model.jnt_limited[jid]:
+        travel = (float(view.model.jnt_range[jid][0]), float(view.model.jnt_range[jid][1]))
+    return Drawer(region, int(view.model.site_bodyid[site]), out / np.linalg.norm(out), travel)
 
 
 def region_half(view: SceneView, key: str, direction: np.ndarray) -> float:

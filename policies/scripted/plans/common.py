@@ -131,6 +131,7 @@ FINGER_HALF = 0.0105  # half thickness of a closed Panda finger across its width
 FINGER_TIP = 0.009  # fingertip beyond the grip site, along the fingers
 HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
 HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
+PULL_SHORT = 0.004  # a pull stops at least this short of the drawer's end of travel
 
 
 def drawer_rot(out: np.ndarray) -> np.ndarray:
@@ -153,6 +154,7 @@ def hook_pose(bar: Handle, rot: np.ndarray) -> np.ndarray:
 def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
     """Hook the closed fingertips over a drawer's handle bar and drag it out to joint ``until``."""
     d = drawer(view, cabinet, level)
+    until = max(until, d.travel[0] + PULL_SHORT)  # LIBERO's drawers stop at -0.16
     front = d.out
     rot = drawer_rot(front)
     width, finger = rot[:, 1], rot[:, 2]
@@ -234,8 +236,14 @@ def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level:
     """Grip the bowl's -x wall with leaning fingers, lower it into an open drawer's front part."""
     front = drawer(view, cabinet, level).out
     grasp, normal = bowl_wall(view, bowl, np.array([-1.0, 0.0]), BOWL_GRIP_HEIGHT)
-    rot = grip_rot(normal, leaning(front, BOWL_LEAN))
+    # lean away from a drawer coming out sideways; a drawer coming out towards the robot
+    # (along the grip's closing axis, LIBERO's cabinet) needs no lean: the bowl comes down in
+    # front of the cabinet
+    lean = BOWL_LEAN if abs(front[0]) < 0.5 else 0.0
+    rot = grip_rot(normal, leaning(front, lean))
     above = grasp + [0.0, 0.0, 0.10]
+    if lean == 0.0:  # first up, clear of the drawer just pulled
+        yield from move_pose(m, [*view.eef_pos[:2], above[2]], rot, grip=OPEN, speed=0.6, tol=0.02)
     yield from move_pose(m, above, rot, grip=OPEN, speed=0.8, tol=0.01, max_steps=150)
     yield from move_pose(m, grasp, rot, speed=0.4, tol=0.004)
     yield from hold_pose(m, rot, 14, CLOSE)
