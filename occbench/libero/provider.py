@@ -38,6 +38,12 @@ FREE_JOINT = {"type": "free", "damping": "0.0005"}
 BURNER_SITE = "burner"
 BURNER_GLOW = "burner_glow"
 BURNER_RGBA = (0.9, 0.05, 0.05)
+ROLE_PARTS = {
+    "flat_stove": {"knob": ("button",)},
+    "microwave": {"door": ("microdoorroot",)},
+}
+"""Parts under the built-in library's role names (a task's ``Critical cue: part knob of ...``
+names one part in both worlds), beside LIBERO's own body names."""
 
 
 def _site_pos(root: ET.Element, name: str) -> np.ndarray:
@@ -256,6 +262,9 @@ def _info(cls: LiberoClass, path: str) -> ObjectInfo:
         for b in (obj_body.iter("body") if obj_body is not None else ())
         if b.get("name") and b is not obj_body
     }
+    for role, bodies in ROLE_PARTS.get(cls.category, {}).items():
+        if all(b in parts for b in bodies):
+            parts[role] = bodies
     radius = float(np.linalg.norm(_site_pos(root, "horizontal_radius_site")[:2]))
     bottom, top = _site_pos(root, "bottom_site")[2], _site_pos(root, "top_site")[2]
     return ObjectInfo(
