@@ -252,7 +252,7 @@ def train(args: argparse.Namespace) -> None:
     policy.model.backbone = _Head(head)
     while True:
         elapsed = time.time() - t0
-        if elapsed >= budget:
+        if elapsed >= budget or step == args.steps:
             break
         warm = min(1.0, (step + 1) / 200)
         lr = args.lr * warm * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * elapsed / budget)))
@@ -409,6 +409,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("frames", type=Path)
     t.add_argument("out", type=Path)
     t.add_argument("--minutes", type=float, default=80)
+    t.add_argument("--steps", type=int, default=-1, help="stop after this many steps too")
     t.add_argument("--save-every", type=float, default=10)
     t.add_argument("--batch", type=int, default=8)
     t.add_argument("--lr", type=float, default=2e-4)
