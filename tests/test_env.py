@@ -115,7 +115,7 @@ def test_images_are_upright_and_cameras_where_the_spec_says():
 
 
 def test_gymnasium_make_and_occbench_make():
-    env = gymnasium.make(f"occbench/{TASKS[0]}-v0", cameras=())
+    env = gymnasium.make(catalog.gym_id(TASKS[0]), cameras=())  # occbench/occlusion.scene1_bowl-v0
     obs, info = env.reset(seed=0)
     assert "success" in info and obs["state"].shape == (8,)
     env.close()
