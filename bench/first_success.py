@@ -391,8 +391,11 @@ def closed_loop(args: argparse.Namespace) -> None:
         spec = EpisodeSpec(args.task, i, None, args.seed + i, args.max_steps)  # type: ignore[arg-type]
         record = run_episode(env, policy, spec, step_timeout=0)
         wins += record.success
-        print(f"seed {spec.seed}: {'success' if record.success else 'fail'} "
-              f"in {record.steps} steps {record.error or ''}", flush=True)
+        print(
+            f"seed {spec.seed}: {'success' if record.success else 'fail'} "
+            f"in {record.steps} steps {record.error or ''}",
+            flush=True,
+        )
     env.close()
     print(f"{wins}/{args.episodes} successes")
 

@@ -65,15 +65,17 @@ def test_training_keeps_the_stem_and_trains_layer4(tmp_path):
     fs = _module()
     path = _frames_file(tmp_path / "f.npz", (6, 6, 6))
     out = tmp_path / "ckpt"
-    args = ["train", str(path), str(out), "--steps", "3", "--batch", "4", "--chunk", "4",
-            "--dim", "32", "--layers", "1", "--holdout", "1", "--lr", "1e-2", "--action-steps", "4"]
+    args = "train F O --steps 3 --batch 4 --chunk 4 --dim 32 --layers 1 --holdout 1".split()
+    args += ["--lr", "1e-2", "--action-steps", "4"]
+    args[1:3] = [str(path), str(out)]
     assert fs.main(args) == 0
     log = json.loads((out / "losses.json").read_text())
     assert log["steps"] == 3 and len(log["loss"]) == 3 and log["train_episodes"] == [0, 1]
     trained = ACTPolicy.from_pretrained(out / "last").model.backbone.state_dict()
     torch.manual_seed(0)  # train's seed: the same initial weights
-    config = fs.act_config(fs.argparse.Namespace(chunk=4, ensemble=False, action_steps=4,
-                                                 dim=32, layers=1))
+    config = fs.act_config(
+        fs.argparse.Namespace(chunk=4, ensemble=False, action_steps=4, dim=32, layers=1)
+    )
     config.input_features, config.output_features = fs._features(32)
     initial = ACTPolicy(config).model.backbone.state_dict()
     assert torch.equal(trained["layer3.1.conv2.weight"], initial["layer3.1.conv2.weight"])
