@@ -1,6 +1,7 @@
 """Demonstrations: LeRobot v3.0 (parquet + mp4) through ``LeRobotDataset``, plus a sidecar.
 
-Features: ``observation.images.<camera>`` (video, H x W x 3), ``observation.state``
+Features: ``observation.images.<camera>`` (video, H x W x 3; under ``--conventions libero``
+LeRobot's LIBERO keys and orientation, ``image``/``image2``), ``observation.state``
 (float32, 8), ``action`` (float32, 7) and ``sim_state`` (float64, the flattened
 MuJoCo state). The simulator state is kept outside ``observation.*`` on purpose:
 LeRobot's ``dataset_to_policy_features`` takes every non-image ``observation.*`` key
@@ -54,16 +55,29 @@ def image_key(camera: str) -> str:
     return f"observation.images.{camera}"
 
 
+def conventions_of(spec: DatasetSpec) -> Any:
+    """The dataset's image conventions (``occbench.libero.conventions.Conventions``)."""
+    from occbench.libero.conventions import get
+
+    return get(spec.conventions)
+
+
+def camera_keys(spec: DatasetSpec) -> dict[str, str]:
+    """Recorded camera -> its feature name under the dataset's conventions."""
+    conv = conventions_of(spec)
+    return {c: conv.dataset_key(c) for c in spec.cameras}
+
+
 def features(spec: DatasetSpec) -> dict[str, dict[str, Any]]:
-    """The LeRobot features of an occbench dataset."""
+    """The LeRobot features of an occbench dataset (image keys as its conventions name them)."""
     size = spec.image_size
     out: dict[str, dict[str, Any]] = {
-        image_key(c): {
+        key: {
             "dtype": "video",
             "shape": (size, size, 3),
             "names": ["height", "width", "channels"],
         }
-        for c in spec.cameras
+        for key in camera_keys(spec).values()
     }
     out["observation.state"] = {"dtype": "float32", "shape": (8,), "names": STATE_NAMES}
     out[SIM_STATE_KEY] = {"dtype": "float64", "shape": (spec.state_size,), "names": None}
@@ -225,8 +239,9 @@ class DemoDataset:
                     encoder_queue_maxsize=len(ep) + 1,
                 )
                 try:
+                    conv, keys = conventions_of(self.spec), camera_keys(self.spec)
                     for t in range(len(ep)):
-                        ds.add_frame(self._frame(ep, t))
+                        ds.add_frame(self._frame(ep, t, conv, keys))
                     ds.save_episode()
                 finally:
                     ds.finalize()
@@ -243,8 +258,7 @@ class DemoDataset:
         if meta.total_episodes != index + 1:
             raise RuntimeError(f"LeRobot saved episode {meta.total_episodes - 1}, expected {index}")
         latest = meta.latest_episode
-        for cam in self.spec.cameras:
-            key = image_key(cam)
+        for key in camera_keys(self.spec).values():
             end, begin = (latest[f"videos/{key}/{side}_timestamp"][0] for side in ("to", "from"))
             frames = round((end - begin) * self.spec.fps)
             if frames != length:
@@ -252,8 +266,10 @@ class DemoDataset:
                     f"{key}: the video of episode {index} has {frames} frames, the episode {length}"
                 )
 
-    def _frame(self, ep: RecordedEpisode, t: int) -> dict[str, Any]:
-        frame: dict[str, Any] = {image_key(c): ep.images[c][t] for c in self.spec.cameras}
+    def _frame(
+        self, ep: RecordedEpisode, t: int, conv: Any, keys: dict[str, str]
+    ) -> dict[str, Any]:
+        frame: dict[str, Any] = {key: conv.present(ep.images[c][t]) for c, key in keys.items()}
         frame["observation.state"] = ep.state[t].astype(np.float32)
         frame[SIM_STATE_KEY] = ep.sim_state[t].astype(np.float64)
         frame["action"] = ep.action[t].astype(np.float32)

@@ -40,6 +40,7 @@ from occbench.options import check_out, check_range
 from occbench.scene.render import MAX_IMAGE_SIZE
 
 CAMERAS = ("agentview", "wrist")
+DEFAULT_IMAGE_SIZE = 128
 INIT_MODES = ("fixed", "sampled")
 UNPACED_FALLBACK_STEPS = 600
 
@@ -68,7 +69,11 @@ class CollectConfig:
         max_steps: steps after which an episode times out (None: the task's max steps for an
             unpaced device, no limit for a person).
         keep_timeouts: keep timed-out episodes (marked unsuccessful) instead of dropping them.
-        image_size: height and width of the recorded images.
+        image_size: height and width of the recorded images (None: the conventions' size,
+            256 for ``libero``; 128 for ``occbench``).
+        conventions: how the dataset keys and orients its images: ``occbench`` (upright,
+            ``observation.images.<camera>``) or ``libero`` (LeRobot's LIBERO datasets:
+            ``observation.images.image``/``image2``, rotated as LeRobot presents them).
         hold_steps: consecutive successful steps after which an episode is kept.
         max_attempts: episodes to try before giving up (None: no limit for a person,
             three per wanted episode for an unpaced device, whose failures repeat).
@@ -90,11 +95,17 @@ class CollectConfig:
     realtime: bool | None = None
     max_steps: int | None = None
     keep_timeouts: bool = field(default=False, metadata={"cli": False})
-    image_size: int = 128
+    image_size: int | None = None
     hold_steps: int = field(default=HOLD_STEPS, metadata={"cli": False})
     max_attempts: int | None = None
+    conventions: str = "occbench"
 
     def __post_init__(self) -> None:
+        from occbench.libero.conventions import get
+
+        size = get(self.conventions).image_size or DEFAULT_IMAGE_SIZE  # unknown: one line
+        if self.image_size is None:
+            object.__setattr__(self, "image_size", size)
         check_range("--episodes", self.episodes, 1, 100_000)
         check_range("--max-steps", self.max_steps, 1, 100_000, optional=True)
         check_range("--max-attempts", self.max_attempts, 1, 1_000_000, optional=True)
@@ -137,9 +148,13 @@ class CollectSummary:
 
 
 def spec_for(
-    env: OccEnv, task_id: str, cameras: tuple[str, ...] = CAMERAS, fps: int = int(HZ)
+    env: OccEnv,
+    task_id: str,
+    cameras: tuple[str, ...] = CAMERAS,
+    fps: int = int(HZ),
+    conventions: str = "occbench",
 ) -> DatasetSpec:
-    """The dataset description of what this env records."""
+    """The dataset description of what this env records, keyed as ``conventions`` says."""
     return DatasetSpec(
         task_id=task_id,
         task_sha256=env.problem.sha256,
@@ -150,6 +165,7 @@ def spec_for(
         image_size=env.image_size,
         fps=fps,
         instruction=env.problem.language,
+        conventions=conventions,
     )
 
 
@@ -275,7 +291,7 @@ def _episodes(
 
 
 def _open_dataset(config: CollectConfig, env: OccEnv) -> DemoDataset:
-    spec = spec_for(env, _task_id(config.task))
+    spec = spec_for(env, _task_id(config.task), conventions=config.conventions)
     if config.resume:
         return DemoDataset.resume(config.out, spec, env.scene.model_xml)
     return DemoDataset.create(config.out, spec, env.scene.model_xml)
@@ -287,8 +303,9 @@ def scripted_demos(
     episodes: int,
     *,
     max_steps: int | None = None,
-    image_size: int = 128,
+    image_size: int | None = 128,
     resume: bool = False,
+    conventions: str = "occbench",
 ) -> CollectSummary:
     """Record ``episodes`` scripted-expert episodes of ``task`` into the dataset ``out``.
 
@@ -305,6 +322,7 @@ def scripted_demos(
         keep_timeouts=max_steps is not None,
         image_size=image_size,
         resume=resume,
+        conventions=conventions,
     )
     return collect(config)
 

@@ -46,6 +46,10 @@ class DatasetSpec:
         image_size: height and width of every image.
         fps: control rate.
         instruction: the task's language instruction (LeRobot's per-frame ``task``).
+        conventions: how the images are keyed and oriented (``occbench``: upright,
+            ``observation.images.<camera>``; ``libero``: LeRobot's LIBERO layout, see
+            ``occbench.libero.conventions``). ``cameras`` are occbench's names either way,
+            and frame hashes are of the upright images as rendered.
     """
 
     task_id: str
@@ -57,6 +61,7 @@ class DatasetSpec:
     image_size: int
     fps: int
     instruction: str
+    conventions: str = "occbench"
 
     def as_json(self) -> dict[str, Any]:
         """Plain JSON values."""
@@ -65,8 +70,10 @@ class DatasetSpec:
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> DatasetSpec:
         """Back from ``as_json``."""
-        names = cls.__dataclass_fields__
-        return cls(**{**{k: data[k] for k in names}, "cameras": tuple(data["cameras"])})
+        names = [k for k in cls.__dataclass_fields__ if k != "conventions"]
+        values = {k: data[k] for k in names}
+        values["conventions"] = data.get("conventions", "occbench")  # older datasets: occbench's
+        return cls(**{**values, "cameras": tuple(data["cameras"])})
 
 
 def image_sha256(image: np.ndarray) -> str:
@@ -112,7 +119,7 @@ def check_matches(root: Path, found: DatasetSpec, wanted: DatasetSpec) -> None:
             f"but {wanted.task_id}'s file is now {wanted.task_sha256[:12]} (its goal may differ); "
             "collect into another --out"
         )
-    for name in ("cameras", "image_size", "fps", "state_size", "state_spec"):
+    for name in ("cameras", "image_size", "conventions", "fps", "state_size", "state_spec"):
         a, b = getattr(found, name), getattr(wanted, name)
         if a != b:
             raise DatasetRefused(

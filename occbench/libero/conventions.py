@@ -77,6 +77,18 @@ class Conventions:
             f"{', '.join(f'{IMAGE_PREFIX}{s} = {c}' for s, c in self.cameras.items())})"
         )
 
+    def dataset_key(self, camera: str) -> str:
+        """The key a dataset in this convention stores ``camera`` under.
+
+        The convention's own name for the camera, else occbench's (ring views keep
+        ``observation.images.ring_060`` in a LIBERO-layout dataset). ``collect``,
+        ``replay`` and ``export`` all name cameras through this one mapping.
+        """
+        try:
+            return self.image_key(camera)
+        except ConventionsError:
+            return IMAGE_PREFIX + camera
+
     def present(self, image: np.ndarray) -> np.ndarray:
         """An occbench (upright, H x W x C) image as this convention stores it."""
         rows = slice(None, None, -1) if self.flip_rows else slice(None)

@@ -30,19 +30,30 @@ class ExportError(OccbenchError, ValueError):
     """A dataset that cannot be exported as asked."""
 
 
-def _key_map(features: dict[str, Any], conv: Conventions) -> dict[str, str]:
+def _key_map(
+    features: dict[str, Any], conv: Conventions, source: Conventions = OCCBENCH
+) -> dict[str, str]:
     """Source key -> exported key, for the keys that are kept."""
     out = {}
     for key in features:
-        camera = OCCBENCH.camera_of(key)
+        camera = source.camera_of(key)
+        if camera is None and key.startswith(IMAGE_PREFIX):  # a camera it has no name for
+            camera = key.removeprefix(IMAGE_PREFIX)
         if camera is not None:
-            try:
-                out[key] = conv.image_key(camera)
-            except OccbenchError:  # a camera this convention has no name for: occbench's name
-                out[key] = key
+            out[key] = conv.dataset_key(camera)
         elif key in ("observation.state", "action", SIM_STATE_KEY):
             out[key] = key
     return out
+
+
+def _source_conventions(src: Path) -> Conventions:
+    """The conventions the source dataset was written in (occbench's when it does not say)."""
+    from occbench.collect import sidecar
+
+    try:
+        return get(sidecar.read_spec(src).conventions)
+    except OccbenchError:  # no occbench description: LeRobot's keys, occbench's orientation
+        return OCCBENCH
 
 
 def _uint8_hwc(value: Any) -> np.ndarray:
@@ -72,7 +83,8 @@ def export(
         source = open_lerobot(src)
     except Exception as e:  # LeRobot raises many kinds for a folder that is not a dataset
         raise ExportError(f"{src}: not a LeRobot dataset ({type(e).__name__}: {e})") from None
-    keys = _key_map(source.meta.features, conv)
+    before = _source_conventions(src)
+    keys = _key_map(source.meta.features, conv, before)
     if not keep_sim_state:
         keys.pop(SIM_STATE_KEY, None)
     if not any(k.startswith(IMAGE_PREFIX) for k in keys):
@@ -95,7 +107,7 @@ def export(
                 frame: dict[str, Any] = {"task": item["task"]}
                 for old, new in keys.items():
                     if old.startswith(IMAGE_PREFIX):
-                        frame[new] = conv.present(_uint8_hwc(item[old]))
+                        frame[new] = conv.present(before.restore(_uint8_hwc(item[old])))
                     else:
                         frame[new] = item[old].numpy().astype(features[new]["dtype"])
                 out.add_frame(frame)

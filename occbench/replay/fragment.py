@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from occbench.atomic import write_atomic
-from occbench.collect.dataset import ROBOT_TYPE, image_key, rgb_encoder
+from occbench.collect.dataset import ROBOT_TYPE, rgb_encoder
 from occbench.replay.render import RenderedEpisode
 from occbench.replay.source import LEROBOT_INDEX_KEYS, SourceEpisode
 
@@ -33,19 +33,32 @@ def visibility_key(camera: str) -> str:
 
 
 def output_features(
-    source_features: dict[str, dict[str, Any]], sizes: dict[str, int], visibility: tuple[str, ...]
+    source_features: dict[str, dict[str, Any]],
+    sizes: dict[str, int],
+    visibility: tuple[str, ...],
+    source_conventions: str = "occbench",
+    conventions: str = "occbench",
 ) -> dict[str, dict[str, Any]]:
-    """The features of the new dataset: the source's, the new cameras', the visibilities."""
+    """The features of the new dataset: the source's, the new cameras', the visibilities.
+
+    Every rendered camera is keyed as ``conventions`` names it; a source video of a
+    rendered camera (keyed as ``source_conventions`` names it) is replaced by it.
+    """
+    from occbench.libero.conventions import get
+
+    before, after = get(source_conventions), get(conventions)
+    rendered = {before.dataset_key(cam) for cam in sizes}
     out: dict[str, dict[str, Any]] = {}
     for key, feature in source_features.items():
-        if key in LEROBOT_INDEX_KEYS:
+        if key in LEROBOT_INDEX_KEYS or (key in rendered and feature["dtype"] == "video"):
             continue
         out[key] = {k: v for k, v in feature.items() if k != "info"}
     for cam, size in sizes.items():
-        out.setdefault(
-            image_key(cam),
-            {"dtype": "video", "shape": (size, size, 3), "names": ["height", "width", "channels"]},
-        )
+        out[after.dataset_key(cam)] = {
+            "dtype": "video",
+            "shape": (size, size, 3),
+            "names": ["height", "width", "channels"],
+        }
     for cam in visibility:
         out[visibility_key(cam)] = {"dtype": "float32", "shape": (1,), "names": ["fraction"]}
     return out
@@ -71,13 +84,20 @@ def write_fragment(
     rendered: RenderedEpisode,
     record: dict[str, Any],
     encoder_threads: int | None = None,
+    conventions: str = "occbench",
 ) -> dict[str, Any]:
     """Encode one replayed episode as a one-episode LeRobot dataset; its record, marked whole.
 
     ``encoder_threads``: threads per video encoder (None: the codec's default, which
-    takes every core; 1 when several workers share the cores).
+    takes every core; 1 when several workers share the cores). ``conventions``: how the
+    images are keyed and oriented (the record's hashes stay those of the upright images).
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from occbench.libero.conventions import get
+
+    conv = get(conventions)
+    keys = {cam: conv.dataset_key(cam) for cam in rendered.images}
 
     shutil.rmtree(folder, ignore_errors=True)
     ds = LeRobotDataset.create(
@@ -96,7 +116,7 @@ def write_fragment(
         for t in range(len(episode)):
             frame: dict[str, Any] = {k: v[t] for k, v in episode.columns.items()}
             for cam, images in rendered.images.items():
-                frame[image_key(cam)] = images[t]
+                frame[keys[cam]] = conv.present(images[t])
             for cam, seen in rendered.visibility.items():
                 frame[visibility_key(cam)] = np.array([seen[t]], dtype=np.float32)
             frame["task"] = instruction

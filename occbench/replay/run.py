@@ -16,7 +16,7 @@ import json
 import shutil
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +66,10 @@ class ReplayConfig:
         resume: finish an interrupted replay into the same ``out``.
         encoder_threads: threads per video encoder (None: 1 with several workers, which
             then run episodes in parallel; the codec's default, every core, with one).
+        conventions: how the new dataset keys and orients its images: ``occbench`` or
+            ``libero`` (LeRobot's LIBERO layout: ``observation.images.image``/``image2``,
+            rotated as LeRobot presents them; other cameras keep occbench's names, rotated
+            the same way). None: the input's.
     """
 
     source: Path = field(metadata={"positional": True, "metavar": "DATASET_DIR"})
@@ -80,8 +84,13 @@ class ReplayConfig:
     visibility: bool = False
     resume: bool = False
     encoder_threads: int | None = field(default=None, metadata={"cli": False})
+    conventions: str | None = None
 
     def __post_init__(self) -> None:
+        from occbench.libero.conventions import get
+
+        if self.conventions is not None:
+            get(self.conventions)  # an unknown name: one line
         check_range("--size", self.size, 16, MAX_IMAGE_SIZE, optional=True)
         check_range("--workers", self.workers, 1, 256)
         out = Path(self.out)
@@ -243,9 +252,14 @@ def replay(config: ReplayConfig, progress: bool = True) -> ReplaySummary:
     source = Source(config.source)
     inject, plan = plan_cameras(config, source)
     parts = _prepare(config, source)
-    features = output_features(source.features, plan.sizes, plan.visibility)
+    conventions = config.conventions or source.spec.conventions
+    features = output_features(
+        source.features, plan.sizes, plan.visibility, source.spec.conventions, conventions
+    )
     threads = config.encoder_threads or (1 if config.workers > 1 else None)
-    job = Job(str(source.root), str(parts), inject, plan, features, config.verify, threads)
+    job = Job(
+        str(source.root), str(parts), inject, plan, features, config.verify, threads, conventions
+    )
     indices = source.episode_indices
     started = time.perf_counter()
 
@@ -285,7 +299,7 @@ def _finish(
         assert record is not None
         record["episode_index"] = new_index
         sidecar.write_episode(staging, record)
-    spec = source.spec
+    spec = replace(source.spec, conventions=config.conventions or source.spec.conventions)
     sidecar.write_spec(
         staging,
         spec,

@@ -33,6 +33,8 @@ class Job:
         features: the output dataset's features.
         verify: a mismatch with the record fails the episode.
         encoder_threads: threads per video encoder (None: the codec's default).
+        conventions: how the output dataset keys and orients its images (``occbench``,
+            ``libero``).
     """
 
     source: str
@@ -42,6 +44,7 @@ class Job:
     features: dict[str, dict[str, Any]]
     verify: bool
     encoder_threads: int | None = None
+    conventions: str = "occbench"
 
 
 class ReplayWorker:
@@ -134,6 +137,7 @@ class ReplayWorker:
                 rendered,
                 record,
                 self.job.encoder_threads,
+                self.job.conventions,
             )
             result["status"] = "ok"
         except (EpisodeError, ReplayError) as exc:
