@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/libero_render_speed.py [--tasks ID ...] [--looks NAME ...]
         [--ref-venv /work/venvs/libero-ref] [--steps 20] [--rounds 5]
-        [--out bench/out/libero_render]
+        [--out bench/out/libero_render] [--cameras-off-only]
 
 Images: LIBERO's env (bench/libero_ref_worker.py in the reference venv,
 bench/libero_ref_setup.sh) and occbench each restore LIBERO's init state 0 and take 20
@@ -10,7 +10,9 @@ no-op steps; the agent view and wrist at 128 are compared by PSNR, per look.
 Speed: LIBERO's env is held open by bench/libero_speed_server.py and timed in turn with
 occbench's, round by round (the machine's cores are shared: both sides of a round see the
 same load); the ratio is the median over rounds of LIBERO's time over occbench's for the
-same no-op steps, with agent view + wrist at 128, and with cameras off.
+same no-op steps, with agent view + wrist at 128, and with cameras off. The cameras-off
+rounds also time occbench on robosuite's own control path (``lean_control`` and
+``outputs_elsewhere`` off: occbench before ``occbench.scene.control``), same rounds.
 Writes ``results.json`` and one PNG per task (LIBERO's images, then each look's).
 """
 
@@ -126,8 +128,15 @@ class LiberoServer:
         self.proc.wait(timeout=60)
 
 
-def _occbench_env(task: str, look_name: str | None, cameras: bool) -> tuple[object, object]:
-    """An occbench env of the task in a look, at LIBERO's init state 0 after the warm-up."""
+def _occbench_env(
+    task: str, look_name: str | None, cameras: bool, robosuite_path: bool = False
+) -> tuple[object, object]:
+    """An occbench env of the task in a look, at LIBERO's init state 0 after the warm-up.
+
+    ``robosuite_path``: every control substep through robosuite's own code and its
+    per-step outputs computed (occbench before ``occbench.scene.control``), the baseline
+    of the cameras-off row.
+    """
     from occbench.env import OccEnv
     from occbench.libero.suite import LiberoSuite
 
@@ -142,6 +151,9 @@ def _occbench_env(task: str, look_name: str | None, cameras: bool) -> tuple[obje
         robot_look=robot_look,
         provider="libero",
     )
+    if robosuite_path:
+        env.scene.lean_control = False
+        env.scene.outputs_elsewhere = False
     state = suite.init_states_for(task, env.model, base=env.get_state())[0]
     env.reset(seed=0)
     env.set_state(state)
@@ -160,20 +172,33 @@ def _timed(env: object, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def _rounds(server: LiberoServer, env: object, kind: str, steps: int, rounds: int) -> dict:
-    """Alternate LIBERO's and occbench's timings; medians of both and of their ratio."""
+def _rounds(
+    server: LiberoServer, env: object, kind: str, steps: int, rounds: int, base: object = None
+) -> dict:
+    """Alternate LIBERO's and occbench's timings; medians of both and of their ratio.
+
+    ``base``: a second occbench env timed in the same rounds (robosuite's own control
+    path), reported as ``robosuite_path_steps_per_s`` and ``robosuite_path_ratio``.
+    """
     _timed(env, 2)
     server.time(kind, 2)
-    ours, theirs = [], []
+    if base is not None:
+        _timed(base, 2)
+    ours, theirs, bases = [], [], []
     for _ in range(rounds):
         theirs.append(server.time(kind, steps))
         ours.append(_timed(env, steps))
-    ratio = float(np.median(np.array(theirs) / np.array(ours)))
-    return {
+        if base is not None:
+            bases.append(_timed(base, steps))
+    out = {
         "steps_per_s": steps / float(np.median(ours)),
         "libero_steps_per_s": steps / float(np.median(theirs)),
-        "ratio": ratio,
+        "ratio": float(np.median(np.array(theirs) / np.array(ours))),
     }
+    if bases:
+        out["robosuite_path_steps_per_s"] = steps / float(np.median(bases))
+        out["robosuite_path_ratio"] = float(np.median(np.array(theirs) / np.array(bases)))
+    return out
 
 
 def main() -> int:
@@ -185,7 +210,10 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--out", type=Path, default=Path("bench/out/libero_render"))
+    parser.add_argument("--cameras-off-only", action="store_true", help="time no look")
     args = parser.parse_args()
+    if args.cameras_off_only:
+        args.looks = []
     from PIL import Image
     from tqdm import tqdm
 
@@ -200,13 +228,18 @@ def main() -> int:
         server = LiberoServer(args.ref_venv, bddl, str(data.init_file(suite, stem)))
         try:
             blind_env, _ = _occbench_env(task, None, cameras=False)
-            blind = _rounds(server, blind_env, "blind", args.steps * 5, args.rounds)
+            base_env, _ = _occbench_env(task, None, cameras=False, robosuite_path=True)
+            blind = _rounds(server, blind_env, "blind", args.steps * 5, args.rounds, base_env)
             blind_env.close()
+            base_env.close()
+            summary.append({"task": task, "look": "cameras_off", "blind": blind})
             strip = [np.concatenate([ref["images"]["agentview"], ref["images"]["wrist"]], 0)]
             print(f"\n{task}")
             print(
                 f"  cameras off: occbench {blind['steps_per_s']:.1f} steps/s, LIBERO "
-                f"{blind['libero_steps_per_s']:.1f}: x{blind['ratio']:.2f}"
+                f"{blind['libero_steps_per_s']:.1f}: x{blind['ratio']:.2f} (robosuite's control "
+                f"path: {blind['robosuite_path_steps_per_s']:.1f}, "
+                f"x{blind['robosuite_path_ratio']:.2f})"
             )
             head = ("look", "steps/s", "LIBERO", "x cams", "PSNR agent", "PSNR wrist")
             print("  {:22s} {:>8s} {:>7s} {:>7s} {:>11s} {:>11s}".format(*head))
