@@ -151,3 +151,30 @@ def test_every_libero_file_builds_resets_and_steps(suite, stem):
         assert mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_INTEGRATION) > 0
     finally:
         env.close()
+
+
+# LIBERO's own env (bench/libero_ref_worker.py, its fixture draw pinned at the region centre
+# and mid-yaw, which is where occbench puts fixtures): body_pos and body_quat after reset
+LIBERO_FIXTURES = {
+    ("libero_goal", "open_the_middle_drawer_of_the_cabinet"): {
+        "wooden_cabinet_1": ((0.03, -0.24, 0.905), (0.0, 0.0, 0.0, 1.0)),
+        "flat_stove_1": ((-0.41, 0.21, 0.905), (1.0, 0.0, 0.0, 0.0)),
+        "wine_rack_1": ((-0.26, -0.26, 0.92), (0.0, 0.0, 0.0, 1.0)),
+    },
+    ("libero_90", "KITCHEN_SCENE4_close_the_bottom_drawer_of_the_cabinet"): {
+        "white_cabinet_1": ((0.0, 0.3, 0.905), (1.0, 0.0, 0.0, 0.0)),
+        "wine_rack_1": ((-0.1, -0.3, 0.92), (0.0, 0.0, 0.0, 1.0)),
+    },
+}
+
+
+@pytest.mark.parametrize("key", list(LIBERO_FIXTURES), ids=[k[1][:30] for k in LIBERO_FIXTURES])
+def test_fixtures_stand_where_libero_puts_them_at_the_region_centre(key):
+    env = _build_reset_step(*key, steps=1)
+    try:
+        for name, (pos, quat) in LIBERO_FIXTURES[key].items():
+            body = env.scene.index.instance(name).root_body
+            assert np.allclose(env.data.xpos[body], pos, atol=1e-9), name
+            assert np.allclose(env.model.body_quat[body], quat, atol=1e-9), name
+    finally:
+        env.close()
