@@ -14,12 +14,15 @@ from occbench.viz import contact_sheet
 DEMO_STEPS = 20
 
 
-def run_demo(out: str | Path, size: int = 128, steps: int = DEMO_STEPS) -> Path:
-    """Step each shipped task from a seeded reset and write ``cameras.png`` in ``out``."""
+def run_demo(
+    out: str | Path, size: int = 128, steps: int = DEMO_STEPS, suite: str = "occlusion-lite"
+) -> Path:
+    """Step each task of ``suite`` (the built-in look: no LIBERO assets needed) from a seeded
+    reset and write ``cameras.png`` in ``out``."""
     rows = []
-    for task_id, path in catalog.task_files().items():
+    for task_id in catalog.task_files(suite):
         t0 = time.perf_counter()
-        env = OccEnv(path, image_size=size)
+        env = OccEnv(task_id, image_size=size)
         try:
             obs, info = env.reset(seed=0)
             first = obs["agentview"]
