@@ -16,7 +16,7 @@ from occbench.policies.scripted.motion import (
     axis_angle,
     closing_yaw,
 )
-from occbench.policies.scripted.parts import Handle, drawer, region_half
+from occbench.policies.scripted.parts import Handle, drawer, instance_box, region_half
 from occbench.scene.view import SceneView
 
 BOWL_RIM = 0.058  # metres from the bowl's axis to the middle of its wall
@@ -131,7 +131,7 @@ FINGER_HALF = 0.0105  # half thickness of a closed Panda finger across its width
 FINGER_TIP = 0.009  # fingertip beyond the grip site, along the fingers
 HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
 HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
-PULL_SHORT = 0.004  # a pull stops at least this short of the drawer's end of travel
+PULL_SHORT = 0.001  # a pull stops at least this short of the drawer's end of travel
 
 
 def drawer_rot(out: np.ndarray) -> np.ndarray:
@@ -200,19 +200,37 @@ BOWL_LEAN = math.radians(25)  # lean of a bowl grip near the cabinet: keeps the 
 BOWL_GRIP_HEIGHT = 0.038  # grip height on the bowl's wall above its bottom
 BOWL_INSET = (0.072, 0.055)  # bowl centre in a drawer: behind its front's inside face, and aside
 BOWL_RIM_CLEAR = 0.067  # bowl rim radius plus margin, kept from the handle above the drawer
+RIM_MARGIN = 0.006  # the margin (the built-in bowl's rim radius is 0.061)
+UNDER_MARGIN = 0.004  # bowl rim below the handle above, bowl bottom above the front, when tight
 BOWL_DROP = 0.012  # release height of the bowl's bottom above the drawer floor
 BOWL_UNDER = 0.015  # bowl bottom below the drawer front's top while it slides in under the handle
 BOWL_CARRY = 0.09  # carry height of the bowl above where it comes down into the drawer
 ABOVE = {"bottom": "middle", "middle": "top"}  # the drawer whose handle hangs over each drawer
 
 
-def drawer_path(view: SceneView, cabinet: str, level: str) -> list[np.ndarray]:
+def rim_clear(view: SceneView, bowl: str) -> float:
+    """The bowl's rim radius (half its collision box's width) plus ``RIM_MARGIN``."""
+    lo, hi = instance_box(view, bowl)
+    return float(max(hi[:2] - lo[:2])) / 2 + RIM_MARGIN
+
+
+def drawer_path(
+    view: SceneView,
+    cabinet: str,
+    level: str,
+    clear: float = BOWL_RIM_CLEAR,
+    bowl_height: float = 0.0,
+) -> list[np.ndarray]:
     """Bowl-bottom waypoints into an open drawer: in over its front, low under the handle above.
 
     The bowl comes down where its rim stays clear of the next drawer's handle, to just
     below the top of the drawer front, then slides back into place and down to the floor.
     The spot is ``BOWL_INSET`` behind the front's inside face and aside of the region's
     centre, towards the agent-view camera (+x) or, for a drawer coming out along x, +y.
+    Where the gap between the front and the handle above is narrower than the bowl plus
+    margins (LIBERO's drawers: 10 cm for an 11 cm bowl), the bowl comes down in the middle
+    of the gap, above the front first, then low enough for its rim (``bowl_height`` above its
+    bottom) to pass under the handle, and only then slides back.
     """
     d = drawer(view, cabinet, level)
     front = d.out
@@ -220,36 +238,52 @@ def drawer_path(view: SceneView, cabinet: str, level: str) -> list[np.ndarray]:
     inner = centre + front * region_half(view, d.region, front)  # inside face of the front
     aside = np.cross([0.0, 0.0, 1.0], front)
     aside *= 1.0 if (aside[0] if abs(aside[0]) > 0.5 else aside[1]) > 0 else -1.0
-    room = region_half(view, d.region, aside) - BOWL_RIM_CLEAR  # rim kept off the side wall
+    room = region_half(view, d.region, aside) - clear  # rim kept off the side wall
     spot = inner - front * BOWL_INSET[0] + aside * min(BOWL_INSET[1], max(room, 0.0))
     spot[2] = centre[2] - region_half(view, d.region, np.array([0.0, 0.0, 1.0])) + BOWL_DROP
     entry = spot
+    low_z = d.top(view) - BOWL_UNDER
+    tight = False
     if level in ABOVE:
         handle = drawer(view, cabinet, ABOVE[level]).handle(view)
-        reach = np.dot(handle.centre - inner, -front) - handle.radius - BOWL_RIM_CLEAR
+        gap = np.dot(handle.centre - inner, -front) - handle.radius
+        reach = max(gap - clear, gap / 2)
         entry = spot + front * max(0.0, np.dot(spot - inner, -front) - reach)
-    low = np.array([0.0, 0.0, d.top(view) - BOWL_UNDER - spot[2]])
+        under = handle.centre[2] - handle.radius - bowl_height - UNDER_MARGIN
+        if under < low_z:
+            low_z, tight = max(under, spot[2]), True
+    low = np.array([0.0, 0.0, low_z - spot[2]])
+    if tight:
+        over = np.array([0.0, 0.0, d.top(view) + UNDER_MARGIN - spot[2]])
+        return [entry + over, entry + low, spot + low, spot]
     return [entry + low, spot + low, spot]
 
 
 def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level: str) -> Actions:
-    """Grip the bowl's -x wall with leaning fingers, lower it into an open drawer's front part."""
+    """Grip the bowl's -x wall with leaning fingers, lower it into an open drawer's front part.
+
+    A drawer coming out sideways (the built-in cabinet turned to face -y): the fingers
+    lean away from the drawer (the forearm stays off the cabinet's top). A drawer coming
+    out towards the robot (LIBERO's cabinet turned so), along the grip's closing axis:
+    upright fingers; the bowl comes down in front of the cabinet.
+    """
     front = drawer(view, cabinet, level).out
-    grasp, normal = bowl_wall(view, bowl, np.array([-1.0, 0.0]), BOWL_GRIP_HEIGHT)
-    # lean away from a drawer coming out sideways; a drawer coming out towards the robot
-    # (along the grip's closing axis, LIBERO's cabinet) needs no lean: the bowl comes down in
-    # front of the cabinet
     lean = BOWL_LEAN if abs(front[0]) < 0.5 else 0.0
+    grasp, normal = bowl_wall(view, bowl, np.array([-1.0, 0.0]), BOWL_GRIP_HEIGHT)
     rot = grip_rot(normal, leaning(front, lean))
     above = grasp + [0.0, 0.0, 0.10]
-    if lean == 0.0:  # first up, clear of the drawer just pulled
-        yield from move_pose(m, [*view.eef_pos[:2], above[2]], rot, grip=OPEN, speed=0.6, tol=0.02)
+    if lean == 0.0:  # first up, clear of the drawer just pulled, then turn on the way over
+        yield from m.move([*view.eef_pos[:2], above[2] + 0.05], grip=OPEN, speed=0.6, tol=0.02)
+        way = (view.eef_pos + above) / 2 + [0.0, 0.0, 0.05]
+        yield from move_pose(m, way, rot, speed=0.6, tol=0.02, max_steps=100)
     yield from move_pose(m, above, rot, grip=OPEN, speed=0.8, tol=0.01, max_steps=150)
     yield from move_pose(m, grasp, rot, speed=0.4, tol=0.004)
     yield from hold_pose(m, rot, 14, CLOSE)
     yield from move_pose(m, grasp + [0.0, 0.0, 0.06], rot, speed=0.5, tol=0.01)
     hold = view.eef_pos - view.position(bowl)  # as the bowl actually hangs in the fingers
-    path = [p + hold for p in drawer_path(view, cabinet, level)]
+    lo, hi = instance_box(view, bowl)
+    bowl_path = drawer_path(view, cabinet, level, rim_clear(view, bowl), float(hi[2] - lo[2]))
+    path = [p + hold for p in bowl_path]
     carry = path[0] + [0.0, 0.0, BOWL_CARRY]
     lift = view.eef_pos + [0.0, 0.0, carry[2] - view.eef_pos[2]]
     yield from move_pose(m, lift, rot, speed=0.6, tol=0.01)

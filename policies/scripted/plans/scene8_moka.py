@@ -28,6 +28,7 @@ LEVER_DEPTH = 0.015  # grip site at most this far below the knob's top: pads on 
 LEVER_FLOOR = 0.0275  # and at least this far above its base: fingertips clear of the dial
 OFF = -0.12  # knob angle to turn to (off is below 0; the built-in knob stops at -0.5)
 LEAD = 0.3  # rad the gripper's yaw runs ahead of the lever while turning
+YAW_MAX, YAW_MIN = 1.6, -2.2  # the gripper yaws a knob grip starts below and turns down to
 
 
 def pot_to_cabinet(m: Motion, view: SceneView) -> Actions:
@@ -38,7 +39,7 @@ def pot_to_cabinet(m: Motion, view: SceneView) -> Actions:
     yield from m.move([*view.eef_pos[:2], grasp[2] + 0.08], yaw, grip=-1.0, tol=0.01)
     yield from m.move(grasp + [0.0, 0.0, 0.08], yaw, tol=0.006)
     grasp = footing(view, POT) + [0.0, 0.0, grip_z]
-    yield from m.move(grasp, yaw, speed=0.4, tol=0.003)
+    yield from m.move(grasp, yaw, speed=0.4, tol=0.003, max_steps=50)
     yield from m.close(yaw, steps=15)
 
     centre, _, half = view.site("wooden_cabinet_1_top_side")
@@ -49,38 +50,54 @@ def pot_to_cabinet(m: Motion, view: SceneView) -> Actions:
     yield from m.move([*centre[:2], high], yaw, speed=0.6, tol=0.006)
     yield from m.hold(5, yaw)
     release = np.array([*centre[:2], top]) + held
-    yield from m.move(release + [0.0, 0.0, 0.02], yaw, speed=0.4, tol=0.005)
+    # (LIBERO's cabinet top is at the edge of the arm's reach: do not wait for the last mm)
+    yield from m.move(release + [0.0, 0.0, 0.02], yaw, speed=0.4, tol=0.005, max_steps=50)
     yield from m.move(release + [0.0, 0.0, 0.003], yaw, speed=0.2, tol=0.003, max_steps=30)
     yield from m.open(yaw, steps=12)
     yield from m.move(view.eef_pos + [0.0, 0.0, 0.08], yaw, speed=0.6, tol=0.01)
 
 
 def knob_off(m: Motion, view: SceneView) -> Actions:
-    """Close the fingers on the knob's lever and turn it about the knob's axis to off."""
+    """Close the fingers on the knob's lever and turn it about the knob's axis to off.
+
+    The lever is symmetric, so a grip at yaw and at yaw + pi are the same; each grip takes
+    the turn of that family that leaves the wrist the most room (at most ``YAW_MAX``), and
+    when the wrist reaches ``YAW_MIN`` before the knob reads off, the fingers let go, go
+    up and take the lever again (LIBERO's knob starts up to 2.1 rad on).
+    """
     k = knob(view, STOVE)
     depth = min(LEVER_DEPTH, max(0.0, k.top - k.base - LEVER_FLOOR))
     axis = np.array([k.axis[0], k.axis[1], k.top - depth])
     # close across the lever: the yaw that closes along the lever's normal, as the knob turns
-    start = math.atan2(-k.lever[0], k.lever[1]) - k.q  # the lever's heading at q = 0, less pi/2
+    start = math.atan2(-k.lever[0], k.lever[1]) - k.q  # the lever's heading at q = 0
 
     def yaw(q: float) -> float:
-        return start + q - math.pi / 2
+        y = start + q - math.pi / 2
+        return y - math.pi * math.ceil((y - YAW_MAX) / math.pi)
 
-    yield from m.move([*axis[:2], view.eef_pos[2]], yaw(k.q), grip=-1.0, tol=0.01)
-    yield from m.move(axis + [0.0, 0.0, 0.06], yaw(k.q), tol=0.005)
-    yield from m.move(axis, yaw(k.q), speed=0.3, tol=0.003)
-    yield from m.close(yaw(k.q), steps=12)
     off = max(OFF, k.lowest / 2)  # LIBERO's knob stops at -0.005, just past off (below 0)
     q = k.q
-    for _ in range(150):
+    yield from m.move([*axis[:2], view.eef_pos[2]], yaw(q), grip=-1.0, tol=0.01)  # over, down
+    for _grip in range(3):
+        turn = yaw(q)
+        yield from m.move(axis + [0.0, 0.0, 0.06], turn, grip=-1.0, tol=0.005)
+        yield from m.move(axis, turn, speed=0.3, tol=0.003)
+        yield from m.close(turn, steps=12)
+        q0 = q
+        for _ in range(150):
+            q = view.joint(STOVE, "turn")
+            if q < off or turn + (q - q0) - LEAD < YAW_MIN:
+                break
+            yield m.action(axis, turn + (q - q0) - LEAD, m.grip, speed=0.3)
+        # let go where the hand is: turning back first would drag LIBERO's knob (stopped at
+        # -0.005) back above off
+        held = turn + (q - q0) - LEAD
+        yield from m.open(held, steps=10)
+        yield from m.move(view.eef_pos + [0.0, 0.0, 0.06], held, speed=0.6, tol=0.01)
         q = view.joint(STOVE, "turn")
         if q < off:
             break
-        yield m.action(axis, yaw(q) - LEAD, m.grip, speed=0.3)
-    # let go where the hand is: turning back first would drag LIBERO's knob (stopped at
-    # -0.005) back above off
-    yield from m.open(yaw(q) - LEAD, steps=10)
-    yield from m.move(view.eef_pos + [0.0, 0.0, 0.1], yaw(q) - LEAD, speed=0.6, tol=0.01)
+    yield from m.move(view.eef_pos + [0.0, 0.0, 0.04], yaw(q), speed=0.6, tol=0.01)
 
 
 @plan("scene8_moka")
