@@ -412,18 +412,26 @@ class TabletopScene(ManipulationEnv):
         self._save_controller_state()
 
     def _pre_action(self, action: np.ndarray, policy_step: bool = False) -> None:
-        lean = self._lean
-        if not policy_step and lean is not None and lean.current():
-            lean.substep()  # robosuite's substep, same numbers (occbench.scene.control)
+        if not policy_step and self._lean is not None:
+            self._lean.substep()  # robosuite's substep, same numbers (occbench.scene.control)
             return
         super()._pre_action(action, policy_step)
         if policy_step:
             self._save_controller_state()
-            if self.lean_control and len(self.robots) == 1:
-                robot = self.robots[0]
-                if lean is None or not lean.current():
-                    fits = LeanControl.fits(robot, self.sim)
-                    self._lean = LeanControl(robot, self.sim) if fits else None
+            self._lean = self._lean_for_this_step()
+
+    def _lean_for_this_step(self) -> LeanControl | None:
+        """The lean substeps of this step's robot, checked once per policy step.
+
+        Controllers and the model change only between steps (reset, a model load), so a
+        cache still current at the policy step is current for its substeps.
+        """
+        if not self.lean_control or len(self.robots) != 1:
+            return None
+        lean, robot = self._lean, self.robots[0]
+        if lean is not None and lean.current():
+            return lean
+        return LeanControl(robot, self.sim) if LeanControl.fits(robot, self.sim) else None
 
     def _save_controller_state(self) -> None:
         gripper = self.robots[0].gripper["right"]
