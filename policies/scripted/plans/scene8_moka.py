@@ -97,6 +97,8 @@ def knob_off(m: Motion, view: SceneView) -> Actions:
         q = view.joint(STOVE, "turn")
         if q < off:
             break
+        for y in np.linspace(held, yaw(q), 5)[1:]:  # turn back by steps: never the long way
+            yield from m.hold(8, y)
     yield from m.move(view.eef_pos + [0.0, 0.0, 0.04], yaw(q), speed=0.6, tol=0.01)
 
 
