@@ -400,6 +400,15 @@ def closed_loop(args: argparse.Namespace) -> None:
     print(f"{wins}/{args.episodes} successes")
 
 
+def plot(args: argparse.Namespace) -> None:
+    """``loss_act.png`` from a run's ``losses.json`` (also of a run stopped early)."""
+    from occbench.policies.univiewvla.plots import loss_curve
+
+    log = json.loads((args.ckpt / "losses.json").read_text())
+    title = f"ACT on scene2_bowl (L1, normalised actions), {log['steps']} steps"
+    loss_curve(log["loss"][: log["steps"]], args.out, title)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line: frames, train or heldout."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -439,6 +448,9 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--ensemble", type=float, help="temporal ensembling coefficient")
     c.add_argument("--action-steps", type=int, help="actions run per chunk")
     c.add_argument("--threads", type=int, default=1)
+    g = sub.add_parser("plot")
+    g.add_argument("ckpt", type=Path)
+    g.add_argument("out", type=Path)
     args = p.parse_args(argv)
     if args.cmd == "frames":
         if not (args.dataset / "meta" / "info.json").is_file():
@@ -449,6 +461,8 @@ def main(argv: list[str] | None = None) -> int:
         train(args)
     elif args.cmd == "closed":
         closed_loop(args)
+    elif args.cmd == "plot":
+        plot(args)
     else:
         heldout(args)
     return 0

@@ -20,10 +20,12 @@ SIZE=${SIZE:-64}
 BATCH=${BATCH:-16}
 CHUNK=${CHUNK:-20}
 HOLDOUT=${HOLDOUT:-10}
+BOARD=${BOARD:-$OUT/board}   # the experiment board (leaderboard/experiments/NAME to publish)
 ENSEMBLE=${ENSEMBLE:-0.01}
 ACTION_STEPS=${ACTION_STEPS:-10}
 EPISODES=${EPISODES:-50}
 THREADS=${THREADS:-1}
+CKPT=${CKPT:-last}   # the checkpoint scored (a step_NNNNNN folder of OUT/ckpt, or last)
 TASK=scene2_bowl
 OCC=${OCC:-.venv/bin/occbench}
 PY=${PY:-.venv/bin/python}
@@ -47,11 +49,11 @@ if [ ! -f "$OUT/ckpt/losses.json" ] || ! grep -q '"seconds"' "$OUT/ckpt/losses.j
     --chunk "$CHUNK" --holdout "$HOLDOUT" --threads "$THREADS"
 fi
 stamp "open-loop error on the $HOLDOUT held-out demonstrations"
-$FS heldout "$OUT/frames$SIZE.npz" "$OUT/ckpt/last" --holdout "$HOLDOUT" --out "$OUT/heldout.json"
+$FS heldout "$OUT/frames$SIZE.npz" "$OUT/ckpt/$CKPT" --holdout "$HOLDOUT" --out "$OUT/heldout.json"
 
-# the scored checkpoint: the last one, its inference set to ENSEMBLE / ACTION_STEPS
+# the scored checkpoint, its inference set to ENSEMBLE / ACTION_STEPS
 policy="$OUT/policy"
-rm -rf "$policy" && cp -r "$OUT/ckpt/last" "$policy"
+rm -rf "$policy" && cp -r "$OUT/ckpt/$CKPT" "$policy"
 $PY - "$policy/config.json" "$ENSEMBLE" "$ACTION_STEPS" <<'EOF'
 import json, sys
 path, coeff, steps = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
@@ -65,13 +67,17 @@ if [ ! -f "$run/summary.json" ]; then
   stamp "score $EPISODES episodes"
   resume=(); [ -f "$run/run.json" ] && resume=(--resume)
   $OCC score --policy lerobot --policy-arg path="$policy" --tasks "$TASK" \
-    --episodes "$EPISODES" --workers 1 "${resume[@]}" --out "$run"
+    --episodes "$EPISODES" --workers 1 --video "${resume[@]}" --out "$run"
 fi
-mkdir -p "$OUT/board"
-if [ ! -f "$OUT/board/board.json" ]; then
-  echo "{\"episodes\": $EPISODES, \"tasks\": [\"$TASK\"]}" > "$OUT/board/board.json"
+mkdir -p "$BOARD"
+if [ ! -f "$BOARD/board.json" ]; then
+  echo "{\"episodes\": $EPISODES, \"tasks\": [\"$TASK\"]}" > "$BOARD/board.json"
 fi
-$OCC leaderboard add "$run" --root "$OUT/board" --episodes "$EPISODES" --replace \
-  --name "ACT (LeRobot, ${SIZE}px, CPU ${MINUTES} min)"
-$OCC leaderboard build --root "$OUT/board"
-stamp "done: $OUT/board/README.md"
+$OCC leaderboard add "$run" --root "$BOARD" --episodes "$EPISODES" --replace \
+  --name "ACT (LeRobot, ${SIZE}px, one CPU core)"
+$OCC leaderboard build --root "$BOARD"
+$FS plot "$OUT/ckpt" "$BOARD/loss_act.png"
+cp "$OUT/heldout.json" "$BOARD/heldout.json"
+# the run's own notes (run.md, by hand) after the board's table: build rewrites README.md
+[ -f "$BOARD/run.md" ] && { echo; cat "$BOARD/run.md"; } >> "$BOARD/README.md"
+stamp "done: $BOARD/README.md"
