@@ -181,6 +181,12 @@ def run_occbench(tid: str, args: argparse.Namespace) -> dict:
     for _ in range(args.warmup):
         obs, *_ = env.step(NOOP)
     pos_warm = _positions(env)
+    robot = env.scene.robots[0]
+    robot_warm = {
+        "base": env.data.xpos[env.scene.sim.model.body_name2id(robot.robot_model.root_body)],
+        "eef": env.proprio()[:3],
+        "qpos": env.data.qpos[robot._ref_joint_pos_indexes],
+    }
     images = {"agentview": obs["agentview"], "wrist": obs["wrist"]}
     cams = _speed(env, args.speed_steps)
     fixtures = [d.name for d in env.problem.declarations if d.fixture]
@@ -193,7 +199,7 @@ def run_occbench(tid: str, args: argparse.Namespace) -> dict:
     blind.close()
     return {
         "pos_init": pos_init, "pos_warm": pos_warm, "images": images, "fixtures": fixtures,
-        "fixture_region_half_diag_mm": spread,
+        "fixture_region_half_diag_mm": spread, "robot_warm": robot_warm,
         "steps_per_s_cameras": cams, "steps_per_s_blind": no_cams, "build_s": build_s,
     }
 
@@ -208,6 +214,17 @@ def _region_half_diagonal(problem, name: str) -> float:
                 return 0.0
             return 0.5 * float(np.hypot(xmax - xmin, ymax - ymin))
     return 0.0
+
+
+def _robot_diff(ref: dict | None, occ: dict) -> dict[str, float]:
+    """Robot base and end-effector distance (mm) and largest arm-joint difference (rad)."""
+    if not ref:
+        return {}
+    return {
+        "robot_base_mm": 1000 * float(np.linalg.norm(np.subtract(ref["base"], occ["base"]))),
+        "eef_mm_warm": 1000 * float(np.linalg.norm(np.subtract(ref["eef"], occ["eef"]))),
+        "arm_qpos_max_rad_warm": float(np.max(np.abs(np.subtract(ref["qpos"], occ["qpos"])))),
+    }
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -267,6 +284,7 @@ def compare(tasks: list[str], args: argparse.Namespace) -> list[dict]:
             "fixtures_mm": {k: 1000 * v for k, v in fix_per.items()},
             "fixtures_max_mm_init": 1000 * _max_diff(ref["pos_init"], occ["pos_init"], fixed)[0],
             "libero_fixtures": args.libero_fixtures,
+            **_robot_diff(ref.get("robot_warm"), occ["robot_warm"]),
             "fixture_region_half_diag_mm": {
                 k: v for k, v in occ["fixture_region_half_diag_mm"].items() if k in fixed
             },
@@ -284,7 +302,9 @@ def compare(tasks: list[str], args: argparse.Namespace) -> list[dict]:
         print(
             f"{tid}: objects {row['objects_max_mm_init']:.2f} mm after restore, "
             f"{row['objects_max_mm_warm']:.2f} mm after {args.warmup} no-ops "
-            f"(fixtures {row['fixtures_max_mm']:.2f} mm, LIBERO's {args.libero_fixtures}); "
+            f"(fixtures {row['fixtures_max_mm']:.2f} mm, LIBERO's {args.libero_fixtures}; "
+            f"robot base {row.get('robot_base_mm', float('nan')):.2f} mm, "
+            f"eef {row.get('eef_mm_warm', float('nan')):.2e} mm); "
             f"PSNR {row['psnr_agentview_db']:.1f}/{row['psnr_wrist_db']:.1f} dB; "
             f"steps/s cameras {row['ref_steps_per_s_cameras']:.2f} -> "
             f"{row['occ_steps_per_s_cameras']:.2f} (x{row['speedup_cameras']:.1f}), "

@@ -130,6 +130,18 @@ def _positions(env) -> dict[str, list[float]]:
     }
 
 
+def _robot(env, obs) -> dict[str, list[float]]:
+    """The arm's base body and end effector (robosuite's eef site) in the world, and its qpos."""
+    inner = env.env
+    model, data = inner.sim.model, inner.sim.data
+    robot = inner.robots[0]
+    return {
+        "base": data.body_xpos[model.body_name2id(robot.robot_model.root_body)].tolist(),
+        "eef": np.asarray(obs["robot0_eef_pos"]).tolist(),
+        "qpos": data.qpos[robot._ref_joint_pos_indexes].tolist(),
+    }
+
+
 def _fixture_model_pos(env) -> dict[str, list[float]]:
     """Each fixture's body position as the reset wrote it into the model."""
     inner = env.env
@@ -173,6 +185,7 @@ def run_task(task: dict, job: dict, index: int) -> dict:
         for _ in range(int(job.get("warmup", 20))):
             obs, _, _, _ = env.step(NOOP)
         result["pos_warm"] = _positions(env)
+        result["robot_warm"] = _robot(env, obs)
         images = {c: np.asarray(obs[f"{c}_image"]) for c in CAMERAS}
         steps = int(job.get("speed_steps", 20))
         result["steps_per_s_cameras"] = _speed(env, steps)
