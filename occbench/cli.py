@@ -235,6 +235,11 @@ def _replay(args: argparse.Namespace) -> int:
     if args.format == "calvin":
         from occbench.calvin.cli import command
 
+        if getattr(args, "conventions", None) is not None:
+            from occbench.replay.errors import ReplayError
+
+            raise ReplayError("--conventions is for occbench datasets, not --format calvin")
+
         return command(args)
     from occbench._logging import quiet_datasets, quiet_libav
 

@@ -110,3 +110,17 @@ def test_unknown_conventions_are_one_line(tmp_path):
     assert "\n" not in str(e.value)
     assert CollectConfig(task=TASK, out=tmp_path / "y", conventions="libero").image_size == 256
     assert CollectConfig(task=TASK, out=tmp_path / "z").image_size == 128
+
+
+def test_conventions_with_a_calvin_replay_is_refused_in_one_line(tmp_path, capsys):
+    from occbench.cli import main
+
+    code = main(
+        ["replay", str(tmp_path), "--out", str(tmp_path / "o"), "--format", "calvin",
+         "--conventions", "libero"]
+    )  # fmt: skip
+    assert code == 2
+    assert capsys.readouterr().err.strip() == (
+        "--conventions is for occbench datasets, not --format calvin"
+    )
+    assert not (tmp_path / "o").exists()
