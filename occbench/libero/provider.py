@@ -38,12 +38,20 @@ FREE_JOINT = {"type": "free", "damping": "0.0005"}
 BURNER_SITE = "burner"
 BURNER_GLOW = "burner_glow"
 BURNER_RGBA = (0.9, 0.05, 0.05)
+_DRAWERS = {
+    f"{lv}_drawer{what}": (f"cabinet_{lv}",)
+    for lv in ("top", "middle", "bottom")
+    for what in ("", "_front")
+}
 ROLE_PARTS = {
     "flat_stove": {"knob": ("button",)},
     "microwave": {"door": ("microdoorroot",)},
+    "wooden_cabinet": _DRAWERS,
+    "white_cabinet": _DRAWERS,
 }
 """Parts under the built-in library's role names (a task's ``Critical cue: part knob of ...``
-names one part in both worlds), beside LIBERO's own body names."""
+names one part in both worlds), beside LIBERO's own body names. LIBERO's drawer is one
+mesh, front and tray: its ``bottom_drawer_front`` is the whole drawer body."""
 
 
 def _site_pos(root: ET.Element, name: str) -> np.ndarray:
