@@ -16,7 +16,7 @@ from occbench.policies.scripted.motion import (
     axis_angle,
     closing_yaw,
 )
-from occbench.policies.scripted.parts import Handle, drawer, instance_box, region_half
+from occbench.policies.scripted.parts import Drawer, Handle, drawer, instance_box, region_half
 from occbench.scene.view import SceneView
 
 BOWL_RIM = 0.058  # metres from the bowl's axis to the middle of its wall
@@ -178,6 +178,9 @@ def push_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: flo
     """Press the closed fingertips on a drawer's handle bar from the front, push it to ``until``."""
     d = drawer(view, cabinet, level)
     front = d.out
+    if abs(front[0]) >= 0.5:  # towards the robot: upright closed fingers against the bar
+        yield from push_upright(m, view, d, until)
+        return
     rot = drawer_rot(front)
     finger = rot[:, 2]
     bar = d.handle(view)
@@ -194,6 +197,28 @@ def push_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: flo
         target = centre - (bar.radius + FINGER_TIP) * finger - 0.03 * front
         yield pose_action(m, target, rot, m.grip, 0.3)
     yield from move_pose(m, view.eef_pos - 0.08 * finger, rot, speed=0.5, tol=0.01)
+
+
+def push_upright(m: Motion, view: SceneView, d: Drawer, until: float) -> Actions:
+    """Push a drawer that comes out towards the robot shut with the closed fingers, upright.
+
+    The fingers come down on the robot's side of the handle bar, their flat side to it,
+    and push along the drawer's way in until its joint reads above ``until``.
+    """
+    bar = d.handle(view)
+    yaw = closing_yaw(np.cross([0.0, 0.0, 1.0], d.out))  # close along the bar
+    off = bar.radius + FINGER_HALF + 0.004
+    touch = bar.centre + off * d.out
+    m.grip = CLOSE
+    yield from m.move([*view.eef_pos[:2], touch[2] + 0.12], yaw, speed=0.6, tol=0.02)
+    yield from m.move(touch + 0.03 * d.out + [0.0, 0.0, 0.08], yaw, speed=0.6, tol=0.01)
+    yield from m.move(touch + 0.03 * d.out, yaw, speed=0.4, tol=0.006)
+    for _ in range(300):
+        if view.joint(d.region, "open") > until:
+            break
+        target = d.handle(view).centre + off * d.out - 0.03 * d.out
+        yield m.action(target, yaw, m.grip, 0.3)
+    yield from m.move(view.eef_pos + 0.04 * d.out + [0.0, 0.0, 0.08], yaw, speed=0.5, tol=0.01)
 
 
 BOWL_LEAN = math.radians(25)  # lean of a bowl grip near the cabinet: keeps the forearm off its top
