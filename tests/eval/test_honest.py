@@ -5,6 +5,7 @@ Each test names the defect it guards against (issue 12).
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -365,12 +366,16 @@ def test_large_images_render_up_to_1024():
 
 def test_check_reports_an_inverted_range_and_keeps_the_other_files(tmp_path, capsys):
     text = catalog.resolve(TASK).read_text()
+    found = re.search(r"\(cabinet_region .*?\(:ranges \(\(([-\d. ]+)\)\)\)", text)
+    x0, y0, x1, y1 = found.group(1).split()
+    line = text[: found.start()].count("\n") + 1
+    inverted = f"({x1} {y1} {x0} {y0})"
     bad = tmp_path / "inverted.bddl"
-    bad.write_text(text.replace("(0.11 -0.21 0.13 -0.19)", "(0.13 -0.19 0.11 -0.21)"))
+    bad.write_text(text.replace(f"({found.group(1)})", inverted))
     assert main(["check", str(bad), TASK]) == 2
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err
-    assert f"{bad}:14:" in captured.err and "inverted range (0.13 -0.19 0.11 -0.21)" in captured.err
+    assert f"{bad}:{line}:" in captured.err and f"inverted range {inverted}" in captured.err
     assert "scene2_bowl" in captured.out  # the good file's report is still there
 
 
