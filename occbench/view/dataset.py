@@ -16,7 +16,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from occbench.collect.dataset import episode_video
+from occbench.collect.dataset import conventions_of, episode_video
 from occbench.protocol import CONTROL_HZ, subgoals
 from occbench.view.page import ScenePage, ViewError, as_uint8, scene_cameras
 from occbench.view.task import goal_markdown
@@ -80,6 +80,7 @@ class DatasetViewer(ScenePage):
             for k, f in self.source.features.items()
             if f["dtype"] == "video" and k.startswith(IMAGE_PREFIX)
         ]
+        self.conventions = conventions_of(spec)  # LeRobot's LIBERO layout is stored rotated
         super().__init__(env, scene_cameras(env.model), image_size=spec.image_size, **kwargs)
         self.states = np.zeros((0, env.model.nq))
         self.videos: dict[str, np.ndarray] = {}
@@ -150,11 +151,15 @@ class DatasetViewer(ScenePage):
             for key, handle in self.video_images.items():
                 frames = self.videos.get(key)
                 if frames is not None and frame < len(frames):
-                    handle.image = as_uint8(frames[frame])
+                    handle.image = self.upright(key, frame)
         info = self.env.evaluate()
         self.goals_md.content = goal_markdown(subgoals(info), frame, bool(info["success"]))
         if cameras:
             self.refresh_cameras()
+
+    def upright(self, key: str, frame: int) -> np.ndarray:
+        """Recorded video ``key``'s frame ``frame`` as occbench draws it (upright)."""
+        return as_uint8(self.conventions.restore(self.videos[key][frame]))
 
     def toggle_play(self) -> None:
         """Start or stop playback at 20 frames/s (from the start when at the end)."""

@@ -124,3 +124,19 @@ def test_conventions_with_a_calvin_replay_is_refused_in_one_line(tmp_path, capsy
         "--conventions is for occbench datasets, not --format calvin"
     )
     assert not (tmp_path / "o").exists()
+
+
+def test_the_dataset_page_shows_a_libero_layout_dataset_upright(libero_set):
+    from occbench.view.dataset import DatasetViewer
+
+    v = DatasetViewer(libero_set, port=8632)
+    try:
+        t = len(v.states) - 1
+        v.show_frame(t)
+        upright = v.env.render_cameras(["agentview"], SIZE)["agentview"].astype(np.int16)
+        shown = v.upright("observation.images.image", t).astype(np.int16)
+        stored = v.videos["observation.images.image"][t].astype(np.int16)
+        near, far = np.abs(shown - upright).mean(), np.abs(stored - upright).mean()
+        assert near < 8 and near < far / 5, (near, far)
+    finally:
+        v.close()
