@@ -228,6 +228,10 @@ def train(args: argparse.Namespace) -> None:
     config = act_config(args)
     config.input_features, config.output_features = _features(size)
     policy = ACTPolicy(config)
+    if args.init:  # fine-tune: every weight from an earlier run (its stem is this seed's too)
+        from safetensors.torch import load_file
+
+        policy.load_state_dict(load_file(args.init / "model.safetensors"))
     pre, post = make_pre_post_processors(config, dataset_stats=frames.stats())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -254,7 +258,7 @@ def train(args: argparse.Namespace) -> None:
         elapsed = time.time() - t0
         if elapsed >= budget or step == args.steps:
             break
-        warm = min(1.0, (step + 1) / 200)
+        warm = min(1.0, (step + 1) / max(1, args.warmup))
         lr = args.lr * warm * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * elapsed / budget)))
         for g in optimizer.param_groups:
             g["lr"] = lr
@@ -423,6 +427,8 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--minutes", type=float, default=80)
     t.add_argument("--steps", type=int, default=-1, help="stop after this many steps too")
     t.add_argument("--save-every", type=float, default=10)
+    t.add_argument("--init", type=Path, help="a checkpoint whose weights training starts from")
+    t.add_argument("--warmup", type=int, default=200, help="steps of linear learning-rate warm-up")
     t.add_argument("--batch", type=int, default=8)
     t.add_argument("--lr", type=float, default=2e-4)
     t.add_argument("--chunk", type=int, default=20)
