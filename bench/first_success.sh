@@ -25,6 +25,8 @@ ENSEMBLE=${ENSEMBLE:-0.01}
 ACTION_STEPS=${ACTION_STEPS:-10}
 EPISODES=${EPISODES:-50}
 THREADS=${THREADS:-1}
+WORKERS=${WORKERS:-1}   # score's episodes at once
+NAME=${NAME:-ACT (LeRobot, ${SIZE}px, one CPU core)}   # the board row
 CKPT=${CKPT:-last}   # the checkpoint scored (a step_NNNNNN folder of OUT/ckpt, or last)
 TASK=scene2_bowl
 OCC=${OCC:-.venv/bin/occbench}
@@ -67,14 +69,14 @@ if [ ! -f "$run/summary.json" ]; then
   stamp "score $EPISODES episodes"
   resume=(); [ -f "$run/run.json" ] && resume=(--resume)
   $OCC score --policy lerobot --policy-arg path="$policy" --tasks "$TASK" \
-    --episodes "$EPISODES" --workers 1 --video "${resume[@]}" --out "$run"
+    --episodes "$EPISODES" --workers "$WORKERS" --video "${resume[@]}" --out "$run"
 fi
 mkdir -p "$BOARD"
 if [ ! -f "$BOARD/board.json" ]; then
   echo "{\"episodes\": $EPISODES, \"tasks\": [\"$TASK\"]}" > "$BOARD/board.json"
 fi
 $OCC leaderboard add "$run" --root "$BOARD" --episodes "$EPISODES" --replace \
-  --name "ACT (LeRobot, ${SIZE}px, one CPU core)"
+  --name "$NAME"
 $OCC leaderboard build --root "$BOARD"
 $FS plot "$OUT/ckpt" "$BOARD/loss_act.png"
 cp "$OUT/heldout.json" "$BOARD/heldout.json"
