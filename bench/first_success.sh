@@ -25,6 +25,8 @@ ENSEMBLE=${ENSEMBLE:-0.01}
 ACTION_STEPS=${ACTION_STEPS:-10}
 EPISODES=${EPISODES:-50}
 THREADS=${THREADS:-1}
+LR=${LR:-2e-4}
+INIT=${INIT:-}   # a checkpoint to fine-tune from (run 2 of act-scene2-cpu: LR=1e-4, warm-up 20)
 WORKERS=${WORKERS:-1}   # score's episodes at once
 NAME=${NAME:-ACT (LeRobot, ${SIZE}px, one CPU core)}   # the board row
 CKPT=${CKPT:-last}   # the checkpoint scored (a step_NNNNNN folder of OUT/ckpt, or last)
@@ -47,8 +49,9 @@ if [ ! -f "$OUT/frames$SIZE.npz" ]; then
 fi
 if [ ! -f "$OUT/ckpt/losses.json" ] || ! grep -q '"seconds"' "$OUT/ckpt/losses.json"; then
   stamp "train ACT for $MINUTES min"
+  init=(); [ -n "$INIT" ] && init=(--init "$INIT" --warmup 20)
   $FS train "$OUT/frames$SIZE.npz" "$OUT/ckpt" --minutes "$MINUTES" --batch "$BATCH" \
-    --chunk "$CHUNK" --holdout "$HOLDOUT" --threads "$THREADS"
+    --chunk "$CHUNK" --holdout "$HOLDOUT" --threads "$THREADS" --lr "$LR" "${init[@]}"
 fi
 stamp "open-loop error on the $HOLDOUT held-out demonstrations"
 $FS heldout "$OUT/frames$SIZE.npz" "$OUT/ckpt/$CKPT" --holdout "$HOLDOUT" --out "$OUT/heldout.json"
