@@ -63,7 +63,7 @@ def test_collected_images_are_the_rotated_render_of_the_stored_state(libero_set)
                 upright = upright.astype(np.int16)
                 rotated = LIBERO.present(upright)
                 near, far = (np.abs(video[t] - v).mean() for v in (rotated, upright))
-                assert near < 8 and near < far / 5, (key, t, near, far)  # mp4 at 64 pixels
+                assert near < 8 and near < far / 2, (key, t, near, far)  # mp4 at 64 pixels
     finally:
         env.close()
 

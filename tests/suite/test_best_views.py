@@ -42,10 +42,19 @@ def test_each_look_records_and_reads_its_own_best_view(scratch):
     assert {t: v for t, v in lite.items() if t != "scene7_mug"} == {
         t: v for t, v in before["looks"]["occlusion-lite"]["tasks"].items() if t != "scene7_mug"
     }
-    assert views.best_views("occlusion") == {"occlusion/scene2_bowl": "ring_240"}
+    recorded = {
+        f"occlusion/{t}": v["best_view"]["camera"]
+        for t, v in before["looks"]["occlusion"]["tasks"].items()
+        if "best_view" in v
+    }
+    assert views.best_views("occlusion") == {**recorded, "occlusion/scene2_bowl": "ring_240"}
     assert "ring_240" in views.every_best_view()
 
 
 def test_a_look_without_a_best_view_names_the_command(scratch):
+    meta = json.loads((scratch / "suite.json").read_text())
+    meta["looks"]["occlusion"]["tasks"].get("scene4_wine", {}).pop("best_view", None)
+    (scratch / "suite.json").write_text(json.dumps(meta))
+    catalog.suite.cache_clear()
     with pytest.raises(views.BestViewError, match="certify occlusion/scene4_wine --record"):
         views.best_view("occlusion/scene4_wine")
