@@ -33,3 +33,19 @@ def pytest_make_collect_report(collector):
     """Under OCCBENCH_CI=1 a module skipped at import (importorskip, allow_module_level) fails."""
     outcome = yield
     _fail_skip(outcome.get_result())
+
+
+@pytest.fixture()
+def scratch_suite(tmp_path, monkeypatch):
+    """A copy of the shipped occlusion folder (no init states) that the catalog reads instead."""
+    import shutil
+
+    from occbench import catalog
+
+    real = catalog.task_root() / "occlusion"
+    root = tmp_path / "tasks"
+    shutil.copytree(real, root / "occlusion", ignore=shutil.ignore_patterns("*.npz"))
+    monkeypatch.setattr(catalog, "task_root", lambda: root)
+    catalog.suite.cache_clear()
+    yield root / "occlusion"
+    catalog.suite.cache_clear()

@@ -93,30 +93,20 @@ def test_tasks_json_of_each_look(capsys):
     assert all(r["init_states"] == 50 for r in rows)
 
 
-def test_a_look_writes_only_its_section(tmp_path, monkeypatch):
-    import shutil
-
-    real = catalog.task_root() / "occlusion"
-    root = tmp_path / "tasks"
-    shutil.copytree(real, root / "occlusion", ignore=shutil.ignore_patterns("*.npz"))
-    monkeypatch.setattr(catalog, "task_root", lambda: root)
-    catalog.suite.cache_clear()
-    try:
-        before = json.loads((root / "occlusion" / "suite.json").read_text())
-        meta = catalog.suite_meta("occlusion")
-        meta.setdefault("tasks", {})["scene2_bowl"] = {"max_steps": 123}
-        catalog.write_suite_meta("occlusion", meta)
-        after = json.loads((root / "occlusion" / "suite.json").read_text())
-        assert after["looks"]["occlusion-lite"] == before["looks"]["occlusion-lite"]
-        assert after["looks"]["occlusion"]["tasks"]["scene2_bowl"] == {"max_steps": 123}
-        assert after["looks"]["occlusion"]["provider"] == "libero"
-        assert catalog.max_steps("occlusion/scene2_bowl") == 123
-        assert (
-            catalog.max_steps("scene2_bowl")
-            == before["looks"]["occlusion-lite"]["tasks"]["scene2_bowl"]["max_steps"]
-        )
-    finally:
-        catalog.suite.cache_clear()
+def test_a_look_writes_only_its_section(scratch_suite):
+    before = json.loads((scratch_suite / "suite.json").read_text())
+    meta = catalog.suite_meta("occlusion")
+    meta.setdefault("tasks", {})["scene2_bowl"] = {"max_steps": 123}
+    catalog.write_suite_meta("occlusion", meta)
+    after = json.loads((scratch_suite / "suite.json").read_text())
+    assert after["looks"]["occlusion-lite"] == before["looks"]["occlusion-lite"]
+    assert after["looks"]["occlusion"]["tasks"]["scene2_bowl"] == {"max_steps": 123}
+    assert after["looks"]["occlusion"]["provider"] == "libero"
+    assert catalog.max_steps("occlusion/scene2_bowl") == 123
+    assert (
+        catalog.max_steps("scene2_bowl")
+        == before["looks"]["occlusion-lite"]["tasks"]["scene2_bowl"]["max_steps"]
+    )
 
 
 def _lite_run(path, tamper=None):

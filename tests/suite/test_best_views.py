@@ -1,23 +1,11 @@
 """Best fixed views per task and per look (issue 14.4): recorded into the look's own section."""
 
 import json
-import shutil
 
 import pytest
 
 from occbench import catalog
 from occbench.suite import views
-
-
-@pytest.fixture()
-def scratch(tmp_path, monkeypatch):
-    real = catalog.task_root() / "occlusion"
-    root = tmp_path / "tasks"
-    shutil.copytree(real, root / "occlusion", ignore=shutil.ignore_patterns("*.npz"))
-    monkeypatch.setattr(catalog, "task_root", lambda: root)
-    catalog.suite.cache_clear()
-    yield root / "occlusion"
-    catalog.suite.cache_clear()
 
 
 def _doc(task, camera, mean):
@@ -26,11 +14,11 @@ def _doc(task, camera, mean):
     return {"tasks": {task: cert}}
 
 
-def test_each_look_records_and_reads_its_own_best_view(scratch):
-    before = json.loads((scratch / "suite.json").read_text())
+def test_each_look_records_and_reads_its_own_best_view(scratch_suite):
+    before = json.loads((scratch_suite / "suite.json").read_text())
     views.record_json(_doc("occlusion/scene2_bowl", "ring_240", 0.912345))
     views.record_json(_doc("occlusion-lite/scene7_mug", "ring_120", 0.5))
-    after = json.loads((scratch / "suite.json").read_text())
+    after = json.loads((scratch_suite / "suite.json").read_text())
     full = after["looks"]["occlusion"]["tasks"]["scene2_bowl"]["best_view"]
     assert full == {"camera": "ring_240", "episode_mean": 0.9123, "episodes": 50, "every": 4,
                     "size": 128, "rule": views.RULE}  # fmt: skip
@@ -51,10 +39,10 @@ def test_each_look_records_and_reads_its_own_best_view(scratch):
     assert "ring_240" in views.every_best_view()
 
 
-def test_a_look_without_a_best_view_names_the_command(scratch):
-    meta = json.loads((scratch / "suite.json").read_text())
+def test_a_look_without_a_best_view_names_the_command(scratch_suite):
+    meta = json.loads((scratch_suite / "suite.json").read_text())
     meta["looks"]["occlusion"]["tasks"].get("scene4_wine", {}).pop("best_view", None)
-    (scratch / "suite.json").write_text(json.dumps(meta))
+    (scratch_suite / "suite.json").write_text(json.dumps(meta))
     catalog.suite.cache_clear()
     with pytest.raises(views.BestViewError, match="certify occlusion/scene4_wine --record"):
         views.best_view("occlusion/scene4_wine")
