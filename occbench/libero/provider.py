@@ -38,20 +38,26 @@ FREE_JOINT = {"type": "free", "damping": "0.0005"}
 BURNER_SITE = "burner"
 BURNER_GLOW = "burner_glow"
 BURNER_RGBA = (0.9, 0.05, 0.05)
-_DRAWERS = {
-    f"{lv}_drawer{what}": (f"cabinet_{lv}",)
-    for lv in ("top", "middle", "bottom")
-    for what in ("", "_front")
-}
+
+
+def _drawers(category: str) -> dict[str, tuple[str, ...]]:
+    return {
+        **{f"{lv}_drawer": (f"cabinet_{lv}",) for lv in ("top", "middle", "bottom")},
+        **{f"{lv}_drawer_front": (f"{category}_{lv}_handle_vis",) for lv in ("top", "middle", "bottom")},
+    }
+
+
 ROLE_PARTS = {
     "flat_stove": {"knob": ("button",)},
     "microwave": {"door": ("microdoorroot",)},
-    "wooden_cabinet": _DRAWERS,
-    "white_cabinet": _DRAWERS,
+    "wooden_cabinet": _drawers("wooden_cabinet"),
+    "white_cabinet": _drawers("white_cabinet"),
 }
 """Parts under the built-in library's role names (a task's ``Critical cue: part knob of ...``
-names one part in both worlds), beside LIBERO's own body names. LIBERO's drawer is one
-mesh, front and tray: its ``bottom_drawer_front`` is the whole drawer body."""
+names one part in both worlds), beside LIBERO's own body names; a name is a body or a
+visual mesh. LIBERO's drawer is one mesh, front and tray, most of it inside its cabinet
+whatever the camera: what shows of a closed drawer, its ``bottom_drawer_front``, is the
+handle mesh mounted on the front."""
 
 
 def _site_pos(root: ET.Element, name: str) -> np.ndarray:
@@ -270,9 +276,10 @@ def _info(cls: LiberoClass, path: str) -> ObjectInfo:
         for b in (obj_body.iter("body") if obj_body is not None else ())
         if b.get("name") and b is not obj_body
     }
-    for role, bodies in ROLE_PARTS.get(cls.category, {}).items():
-        if all(b in parts for b in bodies):
-            parts[role] = bodies
+    meshes = {m.get("name") for m in root.iter("mesh")}
+    for role, names in ROLE_PARTS.get(cls.category, {}).items():
+        if all(n in parts or n in meshes for n in names):
+            parts[role] = names
     radius = float(np.linalg.norm(_site_pos(root, "horizontal_radius_site")[:2]))
     bottom, top = _site_pos(root, "bottom_site")[2], _site_pos(root, "top_site")[2]
     return ObjectInfo(

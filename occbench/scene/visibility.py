@@ -8,8 +8,8 @@ drawn again by the same camera with a field of view ``WIDE`` times as wide (in
 tangent) on an image ``WIDE`` times as large, whose centre is the camera's own image
 pixel for pixel. A sliver at the frame's edge is therefore a small fraction, not 1.
 Self-occlusion is not occlusion; a target outside the view has fraction 0. A target
-is an instance, a named part of one (``knob`` of the stove), or the body that holds
-a region's site.
+is an instance, a named part of one (``knob`` of the stove: bodies, geoms or the
+geoms that draw a named mesh), or the body that holds a region's site.
 """
 
 from __future__ import annotations
@@ -70,8 +70,12 @@ def resolve_target(
     for name in parts[part]:
         full = f"{inst.name}_{name}"
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, full)
+        mesh = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MESH, full)
         if body >= 0:
             geoms.extend(_geoms_of_bodies(model, subtree_bodies(model, body)))
+        elif mesh >= 0:  # every geom that draws the mesh (LIBERO's drawer handles)
+            drawn = (model.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (model.geom_dataid == mesh)
+            geoms.extend(np.flatnonzero(drawn).tolist() or [-1])
         else:
             geoms.append(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, full))
     if min(geoms, default=-1) < 0:

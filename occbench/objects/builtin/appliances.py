@@ -1,9 +1,12 @@
 """Kitchen appliance fixtures: the microwave (hinged door) and the flat stove (turn knob).
 
-Fronts face local +x. The microwave door hinges about +z at its front left
-corner (y = -width/2); a negative angle swings it out towards +x. The stove's
-knob turns about +z on the front edge of its top; its ``ref`` is -0.005, inside
-the off range, so a freshly reset stove reads off.
+Both are modelled with their fronts at local +x and turned inside their objects to
+face as LIBERO's do at yaw 0. The microwave (turned by ``FRONT_AS_LIBERO``: its
+front faces local -y, as LIBERO's) has its door hinged about +z at its front left
+corner; a negative angle swings the door out. The stove (turned by ``STOVE_FACING``,
+half a turn: its knob on the local -x side, as LIBERO's knob sits at the -x end of
+its stove) has its knob turn about +z on an edge of its top; its ``ref`` is -0.005,
+inside the off range, so a freshly reset stove reads off.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import mujoco
 import numpy as np
 
 from occbench.objects.base import Articulation, ObjectInfo, joint_value
-from occbench.objects.builtin.mjcf import Category, Mjcf, fmt
+from occbench.objects.builtin.mjcf import FRONT_AS_LIBERO, Category, Mjcf, faced_footprint, fmt
 
 SHELL = (0.84, 0.84, 0.82, 1)
 PANEL = (0.25, 0.25, 0.27, 1)
@@ -21,6 +24,9 @@ WINDOW = (0.02, 0.02, 0.03, 1)
 STEEL = (0.78, 0.78, 0.80, 1)
 BUTTON = (0.55, 0.75, 0.55, 1)
 TURNTABLE = (0.70, 0.75, 0.78, 1)
+
+STOVE_FACING = 3.141592653589793
+"""The stove's turn inside its object: its knob towards local -x, where LIBERO's is."""
 
 MW_DEPTH = 0.22
 MW_WIDTH = 0.30
@@ -32,7 +38,7 @@ MW_PARTITION_Y = 0.06
 
 def microwave() -> str:
     """The microwave: shell, cavity with turntable, control panel and a hinged black door."""
-    m = Mjcf("microwave")
+    m = Mjcf("microwave", facing=FRONT_AS_LIBERO)
     hx, hy, h, t = MW_DEPTH / 2, MW_WIDTH / 2, MW_HEIGHT, MW_WALL
     m.box(m.obj, "floor", (-hx, -hy, 0), (hx, hy, 0.012), SHELL, 0.8)
     m.box(m.obj, "roof", (-hx, -hy, h - 0.012), (hx, hy, h), SHELL, 0.6)
@@ -118,7 +124,7 @@ BURNER_ON = (1.0, 0.32, 0.05, 1.0)
 
 def flat_stove() -> str:
     """The flat stove: dark base, black glass top, one burner disc, one lever knob."""
-    m = Mjcf("flat_stove")
+    m = Mjcf("flat_stove", facing=STOVE_FACING)
     hs = STOVE_SIZE / 2
     m.box(m.obj, "base", (-hs, -hs, 0), (hs, hs, STOVE_TOP - 0.006), (0.22, 0.22, 0.24, 1), 1.2)
     m.box(
@@ -201,7 +207,7 @@ CATEGORIES: dict[str, Category] = {
                 ),
             ),
             parts={"door": ("door",)},
-            footprint=(MW_DEPTH / 2 + 0.052, MW_WIDTH / 2),
+            footprint=faced_footprint((MW_DEPTH / 2 + 0.052, MW_WIDTH / 2), FRONT_AS_LIBERO),
             height=MW_HEIGHT,
         ),
         microwave,

@@ -1,14 +1,15 @@
 """Wooden furniture fixtures: the three-drawer cabinet and the wine rack.
 
-Fronts face local +x. A drawer's slide joint has axis -x, so a negative joint
-value moves the drawer out through the front; its ``ref`` is 0.0025, inside
-LIBERO's closed range, so a freshly reset cabinet reads closed.
+The cabinet is modelled with its front at +x, then turned inside its object by
+``FRONT_AS_LIBERO`` so that, as LIBERO's, it faces local -y at yaw 0. A drawer's
+slide joint moves it out through the front for a negative value; its ``ref`` is
+0.0025, inside LIBERO's closed range, so a freshly reset cabinet reads closed.
 """
 
 from __future__ import annotations
 
 from occbench.objects.base import Articulation, ObjectInfo
-from occbench.objects.builtin.mjcf import Category, Mjcf, fmt
+from occbench.objects.builtin.mjcf import FRONT_AS_LIBERO, Category, Mjcf, faced_footprint, fmt
 
 WOOD = (0.50, 0.31, 0.15, 1)
 WOOD_FRONT = (0.66, 0.44, 0.23, 1)
@@ -107,7 +108,7 @@ def _drawer(m: Mjcf, level: str, z0: float) -> None:
 
 def wooden_cabinet() -> str:
     """The brown cabinet: plinth, sides, back, top, two dividers and three drawers."""
-    m = Mjcf("wooden_cabinet")
+    m = Mjcf("wooden_cabinet", facing=FRONT_AS_LIBERO)
     hx, hy, h = CAB_DEPTH / 2, CAB_WIDTH / 2, CAB_HEIGHT
     y_in = hy - CAB_SIDE
     m.box(m.obj, "plinth", (-hx, -hy, 0), (hx, hy, CAB_PLINTH), WOOD, 1.0)
@@ -241,7 +242,7 @@ CATEGORIES: dict[str, Category] = {
                     for lv in ("top", "middle", "bottom")
                 },
             },
-            footprint=(HANDLE_X + 0.007, CAB_WIDTH / 2),
+            footprint=faced_footprint((HANDLE_X + 0.007, CAB_WIDTH / 2), FRONT_AS_LIBERO),
             height=CAB_HEIGHT,
         ),
         wooden_cabinet,

@@ -41,15 +41,36 @@ def fmt(values: Iterable[float]) -> str:
     return " ".join(f"{float(v):.6g}" for v in values)
 
 
-class Mjcf:
-    """One object's MJCF tree; hands out geoms, bodies, joints and sites with unique names."""
+FRONT_AS_LIBERO = -math.pi / 2
+"""The turn about z that gives a fixture modelled with its front at local +x LIBERO's
+facing: LIBERO's cabinets and microwave face their local -y, so one ``:yaw_rotation``
+turns both libraries' fixtures the same way."""
 
-    def __init__(self, model: str) -> None:
+
+def faced_footprint(footprint: tuple[float, float], facing: float) -> tuple[float, float]:
+    """Half-extents (x, y) of a footprint modelled at yaw 0 once turned by ``facing``."""
+    c, s = abs(math.cos(facing)), abs(math.sin(facing))
+    hx, hy = footprint
+    return (round(hx * c + hy * s, 9), round(hx * s + hy * c, 9))
+
+
+class Mjcf:
+    """One object's MJCF tree; hands out geoms, bodies, joints and sites with unique names.
+
+    ``facing``: a turn about z of everything inside the object (radians), so that an
+    object modelled with its front at +x faces as LIBERO's own does at yaw 0.
+    """
+
+    def __init__(self, model: str, facing: float = 0.0) -> None:
         self.root = ET.Element("mujoco", model=model)
         ET.SubElement(self.root, "compiler", angle="radian", autolimits="true")
         worldbody = ET.SubElement(self.root, "worldbody")
         self._outer = ET.SubElement(worldbody, "body", name="outer")
-        self.obj = ET.SubElement(self._outer, "body", name="object")
+        self._object = ET.SubElement(self._outer, "body", name="object")
+        self.obj = self._object
+        if facing:  # robosuite turns the object body itself (set_euler): turn one inside it
+            quat = (math.cos(facing / 2), 0, 0, math.sin(facing / 2))
+            self.obj = ET.SubElement(self._object, "body", name="facing", quat=fmt(quat))
         self._names: set[tuple[str, str]] = set()
 
     def _claim(self, kind: str, name: str) -> str:
@@ -213,7 +234,7 @@ class Mjcf:
 
     def _write_inertials(self) -> None:
         model = mujoco.MjModel.from_xml_string(ET.tostring(self.root, encoding="unicode"))
-        for body in self.obj.iter("body"):
+        for body in self._object.iter("body"):
             bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body.get("name"))
             inertial = ET.Element(
                 "inertial",
