@@ -311,7 +311,7 @@ def test_articulation_thresholds_and_joints_hold(category, art):
         assert abs(data.qpos[adr] - q) < tol
 
 
-@pytest.mark.parametrize("yaw", [0.0, np.pi])
+@pytest.mark.parametrize("yaw", [0.0, np.pi / 2, np.pi])
 @pytest.mark.parametrize("level", ["top", "middle", "bottom"])
 def test_drawer_slides_out_through_the_front(level, yaw):
     model = make_world(("wooden_cabinet", True, (0.1, 0.2, TABLE_TOP), (0, 0, yaw)))
@@ -323,13 +323,15 @@ def test_drawer_slides_out_through_the_front(level, yaw):
     closed = data.site_xpos[site].copy()
     set_joint(model, data, joint, -0.15)
     mujoco.mj_forward(model, data)
-    np.testing.assert_allclose(data.site_xpos[site] - closed, [0.15 * np.cos(yaw), 0, 0], atol=1e-6)
+    # the front faces local -y, as LIBERO's cabinets do: out is (sin yaw, -cos yaw)
+    out = [0.15 * np.sin(yaw), -0.15 * np.cos(yaw), 0]
+    np.testing.assert_allclose(data.site_xpos[site] - closed, out, atol=1e-6)
 
 
 def test_bottom_drawer_holds_a_bowl_and_closes_over_it():
     model = make_world(
         ("wooden_cabinet", True, (0, 0, TABLE_TOP), (0, 0, 0)),
-        ("akita_black_bowl", False, (0.185, 0, TABLE_TOP + 0.035), (0, 0, 0)),
+        ("akita_black_bowl", False, (0, -0.185, TABLE_TOP + 0.035), (0, 0, 0)),
     )
     data = mujoco.MjData(model)
     adr = set_joint(model, data, "wooden_cabinet_1_bottom_drawer_joint", -0.16)
@@ -397,7 +399,7 @@ def test_microwave_door_swings_out_through_the_front():
     closed = data.geom_xpos[g].copy()
     set_joint(model, data, "microwave_1_microwave_joint", -1.7)
     mujoco.mj_forward(model, data)
-    assert data.geom_xpos[g][0] > closed[0] + 0.12
+    assert data.geom_xpos[g][1] < closed[1] - 0.12  # the front faces local -y
 
 
 def test_stove_burner_glows_only_when_on():
@@ -423,7 +425,7 @@ VIEWS = [(c, c, {}) for c in CATEGORIES] + [
 
 
 def render(category: str, joints: dict[str, float], renderer_size: int = 128):
-    """An RGB picture of one object from the front (+x) above, and its pixel count."""
+    """An RGB picture of one object from its front, above, and its pixel count."""
     model, info = (
         make_world((category, True, (0, 0, TABLE_TOP), (0, 0, 0))),
         PROVIDER.info(category),
@@ -433,10 +435,16 @@ def render(category: str, joints: dict[str, float], renderer_size: int = 128):
         set_joint(model, data, f"{inst(category)}_{joint}", q)
     mujoco.mj_forward(model, data)
     PROVIDER.refresh_visuals(category, inst(category), model, data)
+    from occbench.objects.builtin.appliances import STOVE_FACING
+    from occbench.objects.builtin.mjcf import FRONT_AS_LIBERO
+
+    facing = {"wooden_cabinet": FRONT_AS_LIBERO, "microwave": FRONT_AS_LIBERO,
+              "flat_stove": STOVE_FACING}.get(category, 0.0)  # fmt: skip
     cam = mujoco.MjvCamera()
-    cam.lookat[:] = [0.07 if joints else 0.0, 0, TABLE_TOP + info.height / 2]
+    ahead = 0.07 if joints else 0.0
+    cam.lookat[:] = [ahead * np.cos(facing), ahead * np.sin(facing), TABLE_TOP + info.height / 2]
     cam.distance = 3.3 * max(*info.footprint, info.height / 2) + 0.1
-    cam.azimuth, cam.elevation = 205.0, -30.0
+    cam.azimuth, cam.elevation = 205.0 + np.degrees(facing), -30.0
     with mujoco.Renderer(model, renderer_size, renderer_size) as renderer:
         renderer.update_scene(data, camera=cam)
         rgb = renderer.render().copy()
@@ -545,8 +553,15 @@ def test_a_finger_can_operate_the_articulation(category, joint, geom, path):
     model = probe_world(category, geom)
     data = mujoco.MjData(model)
     (art,) = [a for a in PROVIDER.info(category).articulations if a.joint == joint]
+    from occbench.objects.builtin.appliances import STOVE_FACING
+    from occbench.objects.builtin.mjcf import FRONT_AS_LIBERO
+
+    # the paths are drawn in the frame the object is modelled in (front at +x), then
+    # turned as the object is turned inside itself to face as LIBERO's does
+    turn = _rot(STOVE_FACING if category == "flat_stove" else FRONT_AS_LIBERO)
     for s in np.linspace(0.0, 1.0, 900):
-        data.mocap_pos[0] = path(s)
+        x, y, z = path(s)
+        data.mocap_pos[0] = (*(turn @ np.array([x, y])), z)
         mujoco.mj_step(model, data)
     for _ in range(250):
         mujoco.mj_step(model, data)
