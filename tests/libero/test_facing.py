@@ -57,3 +57,22 @@ def test_fixtures_face_alike_in_both_libraries(tmp_path, yaw):
     # the hinge's side: the same front corner in both libraries
     side = np.array([-front[1], front[0]])
     assert np.sign(ours["microwave_1"] @ side) == np.sign(libero["microwave_1"] @ side) != 0
+
+
+def test_a_libero_drawer_front_is_its_handle_mesh(tmp_path):
+    """LIBERO's drawer is one mesh, mostly inside its cabinet: its front cue is the handle."""
+    import mujoco
+
+    from occbench.scene.visibility import resolve_target
+
+    path = tmp_path / "facing.bddl"
+    path.write_text(FILE.read_text().replace("YAW", "0.0"))
+    env = OccEnv(path, provider="libero", cameras=())
+    m = env.model
+    target = resolve_target(m, env.scene.index, "wooden_cabinet_1", "bottom_drawer_front")
+    meshes = [m.mesh(m.geom_dataid[g]).name for g in target.geoms]
+    assert meshes == ["wooden_cabinet_1_wooden_cabinet_bottom_handle_vis"]
+    drawer = resolve_target(m, env.scene.index, "wooden_cabinet_1", "bottom_drawer")
+    assert set(target.geoms) < set(drawer.geoms)  # the handle rides on the drawer's body
+    assert all(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH for g in target.geoms)
+    env.close()
