@@ -103,11 +103,10 @@ def test_on_site_lower_height_threshold(fresh, dz, expected):
 @pytest.mark.parametrize(("dx", "expected"), [(-0.001, True), (0.001, False)])
 def test_on_site_footprint_edge(fresh, dx, expected):
     centre, size = _site(fresh, "wooden_cabinet_1_top_side")
-    set_pose(
-        fresh,
-        "white_yellow_mug_1",
-        (centre[0] + size[0] + dx, centre[1], centre[2] + size[2] - 0.001),
-    )
+    s = fresh.scene.index.sites["wooden_cabinet_1_top_side"].site_id
+    x_axis = fresh.data.site_xmat[s].reshape(3, 3)[:, 0]  # the site's own x, in the world
+    edge = centre + (size[0] + dx) * x_axis
+    set_pose(fresh, "white_yellow_mug_1", (edge[0], edge[1], centre[2] + size[2] - 0.001))
     assert check(fresh, "On", "white_yellow_mug_1", "wooden_cabinet_1_top_side") is expected
 
 
