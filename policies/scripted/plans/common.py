@@ -17,6 +17,7 @@ from occbench.policies.scripted.motion import (
     closing_yaw,
 )
 from occbench.policies.scripted.parts import Drawer, Handle, drawer, instance_box, region_half
+from occbench.scene.index import TABLE_TOP_Z
 from occbench.scene.view import SceneView
 
 BOWL_RIM = 0.058  # metres from the bowl's axis to the middle of its wall
@@ -72,6 +73,17 @@ def pose_action(
     turn = axis_angle(rot @ m.view.eef_rot.T) / MAX_DROT
     act[3:6] = turn * min(1.0, speed / max(np.abs(turn).max(), 1e-9))
     return act
+
+
+def nearer(rot: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """``rot`` or that grip turned half a turn about the fingers, whichever is nearer ``current``.
+
+    The Panda's two fingers are alike, so both are the same grasp; the nearer one asks the
+    wrist for the smaller turn.
+    """
+    flipped = rot @ np.diag([-1.0, -1.0, 1.0])
+    turn = [np.linalg.norm(axis_angle(r @ current.T)) for r in (rot, flipped)]
+    return rot if turn[0] <= turn[1] else flipped
 
 
 def move_pose(
@@ -132,6 +144,7 @@ FINGER_TIP = 0.009  # fingertip beyond the grip site, along the fingers
 HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
 HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
 PULL_SHORT = 0.001  # a pull stops at least this short of the drawer's end of travel
+PULL_RISE = 0.27  # grip-site height above the table a pull towards the robot starts from
 
 
 def drawer_rot(out: np.ndarray) -> np.ndarray:
@@ -152,12 +165,20 @@ def hook_pose(bar: Handle, rot: np.ndarray) -> np.ndarray:
 
 
 def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: float) -> Actions:
-    """Hook the closed fingertips over a drawer's handle bar and drag it out to joint ``until``."""
+    """Hook the closed fingertips over a drawer's handle bar and drag it out to joint ``until``.
+
+    A drawer coming out towards the robot: the hand first goes up to ``PULL_RISE`` above
+    the table (the built-in look's arm starts 16 cm lower than LIBERO's, its wrist joint 6
+    near pi, where the lean into the front drives joint 7 to its end).
+    """
     d = drawer(view, cabinet, level)
     until = max(until, d.travel[0] + PULL_SHORT)  # LIBERO's drawers stop at -0.16
     front = d.out
     rot = drawer_rot(front)
     width, finger = rot[:, 1], rot[:, 2]
+    if abs(front[0]) >= 0.5:  # towards the robot: first up, the wrist away from its fold
+        up = max(view.eef_pos[2], TABLE_TOP_Z + PULL_RISE)
+        yield from m.move([*view.eef_pos[:2], up], grip=CLOSE, speed=0.6, tol=0.01)
     out = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]  # first away from the handles
     yield from m.move(out, grip=CLOSE, speed=0.6, tol=0.02)
     above = hook_pose(d.handle(view), rot) + 0.008 * width
@@ -199,26 +220,34 @@ def push_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: flo
     yield from move_pose(m, view.eef_pos - 0.08 * finger, rot, speed=0.5, tol=0.01)
 
 
+PUSH_LEAN = math.radians(15)  # forward lean of the fingers pushing a robot-facing drawer shut
+
+
 def push_upright(m: Motion, view: SceneView, d: Drawer, until: float) -> Actions:
-    """Push a drawer that comes out towards the robot shut with the closed fingers, upright.
+    """Push a drawer that comes out towards the robot shut with the closed fingers.
 
     The fingers come down on the robot's side of the handle bar, their flat side to it,
+    leaning ``PUSH_LEAN`` into the front (upright, the wrist above them meets the fronts
+    above 2-3 cm before this one is shut: LIBERO's stalled at -0.03, the built-in one at
+    -0.02; at 30 degrees the built-in arm's forearm meets the top drawer's handle),
     and push along the drawer's way in until its joint reads above ``until``.
     """
     bar = d.handle(view)
-    yaw = closing_yaw(np.cross([0.0, 0.0, 1.0], d.out))  # close along the bar
-    off = bar.radius + FINGER_HALF + 0.004
+    along = np.cross([0.0, 0.0, 1.0], d.out)  # close along the bar
+    rot = nearer(grip_rot(along, leaning(d.out, PUSH_LEAN)), view.eef_rot)
+    off = bar.radius + FINGER_HALF / math.cos(PUSH_LEAN) + 0.004
     touch = bar.centre + off * d.out
     m.grip = CLOSE
-    yield from m.move([*view.eef_pos[:2], touch[2] + 0.12], yaw, speed=0.6, tol=0.02)
-    yield from m.move(touch + 0.03 * d.out + [0.0, 0.0, 0.08], yaw, speed=0.6, tol=0.01)
-    yield from m.move(touch + 0.03 * d.out, yaw, speed=0.4, tol=0.006)
+    yield from move_pose(m, [*view.eef_pos[:2], touch[2] + 0.12], rot, speed=0.6, tol=0.02)
+    yield from move_pose(m, touch + 0.03 * d.out + [0.0, 0.0, 0.08], rot, speed=0.6, tol=0.01)
+    yield from move_pose(m, touch + 0.03 * d.out, rot, speed=0.4, tol=0.006)
     for _ in range(300):
         if view.joint(d.region, "open") > until:
             break
         target = d.handle(view).centre + off * d.out - 0.03 * d.out
-        yield m.action(target, yaw, m.grip, 0.3)
-    yield from m.move(view.eef_pos + 0.04 * d.out + [0.0, 0.0, 0.08], yaw, speed=0.5, tol=0.01)
+        yield pose_action(m, target, rot, m.grip, 0.3)
+    away = view.eef_pos + 0.04 * d.out + [0.0, 0.0, 0.08]
+    yield from move_pose(m, away, rot, speed=0.5, tol=0.01)
 
 
 BOWL_LEAN = math.radians(25)  # lean of a bowl grip near the cabinet: keeps the forearm off its top
@@ -285,17 +314,22 @@ def drawer_path(
 
 
 def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level: str) -> Actions:
-    """Grip the bowl's -x wall with leaning fingers, lower it into an open drawer's front part.
+    """Grip the bowl's wall, lower the bowl into an open drawer's front part.
 
-    A drawer coming out sideways (the built-in cabinet turned to face -y): the fingers
-    lean away from the drawer (the forearm stays off the cabinet's top). A drawer coming
-    out towards the robot (LIBERO's cabinet turned so), along the grip's closing axis:
-    upright fingers; the bowl comes down in front of the cabinet.
+    A drawer coming out sideways (the cabinet turned to face -y): the bowl's -x wall,
+    the fingers leaning away from the drawer (the forearm stays off the cabinet's top).
+    A drawer coming out towards the robot: the bowl's -y wall with upright fingers that
+    close along y as they did on the handle bar (of the two alike grips, the one nearer
+    the hand's turn: a 90 degree turn of the wrist there, near its fold, winds joints 5
+    and 7 to their ends in the built-in look); the bowl comes down in front of the cabinet.
     """
     front = drawer(view, cabinet, level).out
     lean = BOWL_LEAN if abs(front[0]) < 0.5 else 0.0
-    grasp, normal = bowl_wall(view, bowl, np.array([-1.0, 0.0]), BOWL_GRIP_HEIGHT)
+    side = np.array([-1.0, 0.0]) if lean else np.array([0.0, -1.0])
+    grasp, normal = bowl_wall(view, bowl, side, BOWL_GRIP_HEIGHT)
     rot = grip_rot(normal, leaning(front, lean))
+    if not lean:  # the hand closes along the bar it just pulled: no turn of the wrist
+        rot = nearer(rot, view.eef_rot)
     above = grasp + [0.0, 0.0, 0.10]
     if lean == 0.0:  # first up, clear of the drawer just pulled, then turn on the way over
         yield from m.move([*view.eef_pos[:2], above[2] + 0.05], grip=OPEN, speed=0.6, tol=0.02)
