@@ -96,13 +96,22 @@ def move_pose(
     rot_tol: float = 0.05,
     speed: float = 1.0,
     max_steps: int = 120,
+    stall: int = 0,
 ) -> Actions:
-    """Go to ``target`` with the grip site turned to ``rot`` (to ``tol`` m and ``rot_tol`` rad)."""
+    """Go to ``target`` with the grip site turned to ``rot`` (to ``tol`` m and ``rot_tol`` rad).
+
+    With ``stall``: also stop once the grip site has moved less than 1 mm in that many steps
+    (held by what it carries resting on something: the bowl on a drawer's floor or front).
+    """
     m.grip = m.grip if grip is None else grip
     target = np.asarray(target, dtype=float)
+    trail = []
     for _ in range(max_steps):
         turn = np.linalg.norm(axis_angle(rot @ m.view.eef_rot.T))
         if np.linalg.norm(target - m.view.eef_pos) < tol and turn < rot_tol:
+            return
+        trail.append(m.view.eef_pos.copy())
+        if stall and len(trail) > stall and np.linalg.norm(trail[-1] - trail[-1 - stall]) < 0.001:
             return
         yield pose_action(m, target, rot, m.grip, speed)
 
@@ -259,6 +268,7 @@ UNDER_MARGIN = 0.004  # bowl rim below the handle above, bowl bottom above the f
 BOWL_DROP = 0.012  # release height of the bowl's bottom above the drawer floor
 BOWL_UNDER = 0.015  # bowl bottom below the drawer front's top while it slides in under the handle
 BOWL_CARRY = 0.09  # carry height of the bowl above where it comes down into the drawer
+STALL = 15  # steps without progress that end a waypoint of the bowl's way into a drawer
 ABOVE = {"bottom": "middle", "middle": "top"}  # the drawer whose handle hangs over each drawer
 
 
@@ -348,6 +358,6 @@ def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level:
     yield from move_pose(m, lift, rot, speed=0.6, tol=0.01)
     yield from move_pose(m, carry, rot, speed=0.8, tol=0.01, max_steps=150)
     for waypoint in path:
-        yield from move_pose(m, waypoint, rot, speed=0.4, tol=0.005)
+        yield from move_pose(m, waypoint, rot, speed=0.4, tol=0.005, stall=STALL)
     yield from hold_pose(m, rot, 10, OPEN)
     yield from move_pose(m, view.eef_pos - 0.08 * rot[:, 2], rot, speed=0.5, tol=0.01)
