@@ -21,15 +21,15 @@ def view_of(task, provider=None, seed=0):
     return env, env.scene_view()
 
 
-def test_builtin_drawer_faces_minus_y_with_its_capsule_handle():
-    env, v = view_of("scene1_bowl")
+def test_builtin_drawer_faces_the_robot_with_its_capsule_handle():
+    env, v = view_of("scene1_bowl")  # the cabinet at yaw -pi/2: its front (local -y) faces -x
     d = parts.drawer(v, "wooden_cabinet_1", "bottom")
-    np.testing.assert_allclose(d.out, [0.0, -1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(d.out, [-1.0, 0.0, 0.0], atol=1e-9)
     bar = d.handle(v)
     assert bar.radius == pytest.approx(0.007, abs=1e-6)  # the capsule's radius
     # the bar is the geom furthest out: 35 mm proud of the front (the cabinet is 0.22 deep)
-    front_y = v.position("wooden_cabinet_1")[1] - 0.11
-    assert bar.centre[1] == pytest.approx(front_y - 0.035, abs=0.002)
+    front_x = v.position("wooden_cabinet_1")[0] - 0.11
+    assert bar.centre[0] == pytest.approx(front_x - 0.035, abs=0.002)
     assert d.travel == pytest.approx((-0.18, 0.01))
     env.close()
 
