@@ -25,6 +25,7 @@ PAPER = {
     "scene8_moka": "turn off the stove and put the moka pot on top of the cabinet",
 }
 TASKS = sorted(PAPER)
+LIBERO_LOOK = [f"occlusion/{t}" for t in TASKS]  # the same files in LIBERO's world
 
 
 def test_suite_is_the_papers_six_tasks():
@@ -54,11 +55,10 @@ def test_tasks_json_lists_the_documented_keys(capsys):
     assert all(isinstance(r["max_steps"], int) and r["max_steps"] > 0 for r in rows)
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", TASKS + LIBERO_LOOK)
 def test_stored_init_states_belong_to_todays_model(task):
-    path = catalog.resolve(task)
     env = OccEnv(task, cameras=())
-    stored = init_states.load(init_states.path_for(path), env.model_hash)
+    stored = init_states.load(catalog.init_state_file(task), env.model_hash)
     assert stored.states.shape == (50, env.get_state().shape[0])
     np.testing.assert_array_equal(stored.seeds, np.arange(50))
     env.close()
@@ -114,10 +114,7 @@ def test_cue_hidden_from_the_agent_view_and_seen_by_the_ring_at_the_init_states(
     assert cert.best_ring[1] >= 0.70
 
 
-NOT_YET = {  # the cue leaves its occluder when the expert handles it (leaderboard/certificate.md)
-    "scene1_bowl": "the drawer slides out past the storage box when opened",
-    "scene4_drawer": "the bowl is in the agent view from its lift until the drawer closes",
-}
+NOT_YET: dict[str, str] = {}  # task id -> why its cue is not hidden yet (leaderboard/certificate.md)
 
 
 @pytest.mark.slow
@@ -127,7 +124,7 @@ NOT_YET = {  # the cue leaves its occluder when the expert handles it (leaderboa
         pytest.param(t, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[t]))
         if t in NOT_YET
         else t
-        for t in TASKS
+        for t in TASKS + LIBERO_LOOK
     ],
 )
 def test_certificate_along_an_expert_episode(task):
