@@ -21,6 +21,7 @@ import hashlib
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, fields, replace
+from functools import lru_cache
 from pathlib import Path
 
 import mujoco
@@ -145,9 +146,25 @@ def _visual_only_meshes(root: ET.Element) -> set[str]:
 
 
 def _key(src: Path, *parts: object) -> str:
+    """A cache key from the source file's bytes (not its path) and the settings.
+
+    The cached file's name ends up in the model's XML, so a key from the install path
+    would give every install its own model hash and refuse the shipped init states.
+    """
     stat = src.stat()
-    text = "|".join([str(src.resolve()), str(stat.st_size), *map(str, parts)])
+    text = "|".join([_content_sha256(str(src.resolve()), stat.st_size, stat.st_mtime_ns),
+                     *map(str, parts)])  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+@lru_cache(maxsize=4096)
+def _content_sha256(path: str, size: int, mtime_ns: int) -> str:
+    """sha256 of a file's bytes (memoised per path, size and modification time)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 # -- meshes ---------------------------------------------------------------------------

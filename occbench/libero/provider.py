@@ -43,7 +43,10 @@ BURNER_RGBA = (0.9, 0.05, 0.05)
 def _drawers(category: str) -> dict[str, tuple[str, ...]]:
     return {
         **{f"{lv}_drawer": (f"cabinet_{lv}",) for lv in ("top", "middle", "bottom")},
-        **{f"{lv}_drawer_front": (f"{category}_{lv}_handle_vis",) for lv in ("top", "middle", "bottom")},
+        **{
+            f"{lv}_drawer_front": (f"{category}_{lv}_handle_vis",)
+            for lv in ("top", "middle", "bottom")
+        },
     }
 
 

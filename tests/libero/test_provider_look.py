@@ -77,3 +77,16 @@ def test_every_look_has_the_same_physics(monkeypatch):
         trajectories.append(env.get_state())
         env.close()
     np.testing.assert_array_equal(trajectories[0], trajectories[1])
+
+
+def test_cached_file_names_do_not_depend_on_where_the_assets_are(tmp_path):
+    """The cached mesh's name is in the model's XML: two installs must give one model hash."""
+    from occbench.libero import look
+
+    a, b = tmp_path / "a" / "mesh.obj", tmp_path / "elsewhere" / "deeper" / "mesh.obj"
+    for p in (a, b):
+        p.parent.mkdir(parents=True)
+        p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert look._key(a, 0.25, 2000) == look._key(b, 0.25, 2000)
+    b.write_text("v 0 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\n")  # other bytes: another file
+    assert look._key(a, 0.25, 2000) != look._key(b, 0.25, 2000)

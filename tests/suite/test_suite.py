@@ -114,7 +114,7 @@ def test_cue_hidden_from_the_agent_view_and_seen_by_the_ring_at_the_init_states(
     assert cert.best_ring[1] >= 0.70
 
 
-NOT_YET: dict[str, str] = {}  # task id -> why its cue is not hidden yet (leaderboard/certificate.md)
+NOT_YET: dict[str, str] = {}  # task id -> why its cue is not hidden yet (see certificate.md)
 
 
 @pytest.mark.slow
