@@ -105,6 +105,7 @@ def serve_in_thread(make):
     return made["page"]
 
 
+@pytest.mark.slow  # about 30-40 s: the viewer in software WebGL (the leaderboard page is default)
 def test_viewer_page_draws_the_scene_with_the_cue_and_lists_objects(browser):
     from occbench.view.task import TaskViewer
 

@@ -153,6 +153,7 @@ def test_broken_frames_fail_their_episode_alone(split_d, checkout, tmp_path):
     assert not calvin_run.parts_dir(tmp_path / "out").exists()
 
 
+@pytest.mark.slow  # about 14 s: a CALVIN split replayed, then verified
 def test_verify_fails_a_frame_off_its_record(split_d, checkout, tmp_path):
     src = tmp_path / "tampered"
     shutil.copytree(split_d, src)

@@ -282,6 +282,7 @@ def test_ctrl_c_during_a_save_waits_for_it():
     assert done == ["saved"]
 
 
+@pytest.mark.slow  # about 25-30 s: a collecting process, killed with SIGKILL
 def test_killed_process_keeps_the_saved_episodes(tmp_path):
     root = tmp_path / "killed"
     cmd = [

@@ -275,7 +275,10 @@ def wait_for_episodes(out: Path, proc: subprocess.Popen, n: int = 1, limit: floa
         time.sleep(0.2)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+@pytest.mark.parametrize(
+    "sig",
+    [signal.SIGTERM, pytest.param(signal.SIGKILL, marks=pytest.mark.slow)],  # ~15 s each
+)
 def test_a_killed_score_leaves_no_worker_and_resumes(tmp_path, sig):
     out = tmp_path / "run"
     proc = start_score(out)

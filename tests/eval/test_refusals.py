@@ -60,7 +60,8 @@ def test_the_reference_run_is_accepted(tmp_path):
 
 
 def test_a_run_missing_a_task_is_refused(tmp_path):
-    refused(fake_run(tmp_path / "run", tasks=TASKS[1:]), "the run covers .* the occlusion-lite suite is")
+    run = fake_run(tmp_path / "run", tasks=TASKS[1:])
+    refused(run, "the run covers .* the occlusion-lite suite is")
 
 
 def test_a_run_with_an_extra_task_is_refused(tmp_path):

@@ -119,6 +119,7 @@ def test_decoded_ring_video_matches_the_render_in_every_episode(scene2, tmp_path
         env.close()
 
 
+@pytest.mark.slow  # about 25 s: the same replay twice, with one and two workers
 def test_one_and_two_workers_give_the_same_dataset(scene2, tmp_path):
     one = replay(ReplayConfig(scene2, tmp_path / "one", workers=1), progress=False)
     two = replay(ReplayConfig(scene2, tmp_path / "two", workers=2), progress=False)

@@ -128,6 +128,7 @@ def _ddp_rank(rank: int, world: int, port: int, data: str, init: str, out: str) 
     dist.destroy_process_group()
 
 
+@pytest.mark.slow  # about 20-25 s: two spawned processes under torch.distributed
 def test_two_gloo_processes_train_one_model(checkpoints, ring_data, tmp_path):
     import torch.multiprocessing as tmp
 
@@ -242,6 +243,7 @@ def test_policy_keys_sit_at_the_top_of_the_episode_line():
     assert EpisodeRecord.from_json(line) == rec
 
 
+@pytest.mark.slow  # about 15 s: a training stage run twice
 def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path, monkeypatch):
     from occbench.policies.univiewvla import train as train_module
 
