@@ -122,10 +122,20 @@ def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
     assert checks["best_ring_at_start"]["ok"]
 
 
+LIBERO_SECTION_2 = pytest.mark.xfail(
+    strict=True,
+    reason="LIBERO's world: ring_300 sees the knob at step 80 (0.90, LIBERO's cabinet is too "
+    "low to hide it) and ring_240 is occluded early, not late (README, 'Today')",
+)
+
+
 @pytest.mark.slow
-def test_the_papers_section_2_holds_on_scene8_moka():
+@pytest.mark.parametrize(
+    "task", ["scene8_moka", pytest.param("occlusion/scene8_moka", marks=LIBERO_SECTION_2)]
+)
+def test_the_papers_section_2_holds_on_scene8_moka(task):
     """120 sees the knob at step 80 better than 300; 240 sees it early, less at the end."""
-    cert = certify_task("scene8_moka", states=1, every=2)
+    cert = certify_task(task, states=1, every=2)
     e = cert.episodes[0]
     at = {c: dict(zip(e.frames, e.fractions[c], strict=True)) for c in cert.cameras}
     step80 = 80 + 10  # frame after policy step 80 (10 warm-up frames)
