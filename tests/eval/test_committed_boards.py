@@ -4,8 +4,6 @@ fails here instead of leaving a stale number on the board."""
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
 from occbench import catalog
@@ -15,14 +13,9 @@ from occbench.eval.score import model_hash
 LOOKS = ("occlusion-lite", "occlusion")
 
 
-def _rows(suite):
-    root = leaderboard.look_root(suite)
-    return sorted((root / "submissions").glob("*.json"))
-
-
 @pytest.mark.parametrize("suite", LOOKS)
 def test_each_looks_board_has_the_scripted_expert_at_90_percent_or_more(suite):
-    rows = {json.loads(p.read_text())["name"]: json.loads(p.read_text()) for p in _rows(suite)}
+    rows = {sub["name"]: sub for sub in leaderboard.submissions(leaderboard.look_root(suite))}
     expert = rows["Scripted expert (privileged)"]
     assert sorted(expert["tasks"]) == sorted(catalog.task_files(suite))
     for task, row in expert["tasks"].items():
@@ -33,13 +26,13 @@ def test_each_looks_board_has_the_scripted_expert_at_90_percent_or_more(suite):
 @pytest.mark.parametrize("suite", LOOKS)
 def test_every_committed_row_was_scored_on_todays_suite(suite):
     assert leaderboard.board_suite(leaderboard.look_root(suite)) == suite
-    rows = _rows(suite)
+    rows = leaderboard.submissions(leaderboard.look_root(suite))
     assert rows, f"{suite}: no committed rows"
-    for path in rows:
-        manifest = json.loads(path.read_text())["manifest"]
+    for sub in rows:
+        manifest = sub["manifest"]
         for task in catalog.task_files(suite):
             info = catalog.task_info(task)
-            where = f"{path.name} {task}"
+            where = f"{sub['name']}: {task}"
             assert manifest["task_sha256"][task] == info.problem.sha256, where
             assert manifest["model_hash"][task] == model_hash(task), where
             assert manifest["init_state_sha256"][task] == catalog.init_state_sha256(task), where
