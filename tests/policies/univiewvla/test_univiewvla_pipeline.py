@@ -207,29 +207,37 @@ def test_policies_refuse_a_checkpoint_of_another_kind(checkpoints, tmp_path):
         build("two_camera", {"checkpoint": str(tmp_path)})
 
 
-def test_scoring_the_three_policies(checkpoints, tmp_path):
+@pytest.mark.parametrize(
+    "policy",
+    [
+        "univiewvla",
+        # about 9 s each; the UniviewVLA case scores the same model path with views on top
+        pytest.param("two_camera", marks=pytest.mark.slow),
+        pytest.param("three_camera", marks=pytest.mark.slow),
+    ],
+)
+def test_scoring_the_three_policies(policy, checkpoints, tmp_path):
     from occbench.eval.runner import read_records
     from occbench.eval.score import score
 
-    for policy in ("two_camera", "three_camera", "univiewvla"):
-        out = tmp_path / policy
-        score(
-            policy=policy,
-            policy_args={"checkpoint": str(checkpoints[policy])},
-            tasks=[TASK],
-            episodes=1,
-            workers=1,
-            out=out,
-            max_steps=35,
-            progress=False,
-        )
-        (record,) = read_records(out)
-        assert record.error is None and record.steps == 35
-        if policy == "univiewvla":
-            assert [v["step"] for v in record.extra["views"]] == [0, 30]
-            assert record.extra["aux_tokens_per_view"] == 16
-        else:
-            assert set(record.extra) == {"fast_clipped"} and record.extra["fast_clipped"] >= 0
+    out = tmp_path / policy
+    score(
+        policy=policy,
+        policy_args={"checkpoint": str(checkpoints[policy])},
+        tasks=[TASK],
+        episodes=1,
+        workers=1,
+        out=out,
+        max_steps=35,
+        progress=False,
+    )
+    (record,) = read_records(out)
+    assert record.error is None and record.steps == 35
+    if policy == "univiewvla":
+        assert [v["step"] for v in record.extra["views"]] == [0, 30]
+        assert record.extra["aux_tokens_per_view"] == 16
+    else:
+        assert set(record.extra) == {"fast_clipped"} and record.extra["fast_clipped"] >= 0
 
 
 def test_policy_keys_sit_at_the_top_of_the_episode_line():
@@ -264,6 +272,7 @@ def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path,
     assert runs[0].digest == runs[1].digest == plain.digest
 
 
+@pytest.mark.slow  # about 10 s: five training steps; cosine_lr itself is tested in test_univiewvla_config
 def test_the_learning_rate_follows_the_cosine_it_records(checkpoints, ring_data, tmp_path):
     result = _train("two_camera", ring_data, "action", tmp_path / "lr", 5,
                     init=checkpoints["two_camera"], lr=1e-3, lr_min=1e-4)  # fmt: skip
@@ -367,6 +376,7 @@ def test_the_oracle_reads_the_real_ring_cameras(checkpoints):
         build("univiewvla", {"checkpoint": ck, "views": "oracle", "oracle_tokens": "some"})
 
 
+@pytest.mark.slow  # about 10 s: a scored episode; the oracle's ring frames are tested above
 def test_scoring_the_oracle_renders_its_ring_camera(checkpoints, tmp_path):
     from occbench.eval.runner import read_records
     from occbench.eval.score import score
