@@ -1,5 +1,6 @@
 """The occlusion certificate along expert episodes: thresholds, the approach, whole projections."""
 
+import dataclasses
 
 import mujoco
 import numpy as np
@@ -10,7 +11,7 @@ from occbench.cli import main
 from occbench.env import OccEnv
 from occbench.scene.ring import ring
 from occbench.scene.visibility import resolve_target, visible_fraction
-from occbench.suite import calibrate
+from occbench.suite import calibrate, section2
 from occbench.suite.certify import (
     AGENT_MAX,
     RING_MIN,
@@ -124,8 +125,9 @@ def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
 
 LIBERO_SECTION_2 = pytest.mark.xfail(
     strict=True,
-    reason="LIBERO's world: ring_300 sees the knob at step 80 (0.90, LIBERO's cabinet is too "
-    "low to hide it) and ring_240 is occluded early, not late (README, 'Today')",
+    reason="LIBERO's world: at step 80 ring_300 sees the knob about as well as ring_120 (0.90 "
+    "against 0.95 over 50 episodes; LIBERO's 23 cm cabinet is too low to hide it), and ring_240 "
+    "is hidden early, while the arm picks the pot, not late (0.80) (leaderboard/certificate.md)",
 )
 
 
@@ -136,15 +138,37 @@ LIBERO_SECTION_2 = pytest.mark.xfail(
 def test_the_papers_section_2_holds_on_scene8_moka(task):
     """120 sees the knob at step 80 better than 300; 240 sees it early, less at the end."""
     cert = certify_task(task, states=1, every=2)
-    e = cert.episodes[0]
-    at = {c: dict(zip(e.frames, e.fractions[c], strict=True)) for c in cert.cameras}
-    step80 = 80 + 10  # frame after policy step 80 (10 warm-up frames)
-    assert at["ring_120"][step80] > at["ring_300"][step80] + 0.5
-    # early: the init state, the warm-up and the first policy steps (frames 0-38); later: the
-    # last 20 frames, while the arm turns the knob
-    early, late = np.mean(e.fractions["ring_240"][:20]), np.mean(e.fractions["ring_240"][-10:])
-    assert early > 0.9 and late < early - 0.3, (early, late)
+    s = section2.statements(cert.episodes[0])
+    assert s.sees_better_at_80, s
+    assert s.self_occluded_later, s
     assert cert.passed, cert.checks()
+
+
+def test_section_2_reads_step_80_the_early_and_late_frames_and_the_dip():
+    """On a made-up trace: which frame is step 80, which frames are early, late and the dip."""
+    frames = list(range(0, 2 * 150, 2))  # frames 0..298: policy steps up to 288
+    t = np.asarray(frames, dtype=float)
+    r240 = np.where(t < 40, 1.0, 0.9)  # early: 1.0 up to frame 38
+    r240[(t >= 100) & (t < 140)] = 0.1  # the dip: frames 100-138, policy steps 90-128
+    r240[-10:] = 0.4
+    trace = EpisodeTrace(3, True, frames, 20, {
+        "ring_120": list(np.where(t == 90, 0.95, 0.0)),
+        "ring_300": list(np.where(t == 90, 0.30, 1.0)),
+        "ring_240": list(r240),
+    })  # fmt: skip
+    s = section2.statements(trace)
+    assert (s.init_index, s.ring_120_at_80, s.ring_300_at_80) == (3, 0.95, 0.30)
+    assert s.ring_240_early == 1.0 and s.ring_240_late == pytest.approx(0.4)
+    assert s.ring_240_dip == pytest.approx(0.1) and s.ring_240_dip_step == 90
+    assert s.sees_better_at_80 and s.self_occluded_later
+    summ = section2.summary([s, dataclasses.replace(s, ring_300_at_80=0.6)])
+    assert summ["sees_better_at_80"] == 1 and summ["ring_120_above_300_at_80"] == 2
+    assert summ["ring_300_at_80"] == pytest.approx({"median": 0.45, "min": 0.3, "max": 0.6})
+    with pytest.raises(ValueError, match="every 2nd frame"):
+        section2.statements(EpisodeTrace(0, True, frames[::2], 20, trace.fractions))
+    with pytest.raises(ValueError, match="ended before policy step 80"):
+        short = {c: v[:40] for c, v in trace.fractions.items()}
+        section2.statements(EpisodeTrace(0, True, frames[:40], 20, short))
 
 
 def test_a_file_without_a_cue_reports_its_objects_of_interest(tmp_path, capsys):

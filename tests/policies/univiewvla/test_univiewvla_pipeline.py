@@ -272,7 +272,7 @@ def test_a_codes_cache_gives_the_same_training(checkpoints, ring_data, tmp_path,
     assert runs[0].digest == runs[1].digest == plain.digest
 
 
-@pytest.mark.slow  # about 10 s: five training steps; cosine_lr itself is tested in test_univiewvla_config
+@pytest.mark.slow  # about 10 s: five training steps (cosine_lr: test_univiewvla_config)
 def test_the_learning_rate_follows_the_cosine_it_records(checkpoints, ring_data, tmp_path):
     result = _train("two_camera", ring_data, "action", tmp_path / "lr", 5,
                     init=checkpoints["two_camera"], lr=1e-3, lr_min=1e-4)  # fmt: skip
