@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from occbench.suite.certify import certify_task
-from occbench.suite.section2 import statements, summary
+from occbench.suite.section2 import DROP, EARLY_MIN, MARGIN_AT_80, statements, summary
 
 ROWS = (
     ("ring_120_at_80", "ring_120 at step 80"),
@@ -52,9 +52,9 @@ def main() -> None:
             )
         print(f"| {label} | " + " | ".join(cells) + " |")
     for key, label in (
-        ("sees_better_at_80", "120 beats 300 at step 80 by 0.5"),
+        ("sees_better_at_80", f"120 beats 300 at step 80 by {MARGIN_AT_80}"),
         ("ring_120_above_300_at_80", "120 above 300 at step 80"),
-        ("self_occluded_later", "240 above 0.9 early, 0.3 lower late"),
+        ("self_occluded_later", f"240 at least {EARLY_MIN:.2f} early, {DROP} lower late"),
     ):
         cells = [f"{d['summary'][key]}/{d['summary']['episodes']}" for d in doc.values()]
         print(f"| {label} | " + " | ".join(cells) + " |")

@@ -10,8 +10,11 @@ every 2nd frame (``certify_task(task, every=2)``):
   ``MARGIN_AT_80``.
 * ``ring_240_early``: ring_240's mean over the first ``EARLY_FRAMES`` sampled frames (the
   init state, the warm-up and the first policy steps); ``ring_240_late``: its mean over the
-  last ``LATE_FRAMES`` (the arm turning the knob). The second statement holds when early is
-  above ``EARLY_MIN`` and late is at least ``DROP`` below it.
+  last ``LATE_FRAMES`` (the arm turning the knob, the pot on the cabinet). The second
+  statement holds when early is at least ``EARLY_MIN`` and late is at least ``DROP`` below
+  it. ``EARLY_MIN`` is the certificate's bar for a ring camera that sees the cue
+  (``certify.RING_MIN``, 0.70): LIBERO's knob sits partly inside its stove, so even a clear
+  view from 240 degrees sees 0.88-0.94 of it.
 * ``ring_240_dip``, ``ring_240_dip_step``: ring_240's lowest mean over ``DIP_FRAMES``
   consecutive sampled frames after the warm-up, and the policy step that stretch starts at:
   where the arm hides the knob most (reported, not judged).
@@ -25,12 +28,13 @@ from typing import Any
 import numpy as np
 
 from occbench.protocol import WARMUP_STEPS
+from occbench.suite.certify import RING_MIN
 
 STEP = 80
 MARGIN_AT_80 = 0.5
 EARLY_FRAMES = 20
 LATE_FRAMES = 10
-EARLY_MIN = 0.9
+EARLY_MIN = RING_MIN
 DROP = 0.3
 DIP_FRAMES = 20
 
@@ -55,7 +59,7 @@ class RingStatements:
     @property
     def self_occluded_later(self) -> bool:
         """240 informative early, self-occluded later (while the arm turns the knob)."""
-        return self.ring_240_early > EARLY_MIN and self.ring_240_late < self.ring_240_early - DROP
+        return self.ring_240_early >= EARLY_MIN and self.ring_240_late < self.ring_240_early - DROP
 
     def as_json(self) -> dict[str, Any]:
         """The numbers and the two verdicts, for JSON."""

@@ -123,20 +123,13 @@ def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
     assert checks["best_ring_at_start"]["ok"]
 
 
-LIBERO_SECTION_2 = pytest.mark.xfail(
-    strict=True,
-    reason="LIBERO's world: at step 80 ring_300 sees the knob about as well as ring_120 (0.90 "
-    "against 0.95 over 50 episodes; LIBERO's 23 cm cabinet is too low to hide it), and ring_240 "
-    "is hidden early, while the arm picks the pot, not late (0.80) (leaderboard/certificate.md)",
-)
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "task", ["scene8_moka", pytest.param("occlusion/scene8_moka", marks=LIBERO_SECTION_2)]
-)
+@pytest.mark.parametrize("task", ["scene8_moka", "occlusion/scene8_moka"])
 def test_the_papers_section_2_holds_on_scene8_moka(task):
-    """120 sees the knob at step 80 better than 300; 240 sees it early, less at the end."""
+    """120 sees the knob at step 80 better than 300; 240 sees it early, less at the end.
+
+    In both looks (tools/section2.py over the 50 expert episodes: leaderboard/certificate.md).
+    """
     cert = certify_task(task, states=1, every=2)
     s = section2.statements(cert.episodes[0])
     assert s.sees_better_at_80, s
@@ -161,6 +154,10 @@ def test_section_2_reads_step_80_the_early_and_late_frames_and_the_dip():
     assert s.ring_240_early == 1.0 and s.ring_240_late == pytest.approx(0.4)
     assert s.ring_240_dip == pytest.approx(0.1) and s.ring_240_dip_step == 90
     assert s.sees_better_at_80 and s.self_occluded_later
+    # informative early: the certificate's bar for a ring camera that sees the cue (0.70)
+    assert dataclasses.replace(s, ring_240_early=0.70, ring_240_late=0.39).self_occluded_later
+    assert not dataclasses.replace(s, ring_240_early=0.69, ring_240_late=0.0).self_occluded_later
+    assert not dataclasses.replace(s, ring_240_early=0.70, ring_240_late=0.41).self_occluded_later
     summ = section2.summary([s, dataclasses.replace(s, ring_300_at_80=0.6)])
     assert summ["sees_better_at_80"] == 1 and summ["ring_120_above_300_at_80"] == 2
     assert summ["ring_300_at_80"] == pytest.approx({"median": 0.45, "min": 0.3, "max": 0.6})

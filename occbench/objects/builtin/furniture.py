@@ -1,5 +1,10 @@
 """Wooden furniture fixtures: the three-drawer cabinet and the wine rack.
 
+The cabinet is made to the size of LIBERO's ``wooden_cabinet`` (25 cm wide, 19 cm deep
+plus its drawer fronts, 22.5 cm tall; three drawers 70 mm apart whose handles stand 26 mm
+proud, 16 cm of travel), so that one task file hides its cue alike in both looks: at 34 cm
+it hid the stove's knob from ring_240 in scene8_moka, where LIBERO's does not.
+
 The cabinet is modelled with its front at +x, then turned inside its object by
 ``FRONT_AS_LIBERO`` so that, as LIBERO's, it faces local -y at yaw 0. A drawer's
 slide joint moves it out through the front for a negative value; its ``ref`` is
@@ -16,20 +21,22 @@ WOOD_FRONT = (0.66, 0.44, 0.23, 1)
 WOOD_LIGHT = (0.74, 0.55, 0.32, 1)
 HANDLE_METAL = (0.12, 0.12, 0.13, 1)
 
-CAB_DEPTH = 0.22
-CAB_WIDTH = 0.30
-CAB_HEIGHT = 0.34
-CAB_SIDE = 0.012
-CAB_BACK = 0.01
-CAB_PLINTH = 0.02
-CAB_TOP = 0.015
-CAB_DIVIDER = 0.01
+CAB_DEPTH = 0.19
+CAB_WIDTH = 0.25
+CAB_HEIGHT = 0.225
+CAB_SIDE = 0.01
+CAB_BACK = 0.008
+CAB_PLINTH = 0.01
+CAB_TOP = 0.01
+CAB_DIVIDER = 0.005
 DRAWERS = ("bottom", "middle", "top")
 COMPARTMENT = (CAB_HEIGHT - CAB_PLINTH - CAB_TOP - 2 * CAB_DIVIDER) / 3
 GAP = 0.003
-HANDLE_X = CAB_DEPTH / 2 + 0.035
-"""x of the handle bar's axis: 35 mm proud of the drawer fronts."""
-DRAWER_TRAVEL = (-0.18, 0.01)
+FRONT_PROUD = 0.012
+"""How far the drawer fronts stand out of the carcass."""
+HANDLE_X = CAB_DEPTH / 2 + FRONT_PROUD + 0.026
+"""x of the handle bar's axis: 26 mm proud of the drawer fronts, as LIBERO's."""
+DRAWER_TRAVEL = (-0.16, 0.01)
 DRAWER_REF = 0.0025
 
 
@@ -49,17 +56,17 @@ def _drawer(m: Mjcf, level: str, z0: float) -> None:
         frictionloss="0.3",
         armature="0.02",
     )
-    front = hx - 0.012
-    m.box(
+    front = hx
+    m.box(  # proud of the carcass and as wide as it, as LIBERO's fronts: it stops the drawer
         body,
         f"{level}_drawer_front",
-        (front, -hy, GAP),
-        (hx, hy, COMPARTMENT - GAP),
+        (front + 0.0005, -CAB_WIDTH / 2, GAP),
+        (hx + FRONT_PROUD, CAB_WIDTH / 2, COMPARTMENT - GAP),
         WOOD_FRONT,
         0.12,
     )
     m.box(body, f"{level}_drawer_floor", (back, -hy, 0.004), (front, hy, 0.010), WOOD, 0.08)
-    wall, top = 0.006, 0.065
+    wall, top = 0.006, COMPARTMENT - 0.008
     for side, sign in (("left", -1), ("right", 1)):
         y_in, y_out = sign * (hy - wall), sign * hy
         m.box(
@@ -83,8 +90,8 @@ def _drawer(m: Mjcf, level: str, z0: float) -> None:
         m.box(
             body,
             f"{level}_drawer_post_{side}",
-            (hx, sign * 0.05 - 0.005, zh - 0.006),
-            (HANDLE_X, sign * 0.05 + 0.005, zh + 0.006),
+            (hx + FRONT_PROUD, sign * 0.035 - 0.005, zh - 0.006),
+            (HANDLE_X, sign * 0.035 + 0.005, zh + 0.006),
             HANDLE_METAL,
             0.01,
         )
@@ -95,7 +102,7 @@ def _drawer(m: Mjcf, level: str, z0: float) -> None:
         (0.007,),
         HANDLE_METAL,
         0.02,
-        fromto=fmt((HANDLE_X, -0.058, zh, HANDLE_X, 0.058, zh)),
+        fromto=fmt((HANDLE_X, -0.045, zh, HANDLE_X, 0.045, zh)),
     )
     m.region(
         # the tray's inside, up to the top of its walls: a bowl held above them is not "in"
@@ -131,7 +138,7 @@ def wooden_cabinet() -> str:
             )
             z += CAB_DIVIDER
     m.region(m.obj, "top_side", (-hx + 0.01, -hy + 0.01, h - 0.02), (hx - 0.01, hy - 0.01, h))
-    return m.xml(CAB_HEIGHT, 0.215)
+    return m.xml(CAB_HEIGHT, 0.18)
 
 
 def _drawer_articulation(level: str) -> Articulation:

@@ -143,8 +143,9 @@ def body_box(view: SceneView, body: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 # Drawers of the wooden cabinet. The Panda hand is 0.2 m across its closing axis and
-# 0.09 m tall, while a handle bar stands only 35 mm proud of its drawer front, 68 mm
-# above the table and 105 mm below the next handle, so no grasp of the bar fits. The
+# 0.09 m tall, while a handle bar stands only 26 mm proud of its drawer front, 42 mm
+# above the table and 70 mm below the next handle (LIBERO's cabinet and the built-in
+# one, made to its size), so no grasp of the bar fits. The
 # closed fingers, leaning into the front, hook over the bar instead (pull) or press on
 # its face (push); the hand stays out in front, under the handle above.
 HOOK_LEAN = math.radians(50)  # fingers' lean from vertical into the drawer front
@@ -154,6 +155,7 @@ HOOK_OVERHANG = 0.006  # how far the fingertips reach past the bar when hooked
 HOOK_PRESS = 0.006  # target inside the bar while pulling: the press that keeps the hook on
 PULL_SHORT = 0.001  # a pull stops at least this short of the drawer's end of travel
 PULL_RISE = 0.27  # grip-site height above the table a pull towards the robot starts from
+PULL_CLEAR = 0.05  # how far out in front of the hook's way in the hand turns to its pose
 
 
 def drawer_rot(out: np.ndarray) -> np.ndarray:
@@ -191,6 +193,11 @@ def pull_drawer(m: Motion, view: SceneView, cabinet: str, level: str, until: flo
     out = view.eef_pos + 0.08 * front + [0.0, 0.0, 0.04]  # first away from the handles
     yield from m.move(out, grip=CLOSE, speed=0.6, tol=0.02)
     above = hook_pose(d.handle(view), rot) + 0.008 * width
+    # turn the hand out in front of the handle: turning on the way lets the built-in look's
+    # arm drift in, its fingertips behind a handle above (70 mm apart, as LIBERO's)
+    clear = above - 0.08 * finger + PULL_CLEAR * front
+    clear[2] = max(clear[2], view.eef_pos[2])
+    yield from move_pose(m, clear, rot, speed=0.6, tol=0.01, max_steps=150)
     yield from move_pose(m, above - 0.08 * finger, rot, speed=0.5, tol=0.006, max_steps=150)
     yield from move_pose(m, above, rot, speed=0.25, tol=0.003)
     hooked = hook_pose(d.handle(view), rot) - HOOK_PRESS * width
@@ -268,6 +275,7 @@ UNDER_MARGIN = 0.004  # bowl rim below the handle above, bowl bottom above the f
 BOWL_DROP = 0.012  # release height of the bowl's bottom above the drawer floor
 BOWL_UNDER = 0.015  # bowl bottom below the drawer front's top while it slides in under the handle
 BOWL_CARRY = 0.09  # carry height of the bowl above where it comes down into the drawer
+BOWL_CARRY_OUT = 0.03  # the bowl comes down this far out in front of its way in, then in
 STALL = 15  # steps without progress that end a waypoint of the bowl's way into a drawer
 ABOVE = {"bottom": "middle", "middle": "top"}  # the drawer whose handle hangs over each drawer
 
@@ -353,6 +361,8 @@ def bowl_into_drawer(m: Motion, view: SceneView, bowl: str, cabinet: str, level:
     lo, hi = instance_box(view, bowl)
     bowl_path = drawer_path(view, cabinet, level, rim_clear(view, bowl), float(hi[2] - lo[2]))
     path = [p + hold for p in bowl_path]
+    # carried in front of the drawer's way in, so its rim passes no handle above on the way
+    path.insert(0, path[0] + BOWL_CARRY_OUT * front)
     carry = path[0] + [0.0, 0.0, BOWL_CARRY]
     lift = view.eef_pos + [0.0, 0.0, carry[2] - view.eef_pos[2]]
     yield from move_pose(m, lift, rot, speed=0.6, tol=0.01)

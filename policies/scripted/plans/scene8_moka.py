@@ -1,6 +1,6 @@
 """scene8_moka: turn off the stove and put the moka pot on top of the cabinet.
 
-The pot goes first (it stands between the stove and the cabinet; the knob, hidden
+The pot goes first (it stands at the robot's end of the table; the knob, hidden
 from the agent view by the microwave, stays out of the wrist's view until the
 gripper comes over the stove): the fingers close across its jug rim (at right
 angles to the handle and spout, palm above the lid), lift it well above the
