@@ -62,8 +62,14 @@ def test_collected_images_are_the_rotated_render_of_the_stored_state(libero_set)
                 assert sidecar.image_sha256(upright) == hashes[cam][t]  # the frame, exactly
                 upright = upright.astype(np.int16)
                 rotated = LIBERO.present(upright)
-                near, far = (np.abs(video[t] - v).mean() for v in (rotated, upright))
-                assert near < 8 and near < far / 2, (key, t, near, far)  # mp4 at 64 pixels
+                assert np.abs(video[t] - rotated).mean() < 8, (key, t)  # mp4 at 64 pixels
+                # where the two orientations disagree (a mostly-table wrist frame is nearly
+                # symmetric under the turn), the video is the rotated one
+                differ = np.abs(rotated - upright).max(axis=-1) > 40
+                assert differ.sum() > 20, (key, t, differ.sum())
+                gap = [np.abs(video[t] - v).max(axis=-1)[differ].mean() for v in (rotated, upright)]
+                near, far = gap
+                assert near < far / 3, (key, t, near, far)
     finally:
         env.close()
 

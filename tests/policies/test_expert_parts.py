@@ -27,10 +27,11 @@ def test_builtin_drawer_faces_the_robot_with_its_capsule_handle():
     np.testing.assert_allclose(d.out, [-1.0, 0.0, 0.0], atol=1e-9)
     bar = d.handle(v)
     assert bar.radius == pytest.approx(0.007, abs=1e-6)  # the capsule's radius
-    # the bar is the geom furthest out: 35 mm proud of the front (the cabinet is 0.22 deep)
-    front_x = v.position("wooden_cabinet_1")[0] - 0.11
-    assert bar.centre[0] == pytest.approx(front_x - 0.035, abs=0.002)
-    assert d.travel == pytest.approx((-0.18, 0.01))
+    # the bar is the geom furthest out: 26 mm proud of the drawer front, itself 12 mm proud
+    # of the 19 cm deep carcass (LIBERO's sizes)
+    front_x = v.position("wooden_cabinet_1")[0] - 0.095 - 0.012
+    assert bar.centre[0] == pytest.approx(front_x - 0.026, abs=0.002)
+    assert d.travel == pytest.approx((-0.16, 0.01))
     env.close()
 
 
