@@ -1,6 +1,7 @@
 """Section 2's ring statements on scene8_moka over many expert episodes, per look.
 
-    python tools/section2.py --states 50 --json leaderboard/certificate/section2.json
+    python tools/section2.py scene8_moka --states 50 --json out/section2_lite.json
+    python tools/section2.py occlusion/scene8_moka --states 50 --json out/section2_libero.json
 
 Runs the certificate's expert episodes (every 2nd frame, 128 px) from the first
 ``--states`` init states of each task given (default: scene8_moka in both looks), reads
@@ -16,14 +17,23 @@ import json
 from pathlib import Path
 
 from occbench.suite.certify import certify_task
-from occbench.suite.section2 import DROP, EARLY_MIN, MARGIN_AT_80, statements, summary
+from occbench.suite.section2 import (
+    DIP_FRAMES,
+    DROP,
+    EARLY_FRAMES,
+    EARLY_MIN,
+    LATE_FRAMES,
+    MARGIN_AT_80,
+    statements,
+    summary,
+)
 
 ROWS = (
     ("ring_120_at_80", "ring_120 at step 80"),
     ("ring_300_at_80", "ring_300 at step 80"),
-    ("ring_240_early", "ring_240 early (first 20 frames)"),
-    ("ring_240_late", "ring_240 late (last 10 frames)"),
-    ("ring_240_dip", "ring_240's lowest 40-step stretch"),
+    ("ring_240_early", f"ring_240 early (first {EARLY_FRAMES} frames)"),
+    ("ring_240_late", f"ring_240 late (last {LATE_FRAMES} frames)"),
+    ("ring_240_dip", f"ring_240's lowest {2 * DIP_FRAMES}-step stretch"),  # every 2nd frame
     ("ring_240_dip_step", "... starting at policy step"),
 )
 

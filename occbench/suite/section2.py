@@ -14,7 +14,7 @@ every 2nd frame (``certify_task(task, every=2)``):
   statement holds when early is at least ``EARLY_MIN`` and late is at least ``DROP`` below
   it. ``EARLY_MIN`` is the certificate's bar for a ring camera that sees the cue
   (``certify.RING_MIN``, 0.70): LIBERO's knob sits partly inside its stove, so even a clear
-  view from 240 degrees sees 0.88-0.94 of it.
+  view from 240 degrees sees 0.84-1.00 of it (median 0.89 over the expert's 50 episodes).
 * ``ring_240_dip``, ``ring_240_dip_step``: ring_240's lowest mean over ``DIP_FRAMES``
   consecutive sampled frames after the warm-up, and the policy step that stretch starts at:
   where the arm hides the knob most (reported, not judged).

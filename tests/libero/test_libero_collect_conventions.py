@@ -67,8 +67,8 @@ def test_collected_images_are_the_rotated_render_of_the_stored_state(libero_set)
                 # symmetric under the turn), the video is the rotated one
                 differ = np.abs(rotated - upright).max(axis=-1) > 40
                 assert differ.sum() > 20, (key, t, differ.sum())
-                gap = [np.abs(video[t] - v).max(axis=-1)[differ].mean() for v in (rotated, upright)]
-                near, far = gap
+                near, far = (np.abs(video[t] - v).max(axis=-1)[differ].mean()
+                             for v in (rotated, upright))  # fmt: skip
                 assert near < far / 3, (key, t, near, far)
     finally:
         env.close()
