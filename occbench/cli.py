@@ -106,19 +106,39 @@ def _certify(args: argparse.Namespace) -> int:
     certs = certify(
         tasks, size=args.size, states=args.states, every=args.every, png_dir=args.png
     )
+    crits = {}
+    if args.criticality:
+        from occbench.suite import criticality as cr
+
+        crits = {
+            t: cr.criticality(
+                t, states=args.states, workers=args.workers, runs_dir=args.runs,
+                progress=not args.json,
+            )
+            for t in tasks
+        }  # fmt: skip
     if args.record:
         from occbench.suite.views import record
 
         for path in sorted(set(record(certs))):
             print(f"best fixed views written to {path}", file=sys.stderr)
+        if crits:
+            for path in sorted(set(cr.record(crits))):
+                print(f"criticality written to {path}", file=sys.stderr)
     if args.json:
         doc = {"tasks": {t: c.as_json() for t, c in certs.items()}}
+        for t, c in crits.items():
+            doc["tasks"][t]["criticality"] = c.as_json()
         print(json.dumps({**doc, **({"objects": objects} if reports else {})}, indent=2))
     else:
         print(format_table(certs))
+        if crits:
+            print()
+            print(cr.format_table(crits))
         if args.png:
             print(f"contact sheets and visibility curves in {args.png}/")
-    return 0 if all(c.passed for c in certs.values()) else 1
+    passed = all(c.passed for c in certs.values()) and all(c.passed for c in crits.values())
+    return 0 if passed else 1
 
 
 def _policies(args: argparse.Namespace) -> int:
@@ -330,7 +350,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--record",
         action="store_true",
-        help="write each task's best fixed view into its suite.json",
+        help="write each task's best fixed view (and criticality) into its suite.json",
+    )
+    p.add_argument(
+        "--criticality",
+        action="store_true",
+        help="also score the sighted, cue-blind and replay-blind experts over the init states",
+    )
+    p.add_argument("--workers", type=int, default=1, help="episode workers for --criticality")
+    p.add_argument(
+        "--runs", default=None, metavar="DIR", help="keep --criticality's run folders in DIR"
     )
     p.set_defaults(func=_certify)
 

@@ -53,6 +53,10 @@ ARTICULATION_PREDICATES = {
     "TurnOff": ("turn", False),
 }
 DROP_HEIGHT = 0.002  # movables start this far above their support and settle
+DRAWN_RANGE_M = 0.05
+DRAWN_YAW_RAD = math.radians(5.0)
+"""A fixture's region wider than this (or holding several ranges or yaw ranges) is drawn
+anew at every reset, so its place is part of each init state (see ``drawn_region``)."""
 GRIPPER_STATE_SIZE = 2  # robosuite's PandaGripper.current_action
 
 
@@ -80,6 +84,24 @@ def restyle_robot(task: ManipulationTask) -> None:
             elif geom.get("group", "0") == "0":
                 geom.set("rgba", colour)
                 geom.attrib.pop("material", None)
+
+
+def drawn_region(region: Region) -> bool:
+    """Whether a fixture on ``region`` is drawn per reset rather than fixed in the model.
+
+    LIBERO draws every fixture in its region at each reset; its regions are 1-2 cm wide,
+    and occbench fixes such a fixture at the region's centre (built-in look: a draw of
+    the layout seed), so the model and its hash stay fixed. A region over
+    ``DRAWN_RANGE_M`` (5 cm) across, or a yaw range over ``DRAWN_YAW_RAD`` (5 degrees), or
+    several of either, asks for the place to vary: the fixture becomes a mocap body
+    (welded, immovable) placed at each reset, and its place is in the flattened state
+    (``mjSTATE_INTEGRATION`` holds ``mocap_pos``/``mocap_quat``), so init states pin it.
+    """
+    ranges = np.asarray(region.ranges, dtype=float).reshape(-1, 4)
+    wide = bool(np.any(ranges[:, 2:] - ranges[:, :2] > DRAWN_RANGE_M))
+    yaws = region.yaw_rotation or ()
+    turned = any(hi - lo > DRAWN_YAW_RAD for lo, hi in yaws)
+    return wide or turned or len(ranges) > 1 or len(yaws) > 1
 
 
 def geom_footprints(
@@ -202,6 +224,7 @@ class TabletopScene(ManipulationEnv):
         self._provider_name = self.world.provider or None
         self._objects: dict[str, tuple[MujocoObject, ObjectProvider, str, bool]] = {}
         self._fixture_footprints: list[placement.Footprint] = []
+        self._drawn: dict[str, Region] = {}
         self.index: SceneIndex | None = None
         self._lean: LeanControl | None = None
         options: dict[str, Any] = dict(
@@ -238,6 +261,7 @@ class TabletopScene(ManipulationEnv):
         rng = np.random.default_rng(self.layout_seed)
         self._objects.clear()
         self._fixture_footprints = []
+        self._drawn = {}
         for decl in self.problem.declarations:
             if self._is_workspace(decl.name, decl.category):
                 continue
@@ -288,12 +312,56 @@ class TabletopScene(ManipulationEnv):
             raise SceneError(f"fixture {name!r} has no (On {name} <table region>) in :init")
         region = self._table_region(pred.args[1], name)
         info = provider.info(category)
+        if drawn_region(region):
+            obj.get_obj().set("mocap", "true")
+            self._drawn[name] = region
         if self.arena_spec.placement == "libero":
             self._place_fixture_libero(obj, region)
             return
-        x, y, yaw = placement.place(name, region, info.footprint, self._fixture_footprints, rng)
+        if name in self._drawn:  # the model's place: the centre (reset draws the real one)
+            x, y, yaw = self._region_centre(region)
+        else:
+            x, y, yaw = placement.place(
+                name, region, info.footprint, self._fixture_footprints, rng
+            )
         obj.set_pos([x, y, TABLE_TOP_Z - float(obj.bottom_offset[2])])
         obj.set_euler([0.0, 0.0, yaw])
+
+    @staticmethod
+    def _region_centre(region: Region) -> tuple[float, float, float]:
+        """The middle of a region's first range and of its first yaw range."""
+        xmin, ymin, xmax, ymax = region.ranges[0]
+        yaw = float(np.mean(region.yaw_rotation[0])) if region.yaw_rotation else 0.0
+        return (xmin + xmax) / 2.0, (ymin + ymax) / 2.0, yaw
+
+    def _draw_fixtures(self, rng: np.random.Generator, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """Place each drawn fixture (``drawn_region``) anew in its region: its mocap pose.
+
+        Built-in look: a draw that keeps its footprint clear of the other fixtures'
+        (``placement.place``); LIBERO's look: x, y and yaw uniform in the region, as
+        LIBERO's fixture sampler draws them.
+        """
+        if not self._drawn:
+            return
+        assert self.index is not None
+        mujoco.mj_kinematics(m, d)
+        occupied = [
+            box
+            for inst in self.index.instances.values()
+            if inst.fixture and inst.name != self.index.workspace and inst.name not in self._drawn
+            for box in geom_footprints(m, d, inst)
+        ]
+        origin = self.arena_spec.origin
+        for name, region in self._drawn.items():
+            inst = self.index.instance(name)
+            mocap = int(m.body_mocapid[inst.root_body])
+            if self.arena_spec.placement == "libero":
+                x, y, yaw = placement.sample_in_region(region, rng, origin[:2])
+            else:
+                assert inst.info is not None
+                x, y, yaw = placement.place(name, region, inst.info.footprint, occupied, rng)
+            d.mocap_pos[mocap][:2] = (x, y)
+            d.mocap_quat[mocap] = (math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0))
 
     def _place_fixture_libero(self, obj: MujocoObject, region: Region) -> None:
         """LIBERO's fixture placement at the centre of its (centimetre-wide) region.
@@ -303,10 +371,9 @@ class TabletopScene(ManipulationEnv):
         so the model and its hash stay fixed.
         """
         spec = self.arena_spec
-        xmin, ymin, xmax, ymax = region.ranges[0]
-        yaw = float(np.mean(region.yaw_rotation[0])) if region.yaw_rotation else 0.0
-        x = spec.origin[0] + (xmin + xmax) / 2.0
-        y = spec.origin[1] + (ymin + ymax) / 2.0
+        cx, cy, yaw = self._region_centre(region)
+        x = spec.origin[0] + cx
+        y = spec.origin[1] + cy
         z = spec.origin[2] + spec.fixture_z - float(obj.bottom_offset[2])
         obj.set_pos([x, y, z])
         obj.set_euler([0.0, 0.0, yaw])
@@ -446,6 +513,7 @@ class TabletopScene(ManipulationEnv):
         """Realise the :init predicates: articulations first, then object poses."""
         assert self.index is not None
         m, d = self.sim.model._model, self.sim.data._data
+        self._draw_fixtures(rng, m, d)
         for p in self.problem.init:
             if p.name in ARTICULATION_PREDICATES:
                 kind, want_on = ARTICULATION_PREDICATES[p.name]
