@@ -30,6 +30,9 @@ WARMUP_STEPS = 10
 WARMUP_ACTION = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, GRIPPER_OPEN])
 """The warm-up no-op: no arm motion, gripper open. Also a device's idle action."""
 
+SEED = 0
+"""The seed of episode 0 of a run on the official board (episode i is seeded ``SEED + i``)."""
+
 INIT_STATE_RULE = "episode i starts from init state i (wrapping)"
 """How a run's episodes map to a task's init states, as the manifest records it."""
 

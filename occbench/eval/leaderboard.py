@@ -23,20 +23,17 @@ from typing import Any
 
 from occbench import catalog
 from occbench.atomic import write_atomic
-from occbench.errors import OccbenchError
-from occbench.eval.runner import EPISODES_FILE, RUN_FILE, read_records
+from occbench.eval import integrity
+from occbench.eval.integrity import SubmissionError, read_records
+from occbench.eval.runner import EPISODES_FILE, RUN_FILE
 from occbench.eval.summary import summarize
-from occbench.protocol import CONTROL_HZ, WARMUP_STEPS
+from occbench.protocol import CONTROL_HZ, SEED, WARMUP_STEPS
 
 PROTOCOL_EPISODES = 50
 BOARD_FILE = "board.json"
 DEFAULT_SUITE = "occlusion-lite"
 """The suite (look) the official board ranks."""
 LOOKS_DIR = "looks"
-
-
-class SubmissionError(OccbenchError, ValueError):
-    """A run the leaderboard refuses, with the reason."""
 
 
 def leaderboard_root() -> Path:
@@ -49,6 +46,14 @@ def look_root(suite: str) -> Path:
     if suite == DEFAULT_SUITE:
         return leaderboard_root()
     return leaderboard_root() / LOOKS_DIR / suite
+
+
+def board_seed(root: Path | None = None) -> int | None:
+    """The seed a board requires: the protocol's on the official board and its looks, any
+    seed (None) on another board (an experiment's)."""
+    here = (root or leaderboard_root()).resolve()
+    official = leaderboard_root().resolve()
+    return SEED if here == official or here.parent == official / LOOKS_DIR else None
 
 
 def board_suite(root: Path | None = None) -> str:
@@ -166,13 +171,16 @@ def validate(
     suite: str = DEFAULT_SUITE,
     episodes: int = PROTOCOL_EPISODES,
     tasks: list[str] | None = None,
+    seed: int | None = SEED,
 ) -> dict[str, Any]:
     """The run's summary, recomputed from its episodes, if it may enter the leaderboard.
 
     Refused (``SubmissionError``): a folder that is not a finished run; another task
-    set; another episode count, warm-up or control rate; a task file, model or
-    init-state file other than the suite's; other max steps; missing episodes; and a
-    ``summary.json`` that its ``episodes.jsonl`` does not reproduce.
+    set; another episode count, warm-up or control rate; a seed other than ``seed``
+    (None: any); a task file, model or init-state file other than the suite's; other
+    max steps; missing episodes; a ``run.json`` or records that disagree among
+    themselves (``integrity``); and a ``summary.json`` that its ``episodes.jsonl``
+    does not reproduce.
     """
     from occbench.eval.score import model_hash
 
@@ -201,6 +209,11 @@ def validate(
         raise SubmissionError(
             f"{run_dir}: control rate {protocol.get('control_hz')} Hz, protocol {CONTROL_HZ} Hz"
         )
+    if seed is not None and settings.get("seed") != seed:
+        raise SubmissionError(
+            f"{run_dir}: scored with --seed {settings.get('seed')}; this board's protocol "
+            f"seed is {seed}"
+        )
     records = read_records(run_dir)
     for task in tasks:
         info = catalog.task_info(task)
@@ -228,6 +241,10 @@ def validate(
                 f"{run_dir}: {task} ran with max_steps {settings.get('max_steps', {}).get(task)}, "
                 f"the suite's is {info.max_steps}"
             )
+    integrity.check_settings(run_dir, settings, manifest)
+    integrity.check_policy(run_dir, manifest)
+    integrity.check_records(run_dir, records, settings, tasks)
+    for task in tasks:
         done = {r.episode for r in records if r.task == task}
         if done != set(range(episodes)):
             missing = sorted(set(range(episodes)) - done)
@@ -265,7 +282,11 @@ def add(
             write_atomic(root / BOARD_FILE, json.dumps(doc) + "\n")
     suite = board_suite(root)
     summary = validate(
-        run_dir, suite, episodes=board_episodes(root, episodes), tasks=board_tasks(root, suite)
+        run_dir,
+        suite,
+        episodes=board_episodes(root, episodes),
+        tasks=board_tasks(root, suite),
+        seed=board_seed(root),
     )
     sub = root / "submissions"
     label = name or summary["policy"]

@@ -10,6 +10,7 @@ import pytest
 from occbench import catalog
 from occbench.cli import main
 from occbench.eval.episode import EpisodeRecord
+from occbench.eval.integrity import goal_atoms
 from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
 from occbench.eval.score import manifest
 from occbench.eval.summary import write_outputs
@@ -50,8 +51,11 @@ def fake_run(path, wins):
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
     records = []
     for task in TASKS:
+        atoms = goal_atoms(task)
         for i in range(50):
-            r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {})
+            won = i < wins  # a failure runs to max steps
+            steps = 10 if won else settings.max_steps[task]
+            r = EpisodeRecord(task, i, i, i, won, steps, 0.1, dict.fromkeys(atoms, won))
             append_record(path, r)
             records.append(r)
     write_outputs(path, records, "fake", TASKS, info)

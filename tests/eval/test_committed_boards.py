@@ -37,3 +37,29 @@ def test_every_committed_row_was_scored_on_todays_suite(suite):
             assert manifest["model_hash"][task] == model_hash(task), where
             assert manifest["init_state_sha256"][task] == catalog.init_state_sha256(task), where
             assert manifest["protocol"]["max_steps"][task] == info.max_steps, where
+
+
+@pytest.mark.parametrize("suite", LOOKS)
+def test_every_committed_rows_episodes_pass_the_record_checks(suite, tmp_path):
+    """The checks of a run's own files (issue 28) hold for the runs the boards were made of."""
+    import shutil
+
+    from occbench.eval import integrity
+
+    folder = leaderboard.look_root(suite) / "submissions"
+    rows = sorted(folder.glob("*.episodes.jsonl"))
+    assert rows, f"{suite}: no committed episodes"
+    for path in rows:
+        sub = leaderboard.submissions(leaderboard.look_root(suite))
+        manifest = next(s["manifest"] for s in sub if path.name.startswith(
+            leaderboard.slug(s["name"]) + "."))  # fmt: skip
+        run = tmp_path / path.stem
+        run.mkdir()
+        shutil.copy(path, run / "episodes.jsonl")
+        proto = manifest["protocol"]
+        settings = {"episodes": proto["episodes_per_task"], "seed": proto["seed"],
+                    "max_steps": proto["max_steps"]}  # fmt: skip
+        records = integrity.read_records(run)
+        assert len(records) == leaderboard.PROTOCOL_EPISODES * len(catalog.task_files(suite))
+        integrity.check_records(run, records, settings, list(catalog.task_files(suite)))
+        integrity.check_policy(run, manifest)

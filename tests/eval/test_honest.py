@@ -19,6 +19,7 @@ from occbench import catalog
 from occbench.cli import main
 from occbench.eval import leaderboard
 from occbench.eval.episode import EpisodeRecord
+from occbench.eval.integrity import goal_atoms
 from occbench.eval.runner import (
     RUN_FILE,
     RunSettings,
@@ -48,8 +49,11 @@ def fake_run(path, *, wins=25, episodes=50, tamper=None, privileged=False):
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
     records = []
     for task in TASKS:
+        atoms = goal_atoms(task)
         for i in range(episodes):
-            r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {})
+            won = i < wins  # a failure runs to max steps
+            steps = 10 if won else settings.max_steps[task]
+            r = EpisodeRecord(task, i, i, i, won, steps, 0.1, dict.fromkeys(atoms, won))
             append_record(path, r)
             records.append(r)
     write_outputs(path, records, "fake", TASKS, info)

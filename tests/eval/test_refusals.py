@@ -9,6 +9,7 @@ thresholds and a scene whose cue is in plain view: tests/suite/test_certify.py.)
 """
 
 import json
+import re
 import shutil
 
 import pytest
@@ -17,6 +18,7 @@ from occbench import catalog
 from occbench.cli import main
 from occbench.eval import leaderboard
 from occbench.eval.episode import EpisodeRecord
+from occbench.eval.integrity import goal_atoms
 from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
 from occbench.eval.score import manifest
 from occbench.eval.summary import write_outputs
@@ -25,23 +27,28 @@ TASKS = tuple(catalog.task_files("occlusion-lite"))
 SUITE_STEPS = resolve_max_steps(TASKS)
 
 
-def fake_run(path, *, tasks=TASKS, episodes=50, max_steps=None, tamper=None, wins=20):
+def fake_run(path, *, tasks=TASKS, episodes=50, max_steps=None, tamper=None, wins=20, seed=0,
+             policy="fake", needs=None):  # fmt: skip
     """A run folder as `occbench score` writes it, with made-up outcomes (5 errors per task)."""
     path.mkdir(parents=True)
     steps = dict(max_steps or {t: SUITE_STEPS[t] for t in tasks})
-    settings = RunSettings(policy="fake", tasks=tasks, episodes=episodes, max_steps=steps)
-    info = manifest(settings)
+    settings = RunSettings(policy=policy, tasks=tasks, episodes=episodes, max_steps=steps,
+                           seed=seed)  # fmt: skip
+    info = manifest(settings, needs)
     if tamper:
         tamper(info)
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
     records = []
     for task in tasks:
+        atoms = goal_atoms(task)
         for i in range(episodes):
             error = "RuntimeError: boom" if i >= episodes - 5 else None
-            r = EpisodeRecord(task, i, i, i, i < wins, 10, 0.1, {}, error)
+            won = i < wins and error is None
+            n = 10 if won or error else steps[task]  # a failure without an error runs to max
+            r = EpisodeRecord(task, i, i, seed + i, won, n, 0.1, dict.fromkeys(atoms, won), error)
             append_record(path, r)
             records.append(r)
-    write_outputs(path, records, "fake", tasks, info)
+    write_outputs(path, records, policy, tasks, info)
     return path
 
 
@@ -202,3 +209,178 @@ def test_unreadable_files_are_refused_naming_the_folder(tmp_path):
     with pytest.raises(leaderboard.SubmissionError, match="not a finished occbench run") as err:
         leaderboard.validate(run)
     assert str(err.value).startswith(f"{run}: ")
+
+
+# -- a run's own files agree among themselves (issue 28) -------------------------------
+
+
+def forge(run, change=None, run_json=None):
+    """Edit a run's records (``change``: records -> records) or its ``run.json``, then
+    recompute its summary from them, as a forger who knows the format would."""
+    from occbench.eval.runner import EPISODES_FILE, read_records
+
+    records = read_records(run)
+    if change is not None:
+        records = change(records)
+        (run / EPISODES_FILE).write_text("".join(json.dumps(r.as_json()) + "\n" for r in records))
+    doc = json.loads((run / RUN_FILE).read_text())
+    if run_json is not None:
+        run_json(doc)
+        (run / RUN_FILE).write_text(json.dumps(doc))
+    tasks = doc["settings"]["tasks"]
+    write_outputs(run, records, doc["settings"]["policy"], tasks, doc["manifest"])
+    return run
+
+
+def test_a_forged_run_is_recomputed_to_match_its_summary(tmp_path):
+    """The forgeries below pass the recomputation: only the new checks stop them."""
+    from occbench.eval.runner import read_records
+    from occbench.eval.summary import summarize
+
+    run = forge(fake_run(tmp_path / "run"), lambda rs: rs + rs[:3])
+    summary = json.loads((run / "summary.json").read_text())
+    fresh = summarize(read_records(run), "fake", list(TASKS), summary["manifest"])
+    assert summary["tasks"][TASKS[0]]["episodes"] == 53
+    assert fresh["tasks"] == summary["tasks"] and fresh["average"] == summary["average"]
+
+
+def test_duplicate_records_are_refused(tmp_path, capsys):
+    """Issue 28: 10 records for 2 episodes per task, the summary recomputed to match."""
+
+    def duplicate(records):
+        wins = [r for r in records if r.error is None] or records
+        for r in records:
+            r.success, r.error, r.subgoals = True, None, dict.fromkeys(r.subgoals, True)
+        return [r for r in records for _ in range(5)] if wins else records
+
+    run = fake_run(tmp_path / "run", episodes=2, wins=2)
+    forge(run, duplicate)
+    assert json.loads((run / "summary.json").read_text())["tasks"][TASKS[0]]["episodes"] == 10
+    root = tmp_path / "board"
+    assert main(["leaderboard", "add", str(run), "--root", str(root), "--episodes", "2"]) == 2
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert err == [f"{run}: episodes.jsonl: {TASKS[0]} episode 0 is recorded twice; a run "
+                   "records each episode once"]  # fmt: skip
+    assert not (root / "submissions").exists()
+
+
+def test_max_steps_edited_to_the_suites_are_refused(tmp_path):
+    """A run made with 300 more steps on one task, its run.json edited to the suite's."""
+    task = TASKS[1]
+    longer = {**SUITE_STEPS, task: SUITE_STEPS[task] + 300}
+
+    def to_suite(doc):
+        doc["settings"]["max_steps"] = dict(SUITE_STEPS)
+        doc["manifest"]["protocol"]["max_steps"] = dict(SUITE_STEPS)
+
+    run = forge(fake_run(tmp_path / "run", max_steps=longer), run_json=to_suite)
+    refused(run, f"{task} episode 20 took {longer[task]} steps, more than the run's max_steps "
+                 f"{SUITE_STEPS[task]}$")  # fmt: skip
+
+
+def test_max_steps_edited_in_the_settings_only_are_refused(tmp_path):
+    task = TASKS[1]
+    longer = {**SUITE_STEPS, task: SUITE_STEPS[task] + 300}
+
+    def edit(doc):
+        doc["settings"]["max_steps"] = dict(SUITE_STEPS)
+
+    run = forge(fake_run(tmp_path / "run", max_steps=longer), run_json=edit)
+    refused(run, "run.json's settings say max_steps .* its manifest says .* one of them was edited")
+
+
+def test_a_run_with_fewer_steps_edited_to_the_suites_is_refused(tmp_path):
+    """Its failures stopped before the suite's max steps: they show the real limit."""
+    task = TASKS[2]
+    shorter = {**SUITE_STEPS, task: SUITE_STEPS[task] - 100}
+
+    def to_suite(doc):
+        doc["settings"]["max_steps"] = dict(SUITE_STEPS)
+        doc["manifest"]["protocol"]["max_steps"] = dict(SUITE_STEPS)
+
+    run = forge(fake_run(tmp_path / "run", max_steps=shorter), run_json=to_suite)
+    refused(run, f"{task} episode 20 failed without an error after {shorter[task]} steps; "
+                 f"a failure runs to the run's max_steps {SUITE_STEPS[task]}$")  # fmt: skip
+
+
+def _flip(records, at=(TASKS[3], 30), **changes):
+    for r in records:
+        if (r.task, r.episode) == at:
+            for key, value in changes.items():
+                setattr(r, key, value)
+    return records
+
+
+def test_a_success_whose_goal_atoms_are_false_is_refused(tmp_path):
+    """A failure at max steps turned into a success, its atoms left as they were."""
+    run = forge(fake_run(tmp_path / "run"), lambda rs: _flip(rs, success=True))
+    atoms = sorted(goal_atoms(TASKS[3]))
+    refused(run, f"{TASKS[3]} episode 30 says success true while its goal atoms say "
+                 f"{re.escape(str(atoms))} are false$")  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"success": True, "subgoals": {}}, "records the goal atoms \\[\\], the task's are"),
+        ({"success": True, "subgoals": {"(On moon table)": True}}, "records the goal atoms"),
+        ({"episode": 31, "init_index": 31, "seed": 31}, "episode 31 is recorded twice"),
+        ({"episode": 50}, "episode 50: the run has episodes 0 to 49$"),
+        ({"seed": 7}, "episode 30 started from init state 30 with seed 7; the protocol's are 30"),
+        ({"init_index": 3}, "started from init state 3 with seed 30"),
+        ({"task": "scene9_moon"}, "scene9_moon episode 30: a record of a task the run does not"),
+    ],
+)
+def test_records_the_protocol_could_not_have_made_are_refused(tmp_path, changes, message):
+    run = forge(fake_run(tmp_path / "run"), lambda rs: _flip(rs, **changes))
+    refused(run, message)
+
+
+def test_a_success_that_ended_in_an_error_is_refused(tmp_path):
+    run = forge(fake_run(tmp_path / "run"), lambda rs: _flip(rs, at=(TASKS[3], 47), success=True))
+    refused(run, f"{TASKS[3]} episode 47 is a success that ended in an error$")
+
+
+def test_a_record_line_that_is_not_a_record_is_refused(tmp_path):
+    run = fake_run(tmp_path / "run")
+    lines = (run / "episodes.jsonl").read_text().splitlines()
+    lines[25] = lines[25].replace('"success": false', '"success": "yes"')
+    (run / "episodes.jsonl").write_text("\n".join(lines) + "\n")
+    refused(run, "episodes.jsonl line 26: success is 'yes', not a bool$")
+
+
+def test_another_seed_is_refused_on_the_official_boards_only(tmp_path):
+    run = fake_run(tmp_path / "run", seed=7)
+    refused(run, "scored with --seed 7; this board's protocol seed is 0$")
+    assert leaderboard.board_seed(leaderboard.leaderboard_root()) == 0
+    assert leaderboard.board_seed(leaderboard.look_root("occlusion")) == 0
+    assert leaderboard.board_seed(tmp_path / "board") is None
+    row = leaderboard.add(run, root=tmp_path / "board")  # an experiment's board: any seed
+    assert json.loads(row.read_text())["manifest"]["protocol"]["seed"] == 7
+
+
+def test_the_expert_edited_to_unprivileged_is_refused(tmp_path):
+    from occbench.policies.scripted import ScriptedPolicy
+
+    def unprivileged(info):
+        info["policy"]["privileged"] = False
+        info["policy"]["inputs"]["privileged"] = False
+
+    run = fake_run(tmp_path / "run", policy="scripted", needs=ScriptedPolicy.needs,
+                   tamper=unprivileged)  # fmt: skip
+    refused(
+        run,
+        "policy 'scripted' is registered as reading the simulator's state "
+        "\\(needs privileged\\), but the run's manifest says privileged false$",
+    )
+    honest = fake_run(tmp_path / "honest", policy="scripted", needs=ScriptedPolicy.needs)
+    assert leaderboard.validate(honest)["manifest"]["policy"]["privileged"] is True
+
+
+def test_a_privileged_flag_edited_alone_is_refused(tmp_path):
+    from occbench.policies.base import Needs
+
+    run = fake_run(tmp_path / "run", needs=Needs(sim_state=True),
+                   tamper=lambda info: info["policy"].update(privileged=False))  # fmt: skip
+    refused(run, "the manifest's policy inputs read the simulator's state, but it says "
+                 "privileged false$")  # fmt: skip

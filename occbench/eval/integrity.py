@@ -1,0 +1,177 @@
+"""What a finished run's own files must agree on, checked without re-running it.
+
+The runner writes a run's settings and manifest (``run.json``) and its records
+(``episodes.jsonl``) together, so in an honest run: each (task, episode) has one
+record, from the protocol's init state and seed; no record took more steps than its
+task's max steps, and a failure without an error took exactly that many; a record
+succeeds only if every atom of its task's goal holds and no error ended it; the
+settings and the manifest say the same; and a policy registered as reading the
+simulator is marked privileged. A forgery consistent in all of these is only caught
+by re-running episodes.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from occbench import catalog, protocol
+from occbench.errors import OccbenchError
+from occbench.eval.episode import EpisodeRecord
+from occbench.eval.runner import EPISODES_FILE, RUN_FILE
+
+
+class SubmissionError(OccbenchError, ValueError):
+    """A run the leaderboard refuses, with the reason."""
+
+
+def goal_atoms(task: str) -> tuple[str, ...]:
+    """The names of a task's goal atoms, as a record's ``subgoals`` carries them."""
+    return tuple(dict.fromkeys(str(p) for p in catalog.load(task).goal))
+
+
+_TYPES: dict[str, tuple[type, ...]] = {
+    "task": (str,),
+    "episode": (int,),
+    "init_index": (int,),
+    "seed": (int,),
+    "success": (bool,),
+    "steps": (int,),
+    "wall_s": (int, float),
+    "subgoals": (dict,),
+    "clipped_actions": (int,),
+}
+
+
+def read_records(run_dir: Path) -> list[EpisodeRecord]:
+    """Every line of a run's ``episodes.jsonl`` as a record; refuses a line that is not one."""
+    path = run_dir / EPISODES_FILE
+    try:
+        lines = path.read_text().splitlines()
+    except FileNotFoundError:
+        return []
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SubmissionError(f"{run_dir}: {EPISODES_FILE} is not readable ({exc})") from None
+    records = []
+    for n, line in enumerate(lines, 1):
+        where = f"{run_dir}: {EPISODES_FILE} line {n}"
+        try:
+            data = json.loads(line)
+        except json.JSONDecodeError:
+            raise SubmissionError(f"{where} is not JSON") from None
+        if not isinstance(data, dict):
+            raise SubmissionError(f"{where} is not a JSON object")
+        for key, kinds in _TYPES.items():
+            value = data.get(key)
+            if not isinstance(value, kinds) or (bool not in kinds and isinstance(value, bool)):
+                raise SubmissionError(f"{where}: {key} is {value!r}, not a {kinds[0].__name__}")
+        if data.get("error") is not None and not isinstance(data["error"], str):
+            raise SubmissionError(f"{where}: error is {data['error']!r}, not text or null")
+        if not all(isinstance(v, bool) for v in data["subgoals"].values()):
+            raise SubmissionError(f"{where}: subgoals are not all true or false")
+        records.append(EpisodeRecord.from_json(data))
+    return records
+
+
+def check_settings(run_dir: Path, settings: dict[str, Any], manifest: dict[str, Any]) -> None:
+    """Refuse a ``run.json`` whose settings and manifest disagree (one of them was edited)."""
+    proto, policy = manifest.get("protocol"), manifest.get("policy")
+    if not isinstance(proto, dict) or not isinstance(policy, dict):
+        raise SubmissionError(f"{run_dir}: {RUN_FILE}'s manifest has no protocol or no policy")
+    pairs = (
+        ("episodes", "episodes_per_task", proto),
+        ("seed", "seed", proto),
+        ("max_steps", "max_steps", proto),
+        ("step_timeout", "step_timeout_s", proto),
+        ("policy", "name", policy),
+        ("policy_args", "options", policy),
+    )
+    seed = settings.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise SubmissionError(f"{run_dir}: {RUN_FILE}'s settings say seed {seed!r}, not a seed")
+    for key, their_key, section in pairs:
+        mine, theirs = settings.get(key), section.get(their_key)
+        if mine != theirs:
+            raise SubmissionError(
+                f"{run_dir}: {RUN_FILE}'s settings say {key} {mine}, its manifest says "
+                f"{theirs}: the two were written together, so one of them was edited"
+            )
+
+
+def check_policy(run_dir: Path, manifest: dict[str, Any]) -> None:
+    """Refuse a run marked unprivileged whose inputs, or registered policy, read the simulator."""
+    from occbench.policies import registry
+
+    policy = manifest["policy"]
+    inputs = policy.get("inputs") if isinstance(policy.get("inputs"), dict) else {}
+    name = policy.get("name")
+    if policy.get("privileged") is True:
+        return
+    if inputs.get("privileged") or inputs.get("sim_state"):
+        raise SubmissionError(
+            f"{run_dir}: the manifest's policy inputs read the simulator's state, "
+            "but it says privileged false"
+        )
+    registered = {n: ep for n, ep in registry.entry_points().items()}
+    registered.update({ep.value: ep for ep in list(registered.values())})
+    if not isinstance(name, str) or name not in registered:
+        return  # not a registered policy: its class cannot be looked up here
+    needs = getattr(registry.find(registered[name].name), "needs", None)
+    if needs is not None and (getattr(needs, "privileged", False) or
+                              getattr(needs, "sim_state", False)):  # fmt: skip
+        raise SubmissionError(
+            f"{run_dir}: policy {name!r} is registered as reading the simulator's state "
+            "(needs privileged), but the run's manifest says privileged false"
+        )
+
+
+def check_records(
+    run_dir: Path, records: list[EpisodeRecord], settings: dict[str, Any], tasks: list[str]
+) -> None:
+    """Refuse records that the run's settings and the tasks' goals could not have produced."""
+    episodes, seed, max_steps = settings["episodes"], settings["seed"], settings["max_steps"]
+    atoms = {t: set(goal_atoms(t)) for t in tasks}
+    n_init = {t: catalog.task_info(t).init_states for t in tasks}
+    seen: set[tuple[str, int]] = set()
+    for r in records:
+        where = f"{run_dir}: {EPISODES_FILE}: {r.task} episode {r.episode}"
+        if r.task not in atoms:
+            raise SubmissionError(f"{where}: a record of a task the run does not cover")
+        if not 0 <= r.episode < episodes:
+            raise SubmissionError(f"{where}: the run has episodes 0 to {episodes - 1}")
+        if (r.task, r.episode) in seen:
+            raise SubmissionError(f"{where} is recorded twice; a run records each episode once")
+        seen.add((r.task, r.episode))
+        want = (protocol.init_index(r.episode, n_init[r.task]),
+                protocol.episode_seed(seed, r.episode))  # fmt: skip
+        if (r.init_index, r.seed) != want:
+            raise SubmissionError(
+                f"{where} started from init state {r.init_index} with seed {r.seed}; "
+                f"the protocol's are {want[0]} and {want[1]}"
+            )
+        limit = max_steps[r.task]
+        if r.steps > limit:
+            raise SubmissionError(
+                f"{where} took {r.steps} steps, more than the run's max_steps {limit}"
+            )
+        if r.error is not None:
+            if r.success:
+                raise SubmissionError(f"{where} is a success that ended in an error")
+            continue
+        if set(r.subgoals) != atoms[r.task]:
+            raise SubmissionError(
+                f"{where} records the goal atoms {sorted(r.subgoals)}, the task's are "
+                f"{sorted(atoms[r.task])}"
+            )
+        if r.success != all(r.subgoals.values()):
+            false = sorted(k for k, v in r.subgoals.items() if not v)
+            raise SubmissionError(
+                f"{where} says success {str(r.success).lower()} while its goal atoms say "
+                + (f"{false} are false" if false else "every atom holds")
+            )
+        if not r.success and r.steps != limit:
+            raise SubmissionError(
+                f"{where} failed without an error after {r.steps} steps; a failure runs to "
+                f"the run's max_steps {limit}"
+            )
