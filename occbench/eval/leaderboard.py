@@ -18,6 +18,7 @@ from __future__ import annotations
 import html
 import json
 import re
+import unicodedata
 from pathlib import Path
 from typing import Any
 
@@ -192,6 +193,11 @@ def validate(
         raise SubmissionError(f"{run_dir}: {RUN_FILE} has no settings or no manifest")
     if summary.get("manifest") != manifest:
         raise SubmissionError(f"{run_dir}: summary.json's manifest is not the run's ({RUN_FILE})")
+    if summary.get("policy") != settings.get("policy"):
+        raise SubmissionError(
+            f"{run_dir}: summary.json's policy {summary.get('policy')!r} is not the run's "
+            f"{settings.get('policy')!r} ({RUN_FILE})"
+        )
     tasks = list(tasks or catalog.task_files(suite))
     ran = sorted(settings.get("tasks", ()))
     if ran != sorted(tasks) or sorted(summary.get("tasks", {})) != sorted(tasks):
@@ -255,6 +261,35 @@ def validate(
     return recompute(run_dir, summary, tasks)
 
 
+MAX_NAME = 200
+"""Characters a row name may have."""
+_BIDI = set("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+
+
+def check_name(name: str, flag: str = "--name") -> str:
+    """A row name as given, or refused: empty, over ``MAX_NAME`` characters, or not one
+    line of plain text (a newline or other control character could forge a row)."""
+    if not name.strip():
+        raise SubmissionError(f"{flag}: a row name cannot be empty")
+    if len(name) > MAX_NAME:
+        raise SubmissionError(
+            f"{flag} is {len(name)} characters long; a row name has at most {MAX_NAME}"
+        )
+    for char in name:
+        if unicodedata.category(char) in ("Cc", "Zl", "Zp") or char in _BIDI:
+            raise SubmissionError(
+                f"{flag} {name[:40]!r} holds the control character {char!r}: a row name is "
+                "one line of text"
+            )
+    return name
+
+
+def md_text(text: str) -> str:
+    """Text for a Markdown table cell: HTML escaped, pipes and backslashes escaped, one line."""
+    one_line = " ".join(str(text).split())
+    return html.escape(one_line, quote=False).replace("\\", "\\\\").replace("|", "\\|")
+
+
 def slug(label: str) -> str:
     """A row's file name stem."""
     return re.sub(r"[^a-z0-9_.-]+", "-", label.lower()).strip("-") or "run"
@@ -273,6 +308,8 @@ def add(
     row of the same name is only replaced with ``replace``. Without ``root``, the run
     goes to the board of its tasks' suite (``look_root``).
     """
+    if name:
+        check_name(name)
     if root is None:
         suite = run_suite(run_dir)
         root = look_root(suite)
@@ -289,7 +326,7 @@ def add(
         seed=board_seed(root),
     )
     sub = root / "submissions"
-    label = name or summary["policy"]
+    label = name or check_name(str(summary["policy"]), "the policy name (the default --name)")
     path = sub / f"{slug(label)}.json"
     if path.exists() and not replace:
         raise SubmissionError(
@@ -358,18 +395,17 @@ def markdown(
         if note:
             lines += [note, ""]
         lines += [
-            "| Policy | " + " | ".join(tasks) + " | Avg. |",
+            "| Policy | " + " | ".join(md_text(t) for t in tasks) + " | Avg. |",
             "|---|" + "---:|" * (len(tasks) + 1),
         ]
         for s in rows:
             cells = [_cell(s["tasks"][t]) for t in tasks]
-            lines.append(
-                f"| {s['name']} | " + " | ".join(cells) + f" | {100 * s['average']:.1f} |"
-            )
+            row = [md_text(s["name"]), *cells, f"{100 * s['average']:.1f}"]
+            lines.append("| " + " | ".join(row) + " |")
     lines.append("")
     for s in subs:
         m = s["manifest"]
-        lines.append(f"<details><summary>{s['name']}: manifest</summary>\n")
+        lines.append(f"<details><summary>{md_text(s['name'])}: manifest</summary>\n")
         lines.append("```json")
         lines.append(json.dumps(m, indent=2, default=str))
         lines.append("```\n</details>\n")

@@ -1,6 +1,7 @@
 """The leaderboard accepts complete runs under the current protocol and refuses the rest."""
 
 import json
+import re
 
 import pytest
 
@@ -94,8 +95,6 @@ def test_an_experiment_board_keeps_its_own_episode_count(tmp_path):
 
 
 def test_the_page_charts_each_row_and_a_board_may_rank_a_subset(tmp_path):
-    import re
-
     root = tmp_path / "board"
     root.mkdir()
     (root / "board.json").write_text(json.dumps({"episodes": 4, "tasks": list(TASKS[:2])}))
@@ -121,3 +120,73 @@ def test_the_official_page_links_its_experiment_boards():
     assert "href='experiments/tiny-cpu/index.html'" in page
     sub = leaderboard.leaderboard_root() / "experiments" / "tiny-cpu"
     assert "href='../../index.html'" in leaderboard.html_page([], list(TASKS), 5, sub)
+
+
+# -- a row name is one line of text, escaped in the Markdown (issue 28) -----------------
+
+FORGED = "Mine | 1.0 |\n| Forged | " + " | ".join(["100.0 [93-100]"] * len(TASKS)) + " | 100.0"
+
+
+def test_a_name_that_would_forge_a_row_is_refused_in_one_line(tmp_path, capsys):
+    from occbench.cli import main
+
+    root = tmp_path / "board"
+    run = fake_run(tmp_path / "run")
+    assert main(["leaderboard", "add", str(run), "--name", FORGED, "--root", str(root)]) == 2
+    err = [x for x in capsys.readouterr().err.splitlines() if x.strip()]
+    assert err == ["--name 'Mine | 1.0 |\\n| Forged | 100.0 [93-100] |' holds the control "
+                   "character '\\n': a row name is one line of text"]  # fmt: skip
+    assert not root.exists()
+
+
+@pytest.mark.parametrize("char", ["\r", "\x1b", "\x00", "\t", "\u2028", "\u2029", "\u202e"])
+def test_every_control_character_in_a_name_is_refused(tmp_path, char):
+    with pytest.raises(leaderboard.SubmissionError, match="holds the control character"):
+        leaderboard.add(tmp_path / "no-run-needed", name=f"A{char}B", root=tmp_path / "board")
+    assert not (tmp_path / "board").exists()
+
+
+def test_a_name_over_200_characters_is_refused(tmp_path):
+    run = fake_run(tmp_path / "run")
+    with pytest.raises(
+        leaderboard.SubmissionError,
+        match="^--name is 201 characters long; a row name has at most 200$",
+    ):
+        leaderboard.add(run, name="x" * 201, root=tmp_path / "board")
+    row = leaderboard.add(run, name="x" * 200, root=tmp_path / "board")
+    assert json.loads(row.read_text())["name"] == "x" * 200
+
+
+def test_pipes_and_html_in_a_name_are_escaped_in_the_markdown(tmp_path):
+    root = tmp_path / "board"
+    name = "<b>A</b> | 100.0 \\| B"
+    leaderboard.add(fake_run(tmp_path / "run"), name=name, root=root)
+    md, page = leaderboard.build(root)
+    rows = [line for line in md.read_text().splitlines() if line.startswith("| ")]
+    assert len(rows) == 2  # the head and the one row
+    escaped = "&lt;b&gt;A&lt;/b&gt; \\| 100.0 \\\\\\| B"
+    assert rows[1] == f"| {escaped} | " + " | ".join(["50.0 [37-63]"] * len(TASKS)) + " | 50.0 |"
+    cells = re.split(r"(?<!\\)\|", rows[1])[1:-1]  # GFM splits a row at pipes not escaped
+    assert len(cells) == len(TASKS) + 2
+    assert f"<details><summary>{escaped}: manifest</summary>" in md.read_text()
+    assert "&lt;b&gt;A&lt;/b&gt; | 100.0 \\| B</td>" in page.read_text()  # HTML: escaped once
+
+
+def test_a_policy_name_is_checked_as_the_default_row_name(tmp_path):
+    run = fake_run(tmp_path / "run")
+    summary = json.loads((run / "summary.json").read_text())
+    summary["policy"] = "fake\n| Forged"
+    (run / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(leaderboard.SubmissionError, match="summary.json's policy 'fake\\\\n"):
+        leaderboard.validate(run)
+    doc = json.loads((run / RUN_FILE).read_text())
+    doc["settings"]["policy"] = doc["manifest"]["policy"]["name"] = summary["policy"]
+    summary["manifest"] = doc["manifest"]
+    (run / RUN_FILE).write_text(json.dumps(doc))
+    (run / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(
+        leaderboard.SubmissionError,
+        match="^" + re.escape("the policy name (the default --name) 'fake\\n| Forged' holds the"),
+    ):
+        leaderboard.add(run, root=tmp_path / "board")
+    assert not (tmp_path / "board" / "submissions").exists()
