@@ -58,7 +58,7 @@ def read_records(run_dir: Path) -> list[EpisodeRecord]:
         where = f"{run_dir}: {EPISODES_FILE} line {n}"
         try:
             data = json.loads(line)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             raise SubmissionError(f"{where} is not JSON") from None
         if not isinstance(data, dict):
             raise SubmissionError(f"{where} is not a JSON object")

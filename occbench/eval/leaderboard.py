@@ -57,15 +57,50 @@ def board_seed(root: Path | None = None) -> int | None:
     return SEED if here == official or here.parent == official / LOOKS_DIR else None
 
 
+def board_doc(root: Path | None = None) -> dict[str, Any]:
+    """A board's ``board.json`` (``{}`` without one), refused in one line if malformed:
+    ``episodes`` a whole number in range, ``suite`` a name, ``tasks`` a list of task ids."""
+    path = (root or leaderboard_root()) / BOARD_FILE
+    if not path.is_file():
+        return {}
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SubmissionError(f"{path} is not readable JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise SubmissionError(f"{path} is not a JSON object")
+    if "episodes" in doc:
+        check_episodes(doc["episodes"], f"{path}: episodes")
+    if doc.get("suite") is not None and not isinstance(doc["suite"], str):
+        raise SubmissionError(f"{path}: suite is {doc['suite']!r}, not a suite's name")
+    tasks = doc.get("tasks")
+    if tasks is not None and not (isinstance(tasks, list) and
+                                  all(isinstance(t, str) for t in tasks)):  # fmt: skip
+        raise SubmissionError(f"{path}: tasks is {tasks!r}, not a list of task ids")
+    return doc
+
+
+def check_episodes(episodes: object, what: str = "--episodes") -> int:
+    """Episodes per task of a board: a whole number from 1 to the most a run may have."""
+    from occbench.eval.score import MAX_EPISODES
+
+    if not isinstance(episodes, int) or isinstance(episodes, bool) or not (
+        1 <= episodes <= MAX_EPISODES
+    ):
+        raise SubmissionError(
+            f"{what} is {episodes!r}; episodes per task are a whole number from 1 to "
+            f"{MAX_EPISODES}"
+        )
+    return episodes
+
+
 def board_suite(root: Path | None = None) -> str:
     """The suite a board ranks: its ``board.json``'s ``suite``, a look board's folder name,
     else occlusion-lite."""
     root = root or leaderboard_root()
-    path = root / BOARD_FILE
-    if path.is_file():
-        named = json.loads(path.read_text()).get("suite")
-        if named:
-            return str(named)
+    named = board_doc(root).get("suite")
+    if named:
+        return str(named)
     if root.resolve().parent == (leaderboard_root() / LOOKS_DIR).resolve():
         return root.name
     return DEFAULT_SUITE
@@ -90,20 +125,20 @@ def board_episodes(root: Path | None = None, episodes: int | None = None) -> int
     """Episodes per task of a board: the official one's 50, or what its ``board.json`` says.
 
     A board other than the official one (an experiment's) may be made with another
-    count (``episodes``); it is recorded at the first ``add`` and holds from then on.
+    count (``episodes``); ``add`` records it at the first row, and it holds from then on.
     """
     root = root or leaderboard_root()
-    path = root / BOARD_FILE
-    if path.is_file():
-        fixed = int(json.loads(path.read_text())["episodes"])
+    if episodes is not None:
+        check_episodes(episodes)
+    doc = board_doc(root)
+    if "episodes" in doc:
+        fixed = doc["episodes"]
         if episodes is not None and episodes != fixed:
             raise SubmissionError(f"{root} is a board of {fixed} episodes per task, not {episodes}")
-        return fixed
+        return int(fixed)
     if episodes is not None and episodes != PROTOCOL_EPISODES:
         if root.resolve() == leaderboard_root().resolve():
             raise SubmissionError(f"the official board's protocol is {PROTOCOL_EPISODES} episodes")
-        root.mkdir(parents=True, exist_ok=True)
-        write_atomic(path, json.dumps({"episodes": episodes}) + "\n")
         return episodes
     return PROTOCOL_EPISODES
 
@@ -113,19 +148,29 @@ def _read_json(path: Path, run_dir: Path) -> dict[str, Any]:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise SubmissionError(f"{run_dir}: not a finished occbench run (no {path.name})") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise SubmissionError(f"{run_dir}: {path.name} is not readable JSON ({exc})") from None
     if not isinstance(data, dict):
         raise SubmissionError(f"{run_dir}: {path.name} is not a JSON object")
     return data
 
 
+def _object(value: Any) -> dict[str, Any]:
+    """``value`` if it is a JSON object, else an empty one (its keys then read as missing)."""
+    return value if isinstance(value, dict) else {}
+
+
 def _same(a: Any, b: Any) -> bool:
     """Equal numbers (floats to 1e-9) or equal values."""
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, bool) or isinstance(b, bool):
+        return type(a) is type(b) and a == b
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):
-        return abs(float(a) - float(b)) <= 1e-9
+        try:
+            return abs(float(a) - float(b)) <= 1e-9
+        except OverflowError:  # a 400-digit integer
+            return False
     return a == b
 
 
@@ -155,15 +200,15 @@ def board_tasks(root: Path | None = None, suite: str | None = None) -> list[str]
     ``board.json`` names."""
     root = root or leaderboard_root()
     suite = suite or board_suite(root)
-    path = root / BOARD_FILE
     tasks = list(catalog.task_files(suite))
-    if path.is_file():
-        chosen = json.loads(path.read_text()).get("tasks")
-        if chosen:
-            unknown = [x for x in chosen if x not in tasks]
-            if unknown:
-                raise SubmissionError(f"{path}: tasks {unknown} are not in the {suite} suite")
-            return list(chosen)
+    chosen = board_doc(root).get("tasks")
+    if chosen:
+        unknown = [x for x in chosen if x not in tasks]
+        if unknown:
+            raise SubmissionError(
+                f"{root / BOARD_FILE}: tasks {unknown} are not in the {suite} suite"
+            )
+        return list(chosen)
     return tasks
 
 
@@ -199,10 +244,22 @@ def validate(
             f"{settings.get('policy')!r} ({RUN_FILE})"
         )
     tasks = list(tasks or catalog.task_files(suite))
-    ran = sorted(settings.get("tasks", ()))
-    if ran != sorted(tasks) or sorted(summary.get("tasks", {})) != sorted(tasks):
-        raise SubmissionError(f"{run_dir}: the run covers {ran}, the {suite} suite is {tasks}")
-    protocol = manifest.get("protocol", {})
+    ran = settings.get("tasks", [])
+    if not isinstance(ran, list) or not all(isinstance(t, str) for t in ran):
+        raise SubmissionError(f"{run_dir}: {RUN_FILE}'s settings list no tasks ({ran!r})")
+    claimed = summary.get("tasks", {})
+    if not isinstance(claimed, dict):
+        raise SubmissionError(f"{run_dir}: summary.json's tasks is not an object of tasks")
+    for task, entry in claimed.items():
+        if not isinstance(entry, dict):
+            raise SubmissionError(
+                f"{run_dir}: summary.json's entry for {task} is {entry!r}, not an object"
+            )
+    if sorted(ran) != sorted(tasks) or sorted(claimed) != sorted(tasks):
+        raise SubmissionError(
+            f"{run_dir}: the run covers {sorted(ran)}, the {suite} suite is {tasks}"
+        )
+    protocol = _object(manifest.get("protocol"))
     if settings.get("episodes") != episodes:
         raise SubmissionError(
             f"{run_dir}: {settings.get('episodes')} episodes per task; the protocol is {episodes}"
@@ -221,30 +278,31 @@ def validate(
             f"seed is {seed}"
         )
     records = read_records(run_dir)
+    files, models, states = (_object(manifest.get(k)) for k in
+                             ("task_sha256", "model_hash", "init_state_sha256"))  # fmt: skip
+    steps = _object(settings.get("max_steps"))
     for task in tasks:
         info = catalog.task_info(task)
-        if manifest.get("task_sha256", {}).get(task) != info.problem.sha256:
+        if files.get(task) != info.problem.sha256:
             raise SubmissionError(
-                f"{run_dir}: task {task} was scored on file sha256 "
-                f"{str(manifest.get('task_sha256', {}).get(task))[:12]}, "
+                f"{run_dir}: task {task} was scored on file sha256 {str(files.get(task))[:12]}, "
                 f"the suite's is {info.problem.sha256[:12]}"
             )
         want = model_hash(task)
-        if manifest.get("model_hash", {}).get(task) != want:
+        if models.get(task) != want:
             raise SubmissionError(
-                f"{run_dir}: task {task} was scored on model "
-                f"{str(manifest.get('model_hash', {}).get(task))[:12]}, the suite's is {want[:12]}"
+                f"{run_dir}: task {task} was scored on model {str(models.get(task))[:12]}, "
+                f"the suite's is {want[:12]}"
             )
         want = catalog.init_state_sha256(task)
-        if manifest.get("init_state_sha256", {}).get(task) != want:
+        if states.get(task) != want:
             raise SubmissionError(
                 f"{run_dir}: task {task} was scored from init states "
-                f"{str(manifest.get('init_state_sha256', {}).get(task))[:12]}, "
-                f"the suite's are {want[:12]}"
+                f"{str(states.get(task))[:12]}, the suite's are {str(want)[:12]}"
             )
-        if settings.get("max_steps", {}).get(task) != info.max_steps:
+        if steps.get(task) != info.max_steps:
             raise SubmissionError(
-                f"{run_dir}: {task} ran with max_steps {settings.get('max_steps', {}).get(task)}, "
+                f"{run_dir}: {task} ran with max_steps {steps.get(task)}, "
                 f"the suite's is {info.max_steps}"
             )
     integrity.check_settings(run_dir, settings, manifest)
@@ -310,20 +368,18 @@ def add(
     """
     if name:
         check_name(name)
+    new_board: dict[str, Any] = {}  # board.json of a new board, written with its first row
     if root is None:
         suite = run_suite(run_dir)
         root = look_root(suite)
         if suite != DEFAULT_SUITE and not (root / BOARD_FILE).is_file():
-            root.mkdir(parents=True, exist_ok=True)
-            doc = {"episodes": PROTOCOL_EPISODES, "suite": suite}
-            write_atomic(root / BOARD_FILE, json.dumps(doc) + "\n")
+            new_board = {"episodes": PROTOCOL_EPISODES, "suite": suite}
     suite = board_suite(root)
+    count = board_episodes(root, episodes)
+    if not (root / BOARD_FILE).is_file() and count != PROTOCOL_EPISODES:
+        new_board = {"episodes": count}
     summary = validate(
-        run_dir,
-        suite,
-        episodes=board_episodes(root, episodes),
-        tasks=board_tasks(root, suite),
-        seed=board_seed(root),
+        run_dir, suite, episodes=count, tasks=board_tasks(root, suite), seed=board_seed(root)
     )
     sub = root / "submissions"
     label = name or check_name(str(summary["policy"]), "the policy name (the default --name)")
@@ -334,18 +390,57 @@ def add(
             "it, or --name for another row"
         )
     summary["privileged"] = bool(summary["manifest"].get("policy", {}).get("privileged", False))
+    if new_board:
+        write_atomic(root / BOARD_FILE, json.dumps(new_board) + "\n")
     write_atomic(path.with_suffix(".episodes.jsonl"), (Path(run_dir) / EPISODES_FILE).read_bytes())
     write_atomic(path, json.dumps({"name": label, **summary}, indent=2, default=str) + "\n")
     return path
 
 
-def submissions(root: Path | None = None) -> list[dict[str, Any]]:
-    """Every stored submission, best average first."""
+def submissions(root: Path | None = None, tasks: list[str] | None = None) -> list[dict[str, Any]]:
+    """Every stored submission, best average first; refuses one that cannot be shown.
+
+    Each must be a row ``add`` wrote: a name, an average, the manifest, and for each of
+    ``tasks`` (default: the board's) a rate with its interval.
+    """
     root = root or leaderboard_root()
+    tasks = board_tasks(root) if tasks is None else tasks
     folder = root / "submissions"
     paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
-    subs = [json.loads(p.read_text()) for p in paths]
+    subs = [_read_row(p, tasks) for p in paths]
     return sorted(subs, key=lambda s: -s["average"])
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value <= 1
+
+
+def _read_row(path: Path, tasks: list[str]) -> dict[str, Any]:
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SubmissionError(f"{path}: not a readable row ({exc})") from None
+    if not isinstance(row, dict):
+        raise SubmissionError(f"{path}: not a row (a JSON object)")
+    if not isinstance(row.get("name"), str):
+        raise SubmissionError(f"{path}: the row has no name")
+    check_name(row["name"], f"{path}: name")
+    if not _number(row.get("average")):
+        raise SubmissionError(f"{path}: average is {row.get('average')!r}, not a rate in [0, 1]")
+    if not isinstance(row.get("manifest"), dict) or not isinstance(row.get("tasks"), dict):
+        raise SubmissionError(f"{path}: the row has no manifest or no tasks")
+    for task in tasks:
+        cell = row["tasks"].get(task)
+        ci = cell.get("ci95") if isinstance(cell, dict) else None
+        if not (
+            isinstance(cell, dict)
+            and _number(cell.get("success_rate"))
+            and isinstance(ci, list)
+            and len(ci) == 2
+            and all(_number(x) for x in ci)
+        ):
+            raise SubmissionError(f"{path}: {task} has no success rate and 95% interval")
+    return row
 
 
 def _cell(task: dict[str, Any]) -> str:
@@ -547,9 +642,13 @@ def html_page(
 def build(root: Path | None = None, suite: str | None = None) -> tuple[Path, Path]:
     """Write ``README.md`` and ``index.html`` from the stored submissions (suite: the board's)."""
     root = root or leaderboard_root()
+    if not root.is_dir():
+        raise SubmissionError(f"{root}: no such board (a folder that `leaderboard add` made)")
+    if not (root / BOARD_FILE).is_file() and not (root / "submissions").is_dir():
+        raise SubmissionError(f"{root}: not a board (it has no {BOARD_FILE} and no submissions/)")
     suite = suite or board_suite(root)
     tasks = board_tasks(root, suite)
-    subs = submissions(root)
+    subs = submissions(root, tasks)
     md, page = root / "README.md", root / "index.html"
     episodes = board_episodes(root)
     write_atomic(md, markdown(subs, tasks, episodes, suite) + "\n")

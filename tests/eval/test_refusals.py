@@ -384,3 +384,111 @@ def test_a_privileged_flag_edited_alone_is_refused(tmp_path):
                    tamper=lambda info: info["policy"].update(privileged=False))  # fmt: skip
     refused(run, "the manifest's policy inputs read the simulator's state, but it says "
                  "privileged false$")  # fmt: skip
+
+
+# -- broken files: one line, exit 2, nothing written (issue 28.3) ----------------------
+
+
+def one_line(capsys):
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+@pytest.mark.parametrize("entry", [[], "50", None, 3])
+def test_a_summary_whose_task_entry_is_not_an_object_is_one_line(tmp_path, capsys, entry):
+    run = fake_run(tmp_path / "run")
+    _edit(run / "summary.json", lambda s: s["tasks"].update({TASKS[1]: entry}))
+    root = tmp_path / "board"
+    assert main(["leaderboard", "add", str(run), "--root", str(root)]) == 2
+    assert one_line(capsys) == (
+        f"{run}: summary.json's entry for {TASKS[1]} is {entry!r}, not an object"
+    )
+    assert not root.exists()
+
+
+def test_a_summary_whose_tasks_are_a_list_is_one_line(tmp_path, capsys):
+    run = fake_run(tmp_path / "run")
+    _edit(run / "summary.json", lambda s: s.update(tasks=list(TASKS)))
+    assert main(["leaderboard", "add", str(run), "--root", str(tmp_path / "board")]) == 2
+    assert one_line(capsys) == f"{run}: summary.json's tasks is not an object of tasks"
+
+
+@pytest.fixture()
+def board(tmp_path):
+    """A board with one row, not built yet."""
+    root = tmp_path / "board"
+    leaderboard.add(fake_run(tmp_path / "run"), name="A", root=root)
+    return root
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (lambda text: text[: len(text) // 2], "a.json: not a readable row (Unterminated string"),
+        (lambda text: json.dumps({k: v for k, v in json.loads(text).items() if k != "average"}),
+         "a.json: average is None, not a rate in [0, 1]"),
+        (lambda text: text.replace('"success_rate": 0.4', '"success_rate": "high"', 1),
+         f"a.json: {TASKS[0]} has no success rate and 95% interval"),
+        (lambda text: text.replace('"name": "A"', '"name": "A\\n| B | 100 |"'),
+         "a.json: name 'A\\n| B | 100 |' holds the control character"),
+    ],  # fmt: skip
+)
+def test_a_broken_row_on_build_is_one_line_and_nothing_built(board, capsys, damage, message):
+    row = board / "submissions" / "a.json"
+    row.write_text(damage(row.read_text()))
+    assert main(["leaderboard", "build", "--root", str(board)]) == 2
+    line = one_line(capsys)
+    assert line.startswith(f"{row}: ") and message in line, line
+    assert not (board / "README.md").exists() and not (board / "index.html").exists()
+
+
+@pytest.mark.parametrize("episodes", ['"many"', "-1", "0", "true", "2.5", "null"])
+def test_a_board_json_with_bad_episodes_is_one_line_on_build(board, capsys, episodes):
+    (board / "board.json").write_text('{"episodes": ' + episodes + "}")
+    assert main(["leaderboard", "build", "--root", str(board)]) == 2
+    assert one_line(capsys) == (
+        f"{board / 'board.json'}: episodes is {json.loads(episodes)!r}; episodes per task "
+        "are a whole number from 1 to 10000"
+    )
+    assert not (board / "README.md").exists()
+
+
+def test_a_truncated_board_json_is_one_line_on_build(board, capsys):
+    (board / "board.json").write_text('{"episodes": 5')
+    assert main(["leaderboard", "build", "--root", str(board)]) == 2
+    assert one_line(capsys).startswith(f"{board / 'board.json'} is not readable JSON")
+
+
+@pytest.mark.parametrize("episodes", ["-1", "0", "10001"])
+def test_add_with_bad_episodes_writes_nothing(tmp_path, capsys, episodes):
+    run = fake_run(tmp_path / "run")
+    root = tmp_path / "board"
+    assert main(["leaderboard", "add", str(run), "--root", str(root), "--episodes", episodes]) == 2
+    assert one_line(capsys) == (
+        f"--episodes is {episodes}; episodes per task are a whole number from 1 to 10000"
+    )
+    assert not root.exists()
+
+
+def test_a_refused_first_run_leaves_no_board_json(tmp_path, capsys):
+    """A new board's episode count is recorded with its first row, not before."""
+    run = fake_run(tmp_path / "run", episodes=5, wins=2)
+    _edit(run / "summary.json", lambda s: s.update(average=0.9))
+    root = tmp_path / "board"
+    assert main(["leaderboard", "add", str(run), "--root", str(root), "--episodes", "5"]) == 2
+    assert "average 0.9 is not the episodes'" in one_line(capsys)
+    assert not root.exists()
+
+
+def test_build_of_a_missing_or_non_board_folder_creates_nothing(tmp_path, capsys):
+    missing = tmp_path / "nowhere"
+    assert main(["leaderboard", "build", "--root", str(missing)]) == 2
+    assert one_line(capsys) == f"{missing}: no such board (a folder that `leaderboard add` made)"
+    assert not missing.exists()
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    assert main(["leaderboard", "build", "--root", str(plain)]) == 2
+    assert one_line(capsys) == f"{plain}: not a board (it has no board.json and no submissions/)"
+    assert list(plain.iterdir()) == []
