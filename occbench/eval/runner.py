@@ -18,6 +18,7 @@ import queue
 import time
 from collections import deque
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,26 +113,96 @@ def _drop_torn_line(path: Path) -> None:
             f.truncate(data.rfind(b"\n") + 1)
 
 
+RESUME_PINS = ("task_sha256", "model_hash", "init_state_sha256")
+"""Manifest keys a resumed run must still match, task by task: its episodes come from one
+task file, one model and one init-state file."""
+
+
+def _previous_run(run_file: Path) -> dict[str, Any]:
+    """The ``run.json`` of a folder to resume, refused in one line if it is not one."""
+    try:
+        previous = json.loads(run_file.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise RunError(
+            f"{run_file} is not readable JSON ({exc}): nothing to resume; use another --out"
+        ) from None
+    if not isinstance(previous, dict) or not isinstance(previous.get("settings"), dict):
+        raise RunError(f"{run_file} has no settings: nothing to resume; use another --out")
+    return previous
+
+
+def check_resume_pins(out: Path, previous: dict[str, Any], manifest: dict[str, Any]) -> None:
+    """Refuse a resume whose task files, models or init states changed since the run began."""
+    before = previous.get("manifest")
+    before = before if isinstance(before, dict) else {}
+    for key in RESUME_PINS:
+        if key not in manifest:
+            continue  # a run that pins nothing (criticality's private runs)
+        then = before.get(key)
+        if not isinstance(then, dict):
+            raise RunError(
+                f"{out}: --resume: {RUN_FILE} does not record {key}, so the episodes there "
+                "cannot be shown to match; use another --out"
+            )
+        for task, now in manifest[key].items():
+            if then.get(task) != now:
+                raise RunError(
+                    f"{out}: --resume: {task}'s {key} is {str(now)[:12]} now, "
+                    f"{str(then.get(task))[:12]} when the run began; its episodes would mix "
+                    "two versions: use another --out"
+                )
+
+
 def prepare_out(out: Path, settings: RunSettings, resume: bool, manifest: dict[str, Any]) -> set:
     """Create or reopen a run folder; the (task, episode) pairs already done."""
     out.mkdir(parents=True, exist_ok=True)
     run_file = out / RUN_FILE
-    _drop_torn_line(out / EPISODES_FILE)
-    done = {(r.task, r.episode) for r in read_records(out)}
     if run_file.is_file():
-        previous = json.loads(run_file.read_text())
         if not resume:
             raise RunError(
                 f"{out} already holds a run: pass --resume to finish it, or another --out"
             )
+        previous = _previous_run(run_file)
         if previous["settings"] != json.loads(json.dumps(settings.protocol())):
             raise RunError(f"{out}: --resume with other settings than the run there ({run_file})")
-    elif done:
-        raise RunError(f"{out}: {EPISODES_FILE} without {RUN_FILE}: not an occbench run folder")
-    else:
+        check_resume_pins(out, previous, json.loads(json.dumps(manifest, default=str)))
+    _drop_torn_line(out / EPISODES_FILE)
+    done = {(r.task, r.episode) for r in read_records(out)}
+    if not run_file.is_file():
+        if done:
+            raise RunError(
+                f"{out}: {EPISODES_FILE} without {RUN_FILE}: not an occbench run folder"
+            )
         payload = {"settings": settings.protocol(), "manifest": manifest}
         write_atomic(run_file, json.dumps(payload, indent=2, default=str) + "\n")
     return done
+
+
+LOCK_FILE = ".lock"
+"""The file in a run folder that a run holds locked (``flock``) while it writes there."""
+
+
+@contextmanager
+def locked(out: Path) -> Iterator[None]:
+    """Hold the run folder ``out`` for this process: a second run into it is refused."""
+    import fcntl
+
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+            raise RunError(
+                f"{out}: another run (pid {holder}) is writing into this folder; wait for it "
+                "to end, or use another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        os.close(fd)  # closing the file releases the lock
 
 
 class EpisodeWorker:
@@ -361,6 +432,21 @@ def run(
 ) -> list[EpisodeRecord]:
     """Run (or finish) a scoring run into ``out``; returns every record of the run."""
     out = Path(out)
+    with locked(out):
+        return _run_locked(settings, out, workers, backend, resume, manifest, progress,
+                           ray_address)  # fmt: skip
+
+
+def _run_locked(
+    settings: RunSettings,
+    out: Path,
+    workers: int,
+    backend: str,
+    resume: bool,
+    manifest: dict[str, Any] | None,
+    progress: bool,
+    ray_address: str | None,
+) -> list[EpisodeRecord]:
     done = prepare_out(out, settings, resume, manifest or {})
     specs = [s for s in episode_specs(settings) if (s.task, s.episode) not in done]
     video_dir = out / "videos" if settings.video else None

@@ -211,3 +211,135 @@ def test_ray_backend_gives_the_local_backends_outcomes(tmp_path):
             )
         )
     assert outcomes[0] == outcomes[1]
+
+
+# -- a run folder belongs to one run, of one version of its inputs (issue 28.4) ----------
+
+
+def one_line(capsys):
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+RESUME = ["score", "--policy", "noop", "--tasks", TASK, "--episodes", "1", "--max-steps", "6",
+          "--resume", "--out"]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("garbage", "is not readable JSON (Expecting value: line 1 column 1 (char 0))"),
+        ("[1, 2]", "has no settings"),
+        ('{"manifest": {}}', "has no settings"),
+        ('{"settings": "x"}', "has no settings"),
+    ],
+)
+def test_resume_of_a_folder_whose_run_json_is_broken_is_one_line(tmp_path, capsys, text, message):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "run.json").write_text(text)
+    assert main([*RESUME, str(out)]) == 2
+    assert one_line(capsys) == f"{out / 'run.json'} {message}: nothing to resume; use another --out"
+    assert (out / "run.json").read_text() == text and not (out / "episodes.jsonl").exists()
+
+
+def copied_task(tmp_path):
+    """A task of its own folder (file and init states), so its init states can be edited."""
+    import shutil
+
+    from occbench import catalog
+
+    folder = tmp_path / "copy"
+    (folder / "init_states").mkdir(parents=True)
+    shutil.copy(catalog.resolve(TASK), folder / f"{TASK}.bddl")
+    npz = catalog.init_state_file(TASK)
+    shutil.copy(npz, folder / "init_states" / npz.name)
+    return str(folder / f"{TASK}.bddl"), folder / "init_states" / npz.name
+
+
+def test_a_run_records_its_init_states_sha256_and_refuses_a_resume_after_they_change(tmp_path):
+    import hashlib
+
+    import numpy as np
+
+    from occbench.eval import runner
+    from occbench.eval.score import manifest
+
+    task, npz = copied_task(tmp_path)
+    out = tmp_path / "run"
+    settings = runner.RunSettings("noop", tasks=(task,), episodes=1, max_steps={task: 6})
+    runner.prepare_out(out, settings, False, manifest(settings))  # what a run does first
+    before = hashlib.sha256(npz.read_bytes()).hexdigest()
+    run = json.loads((out / "run.json").read_text())
+    assert run["manifest"]["init_state_sha256"] == {task: before}
+    with np.load(npz) as z:
+        data = dict(z)
+    data["states"] = data["states"] + 0.01
+    np.savez(npz, **data)
+    after = hashlib.sha256(npz.read_bytes()).hexdigest()
+    with pytest.raises(
+        RunError,
+        match=f"--resume: {task}'s init_state_sha256 is {after[:12]} now, {before[:12]} when "
+        "the run began; its episodes would mix two versions",
+    ):
+        score("noop", tasks=[task], episodes=1, max_steps=6, out=out, resume=True,
+              progress=False)  # fmt: skip
+    assert not (out / "episodes.jsonl").exists()
+
+
+def test_a_resume_of_a_run_json_without_init_state_hashes_is_refused(tmp_path):
+    from occbench.eval import runner
+    from occbench.eval.score import manifest
+
+    out = tmp_path / "run"
+    settings = runner.RunSettings("noop", tasks=(TASK,), episodes=1, max_steps={TASK: 6})
+    info = manifest(settings)
+    del info["init_state_sha256"]
+    runner.prepare_out(out, settings, False, info)
+    with pytest.raises(RunError, match="run.json does not record init_state_sha256"):
+        score("noop", episodes=1, out=out, resume=True, **FAST)
+
+
+def test_a_second_run_into_a_held_folder_is_refused_and_writes_nothing(tmp_path, capsys):
+    """The issue's case: a run holds the folder (here another process) while a second starts."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from occbench.eval.runner import locked\n"
+         f"with locked(Path({str(out)!r})):\n    print('held', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        argv = ["score", "--policy", "noop", "--tasks", TASK, "--episodes", "1", "--max-steps",
+                "6", "--out", str(out)]  # fmt: skip
+        assert main(argv) == 2
+        assert one_line(capsys) == (
+            f"{out}: another run (pid {holder.pid}) is writing into this folder; wait for it to "
+            "end, or use another --out"
+        )
+        assert sorted(p.name for p in out.iterdir()) == [".lock"]  # no run.json, no records
+    finally:
+        holder.kill()
+        holder.wait()
+    score("noop", episodes=1, out=out, **FAST)  # the holder gone, the folder is free
+    assert len(read_records(out)) == 1
+
+
+def test_a_run_holds_its_folder_while_it_runs(tmp_path):
+    from occbench.eval import runner
+
+    out = tmp_path / "run"
+    with runner.locked(out):
+        with pytest.raises(RunError, match="another run .* is writing into this folder"):
+            score("noop", episodes=1, out=out, **FAST)
+        with pytest.raises(RunError, match="another run"):
+            with runner.locked(out):
+                pass
+    with runner.locked(out):  # released when the run ends
+        pass
