@@ -71,9 +71,16 @@ def _task_ids(args: argparse.Namespace) -> list[str]:
 
 
 def _init_states(args: argparse.Namespace) -> int:
+    from occbench import catalog
+    from occbench.init_states import MAX_COUNT
+    from occbench.options import check_range, check_unique
     from occbench.suite import calibrate
 
+    check_range("--count", args.count, 1, MAX_COUNT)
     tasks = _task_ids(args)
+    for task in tasks:  # every task known before the first file is written
+        catalog.resolve(task)
+    check_unique("--tasks", [catalog.canonical_id(t) for t in tasks])
     for task in tasks:
         print(f"{task}: wrote {calibrate.make_init_states(task, args.count)}")
     if args.calibrate:

@@ -20,6 +20,8 @@ from occbench.atomic import atomic_path
 from occbench.errors import OccbenchError
 
 DEFAULT_COUNT = 50
+MAX_COUNT = 10_000
+"""Init states a task may have (``occbench init-states --count``)."""
 STATE_DIR = "init_states"
 
 

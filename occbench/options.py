@@ -49,6 +49,23 @@ def check_range(
         raise OptionError(f"{flag} must be between {low:g} and {high:g}, got {value}")
 
 
+def check_unique(flag: str, values: Sequence[str]) -> None:
+    """Refuse a list option that names one item twice (its work would be done twice)."""
+    twice = sorted({v for v in values if list(values).count(v) > 1})
+    if twice:
+        raise OptionError(f"{flag} names {', '.join(twice)} more than once")
+
+
+def check_seed(flag: str, seed: int) -> None:
+    """Refuse a seed that is not a whole number from 0 to ``MAX_SEED``."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise OptionError(f"{flag} must be a whole number from 0 to {MAX_SEED}, got {seed}")
+
+
+MAX_SEED = 2**31 - 1
+"""The largest seed a command takes (episode i of a run is seeded seed + i)."""
+
+
 def check_out(flag: str, out: Path, *, resume: bool, marker: str | None = None) -> None:
     """Refuse an output folder that is a file or cannot be written, or a resume of nothing.
 

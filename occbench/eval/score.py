@@ -10,7 +10,7 @@ from typing import Any
 
 from occbench import catalog, protocol, versions
 from occbench.eval import runner, summary
-from occbench.options import check_out, check_range
+from occbench.options import check_out, check_range, check_seed, check_unique
 from occbench.policies import registry
 
 
@@ -154,6 +154,8 @@ class ScoreConfig:
 
     def __post_init__(self) -> None:
         check_range("--episodes", self.episodes, 1, MAX_EPISODES)
+        check_seed("--seed", self.seed)
+        check_unique("--tasks", self.tasks)
         check_range("--workers", self.workers, 1, MAX_WORKERS)
         check_range("--max-steps", self.max_steps, 1, MAX_STEPS, optional=True)
         check_range("--step-timeout", self.step_timeout, 1e-3, 86400.0)
@@ -174,12 +176,13 @@ def score(policy: str, *, progress: bool = True, **options: Any) -> dict[str, An
 def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
     """Run ``config``; write episodes.jsonl, summary.json, table.md and success.png in its out."""
     policy_args = dict(config.policy_args)
-    policy, _ = registry.build(config.policy, policy_args)  # fail here, once, on a bad policy
     task_ids = tuple(config.tasks or catalog.task_files(config.suite))
     for t in task_ids:
         catalog.resolve(t)
     # one id per task in the run's records (occlusion-lite/<stem> is recorded as <stem>)
     task_ids = tuple(catalog.canonical_id(t) for t in task_ids)
+    check_unique("--tasks (as the run records them)", task_ids)
+    policy, _ = registry.build(config.policy, policy_args)  # fail here, once, on a bad policy
     check_needs(getattr(policy, "needs", None))
     unsupported = getattr(policy, "unsupported", None)
     for t in task_ids if callable(unsupported) else ():

@@ -319,7 +319,12 @@ def test_a_killed_score_leaves_no_worker_and_resumes(tmp_path, sig):
         (["--max-steps", "0"], "--max-steps must be between 1"),
         (["--step-timeout", "nan"], "--step-timeout must be between"),
         (["--policy-arg", "scale=nan"], "must be float, got 'nan'"),
-    ],
+        (["--seed", "-1"], "--seed must be a whole number from 0 to 2147483647, got -1"),
+        (["--seed", "2147483648"], "--seed must be a whole number from 0 to 2147483647"),
+        (["--tasks", f"{TASK},scene1_bowl,{TASK}"], f"--tasks names {TASK} more than once"),
+        (["--tasks", f"{TASK},occlusion-lite/{TASK}"],
+         f"--tasks (as the run records them) names {TASK} more than once"),
+    ],  # fmt: skip
 )
 def test_bad_score_flags_are_one_line_and_nothing_written(tmp_path, capsys, flags, message):
     out = tmp_path / "run"
@@ -327,6 +332,28 @@ def test_bad_score_flags_are_one_line_and_nothing_written(tmp_path, capsys, flag
     assert main(argv) == 2
     assert message in one_line(capsys.readouterr().err)
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--count", "0"], "--count must be between 1 and 10000, got 0"),
+        (["--count", "-5"], "--count must be between 1 and 10000, got -5"),
+        (["--count", "10001"], "--count must be between 1 and 10000, got 10001"),
+        (["--tasks", f"{TASK},{TASK}"], f"--tasks names {TASK} more than once"),
+        (["--tasks", f"occlusion-lite/{TASK},{TASK}"], f"--tasks names {TASK} more than once"),
+        (["--tasks", f"{TASK},scene9_moon"], "scene9_moon"),
+    ],
+)
+def test_bad_init_states_flags_are_refused_before_any_file(capsys, monkeypatch, flags, message):
+    from occbench.suite import calibrate
+
+    made = []
+    monkeypatch.setattr(calibrate, "make_init_states", lambda *a, **k: made.append(a))
+    argv = ["init-states", "--tasks", TASK, *flags]
+    assert main(argv) == 2
+    assert message in one_line(capsys.readouterr().err)
+    assert made == []  # nothing generated, no folder made
 
 
 def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
