@@ -247,11 +247,10 @@ def test_a_forged_run_is_recomputed_to_match_its_summary(tmp_path):
 def test_duplicate_records_are_refused(tmp_path, capsys):
     """Issue 28: 10 records for 2 episodes per task, the summary recomputed to match."""
 
-    def duplicate(records):
-        wins = [r for r in records if r.error is None] or records
+    def duplicate(records):  # each episode a success, recorded five times
         for r in records:
             r.success, r.error, r.subgoals = True, None, dict.fromkeys(r.subgoals, True)
-        return [r for r in records for _ in range(5)] if wins else records
+        return [r for r in records for _ in range(5)]
 
     run = fake_run(tmp_path / "run", episodes=2, wins=2)
     forge(run, duplicate)
