@@ -15,14 +15,16 @@
 # collect + replay 9, training 22, scoring 4.5; every cell 0%, a pipeline check):
 #   bench/table4.sh --out out/table4-tiny --demos 2 --episodes 1 --config tiny \
 #     --tok-steps 150 --world-steps 30 --action-steps 60 --workers 1 --threads 1 \
-#     --tasks "scene2_bowl scene8_moka"
+#     --tasks "scene2_bowl scene8_moka" --frames video
 # Full on a GPU machine with 8 GPUs (torchrun splits the global batch over the ranks):
 #   bench/table4.sh --out out/table4 --config base --nproc 8 --device cuda --workers 16
 #
 # Rows: Two-Camera Policy (agent view + wrist); Three-Camera Policy (plus a physical ring
-# camera: each task's best fixed view where tasks/occlusion/suite.json records one,
-# side_view=manual, else ring_120); UniviewVLA (Manual) (the generated view fixed to the
-# same camera); UniviewVLA (Entropy) (views=auto, re-selected every 30 steps).
+# camera: each task's best fixed view where tasks/occlusion/suite.json records one, trained
+# with --side-view manual and scored with side_view=manual, else ring_120 for both);
+# UniviewVLA (Manual) (the generated view fixed to the same camera); UniviewVLA (Entropy)
+# (views=auto, re-selected every 30 steps). Training frames are re-rendered from the stored
+# states (--frames render, occbench train's default); --frames video decodes the h264 mp4s.
 # Demonstrations start from freshly sampled init states (--init sampled, seeds from
 # 1000), so the scored episodes (the suite's fixed init states 0..N-1) are not training
 # states. Every step is skipped when its output is already there (rerun to resume).
@@ -33,7 +35,7 @@ EPISODES=50
 CONFIG=base
 NPROC=1
 DEVICE=cpu
-FRAMES=video
+FRAMES=render
 TOK_STEPS=""
 WORLD_STEPS=""
 ACTION_STEPS=""
@@ -55,7 +57,7 @@ while [ $# -gt 0 ]; do
     --workers) WORKERS=$2 ;;
     --threads) THREADS=$2 ;;
     --tasks) TASKS=$2 ;;
-    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,30p' "$0"; exit 0 ;;
     *) echo "table4.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   [ $# -ge 2 ] || { echo "table4.sh: $1 needs a value" >&2; exit 2; }
@@ -83,10 +85,11 @@ common=(--config "$CONFIG" --device "$DEVICE" --threads "$THREADS" --frames "$FR
 
 # the per-task best fixed view, where the suite records one
 if $PY -c 'import sys; from occbench.suite.views import best_views; sys.exit(0 if best_views() else 1)' 2>/dev/null; then
-  SIDE=(--policy-arg side_view=manual); MANUAL=(--policy-arg views=manual)
+  TRAIN_SIDE=(--side-view manual); SIDE=(--policy-arg side_view=manual)
+  MANUAL=(--policy-arg views=manual)
   stamp "best fixed views from tasks/occlusion/suite.json"
 else
-  SIDE=(); MANUAL=(--policy-arg views=ring_120)
+  TRAIN_SIDE=(--side-view ring_120); SIDE=(); MANUAL=(--policy-arg views=ring_120)
   stamp "no best fixed view recorded: ring_120 for every task"
 fi
 
@@ -113,13 +116,14 @@ if [ ! -f "$OUT/ckpt/tokenizer/vq.safetensors" ]; then
 fi
 for policy in two_camera three_camera univiewvla; do
   ck="$OUT/ckpt/$policy"
+  side=(); [ "$policy" = three_camera ] && side=("${TRAIN_SIDE[@]}")  # trained as scored
   if ! grep -q '"action"' "$ck/training.json" 2>/dev/null; then
     stamp "train $policy: world (stage 1)"
     "${TRAIN[@]}" --policy "$policy" "${datasets[@]}" --stage world --init "$OUT/ckpt/tokenizer" \
-      $(steps "$WORLD_STEPS") "${common[@]}" --out "$ck"
+      $(steps "$WORLD_STEPS") "${side[@]}" "${common[@]}" --out "$ck"
     stamp "train $policy: action (stage 2)"
     "${TRAIN[@]}" --policy "$policy" "${datasets[@]}" --stage action $(steps "$ACTION_STEPS") \
-      "${common[@]}" --out "$ck"
+      "${side[@]}" "${common[@]}" --out "$ck"
   fi
 done
 
@@ -149,30 +153,6 @@ for row in "${rows[@]}"; do
 done
 $OCC leaderboard build --root "$OUT/board"
 
-# the rows in the paper's order, beside the paper's Table 4
-$PY - "$OUT" $TASKS <<'EOF'
-import json
-import sys
-from pathlib import Path
-
-out, tasks = Path(sys.argv[1]), sys.argv[2:]
-paper = {"Two-Camera Policy": [24, 68, 34, 26, 84, 4, 40.0],
-         "Three-Camera Policy": [52, 74, 68, 88, 100, 16, 66.3],
-         "UniviewVLA (Manual)": [48, 78, 66, 86, 96, 28, 67.0],
-         "UniviewVLA (Entropy)": [58, 88, 72, 88, 98, 36, 73.3]}
-subs = {json.loads(p.read_text())["name"]: json.loads(p.read_text())
-        for p in (out / "board" / "submissions").glob("*.json")}
-lines = ["# Table 4 (occlusion tasks), this run against the paper", "",
-         "Success rate (%) per task; the paper's row (its Tasks 1-6 in this order) in italics.",
-         "", "| Method | " + " | ".join(tasks) + " | Avg. |",
-         "|---|" + "---:|" * (len(tasks) + 1)]
-for name, ref in paper.items():
-    s = subs[name]
-    cells = [f"{100 * s['tasks'][t]['success_rate']:.1f}" for t in tasks]
-    lines.append(f"| {name} | " + " | ".join(cells) + f" | {100 * s['average']:.1f} |")
-    if len(tasks) == 6:
-        lines.append(f"| *paper* | " + " | ".join(f"*{v:g}*" for v in ref) + " |")
-(out / "table4.md").write_text("\n".join(lines) + "\n")
-print("\n".join(lines))
-EOF
+# the rows beside the paper's Table 4, each paper number under its own task
+$PY "$(dirname "$0")/table4.py" "$OUT" $TASKS
 stamp "done: $OUT/table4.md, $OUT/board/README.md"

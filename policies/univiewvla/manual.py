@@ -4,14 +4,15 @@ A task's best fixed view is the ring camera its ``suite.json`` records
 (``occbench.suite.views.best_view``: the highest mean visibility of the critical cue
 over the scripted expert's episodes, measured by ``occbench certify --record``).
 
-* ``ManualSideView`` (Three-Camera): ``side_view=manual`` renders every camera the
-  suites name as a best view and feeds, per task, that task's camera in the place of
-  the checkpoint's side view; ``side_view=ring_NNN`` (or ``overhead``) feeds that
-  camera in every task; empty keeps the checkpoint's. A checkpoint trained with
-  ``--side-view manual`` keeps its per-task map (``UniviewVLAConfig.side_views``) and
-  is fed the same camera per task it was trained with; a task outside the map gets its
-  look's recorded best view. Best views are per look (``occlusion/<stem>`` and
-  ``<stem>`` each have their own).
+* ``ManualSideView`` (Three-Camera): a checkpoint is scored with the side view it was
+  trained with, or refused. Empty keeps the checkpoint's; ``side_view=ring_NNN`` (or
+  ``overhead``) must be the camera it was trained with; ``side_view=manual`` needs a
+  checkpoint trained with ``--side-view manual``, which keeps its per-task map
+  (``UniviewVLAConfig.side_views``): each task is fed its look's best view from
+  ``suite.json``, and a task whose recorded best view is no longer the camera it was
+  trained with is refused before the run starts (``unsupported``). A task outside the
+  map (not trained on) gets its look's recorded best view. Best views are per look
+  (``occlusion/<stem>`` and ``<stem>`` each have their own).
 * ``ManualView`` (UniviewVLA): ``views=manual`` fixes, per task, the generated view to
   the task's best view (the paper's Manual row).
 """
@@ -55,6 +56,12 @@ class ManualSideView:
         trained = self.model.config.side_view
         self.trained_views = dict(self.model.config.side_views)
         choice = self.config.side_view or trained
+        if choice != trained and (choice == "manual" or _is_ring(choice)):
+            raise PolicyError(
+                f"side_view={choice}: {self.config.checkpoint} was trained with side view "
+                f"{trained}; score it with that (side_view= empty) or train three_camera "
+                f"with --side-view {choice}"
+            )
         self.manual = choice == "manual"
         if self.manual:
             from occbench.suite.views import every_best_view
@@ -73,12 +80,29 @@ class ManualSideView:
         keep = [c for c in self.needs.cameras if c != trained]
         self.needs = replace(self.needs, cameras=(*keep, *rendered))
 
+    def unsupported(self, task_id: str) -> str | None:
+        """Why ``task_id`` cannot be scored: under ``side_view=manual``, a task whose
+        look's best view is not the camera the checkpoint was trained with for it."""
+        if not self.manual:
+            return None
+        view, trained = task_view(task_id), self.trained_views.get(task_id)
+        if trained is not None and trained != view:
+            return (
+                f"{task_id}: {self.config.checkpoint} was trained with side view {trained}, "
+                f"its suite.json now records {view} as the best view; train three_camera "
+                "again with --side-view manual"
+            )
+        return None
+
     def reset(self, task: EpisodeContext) -> None:
-        """Start an episode; ``side_view=manual`` takes the task's best fixed view (the one
-        the checkpoint was trained with for the task, else its look's recorded one)."""
+        """Start an episode; ``side_view=manual`` takes the task's best fixed view (its
+        look's recorded one, the camera the checkpoint was trained with for the task)."""
         super().reset(task)  # type: ignore[misc]
         if self.manual:
-            self.side = self.trained_views.get(task.task_id) or task_view(task.task_id)
+            why = self.unsupported(task.task_id)
+            if why:
+                raise PolicyError(why)
+            self.side = task_view(task.task_id)
             if self.side not in self.needs.cameras:
                 raise PolicyError(
                     f"{task.task_id}: its best view {self.side} is not among the rendered "

@@ -52,7 +52,8 @@ class PolicyConfig:
             (real ring-camera tokens in place of generated ones), ``manual`` (each task's
             best fixed view from its ``suite.json``: the paper's Manual row); UniviewVLA only.
         side_view: Three-Camera's physical third camera: empty (the checkpoint's),
-            ``manual`` (each task's best fixed view) or a ring camera.
+            ``manual`` (each task's best fixed view) or a ring camera; either must be the
+            side view the checkpoint was trained with (another is refused).
         oracle_tokens: with ``views=oracle``: ``compact`` (MITC's K tokens of the real
             frames ``t-k -> t``) or ``full`` (the real frame's ``grid**2`` codes).
         reselect_every: policy steps between view selections (30 in the paper).
