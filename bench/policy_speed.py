@@ -120,9 +120,7 @@ def main() -> None:
     for name in ("two_camera", "three_camera"):
         rates[name] = bench_policy(name, {"checkpoint": str(args.checkpoints / name)}, frames)
     rates["univiewvla"] = bench_policy("univiewvla", {"checkpoint": str(uv)}, frames)
-    rates["univiewvla_full"] = bench_policy(
-        "univiewvla", {"checkpoint": str(uv), "views": "full"}, frames[:30]
-    )
+    # no univiewvla views=full rate: the policy refuses it (its actions are never trained)
     result["policy_steps_per_s"] = rates
     print(json.dumps(result, indent=2))
 

@@ -9,13 +9,13 @@ normaliser's quantile range, clipped to it (never refused).
 * ``univiewvla``: agent view + wrist. Every ``reselect_every`` steps it generates, for
   every candidate ring view, the view's 16 compact tokens and the action tokens,
   and keeps the view whose action tokens have the lowest mean entropy (``views=auto``);
-  ``views=<camera>`` fixes the view (the paper's Manual row); ``views=full`` selects
-  among full 625-token views (the latency comparison); ``views=oracle`` (entropy
+  ``views=<camera>`` fixes the view (the paper's Manual row); ``views=oracle`` (entropy
   selection) or ``views=oracle:<camera>`` (fixed) is the paper's oracle: the real ring
-  camera's VQ tokens stand in for generated ones (``oracle_tokens=compact``: MITC's K
-  kept tokens of the real frames ``t-k -> t``; ``full``: all 625 codes of the real
-  frame ``t``), so the policy needs those ring cameras rendered; the real frame ``t``
-  stands in for the generated ``t+k``, which does not exist yet when the policy acts.
+  camera's VQ tokens stand in for generated ones (MITC's K kept tokens of the real
+  frames ``t-k -> t``), so the policy needs those ring cameras rendered; the real frame
+  ``t`` stands in for the generated ``t+k``, which does not exist yet when the policy
+  acts. ``views=full`` and ``oracle_tokens=full`` (actions after a full 625-token view)
+  are refused: the action stage never trains actions after a full view.
   Its episode records carry ``views`` (each re-selection: step, view, per-view
   entropies) and ``aux_tokens_per_view``.
 * ``two_camera``: agent view + wrist, no generated view.
@@ -47,15 +47,15 @@ class PolicyConfig:
 
     Attributes:
         checkpoint: the folder ``occbench train`` wrote.
-        views: ``auto`` (entropy selection), a ring camera (fixed view), ``full``
-            (selection among full 625-token views), ``oracle`` or ``oracle:<camera>``
+        views: ``auto`` (entropy selection), a ring camera (fixed view), ``oracle`` or
+            ``oracle:<camera>``
             (real ring-camera tokens in place of generated ones), ``manual`` (each task's
             best fixed view from its ``suite.json``: the paper's Manual row); UniviewVLA only.
         side_view: Three-Camera's physical third camera: empty (the checkpoint's),
             ``manual`` (each task's best fixed view) or a ring camera; either must be the
             side view the checkpoint was trained with (another is refused).
         oracle_tokens: with ``views=oracle``: ``compact`` (MITC's K tokens of the real
-            frames ``t-k -> t``) or ``full`` (the real frame's ``grid**2`` codes).
+            frames ``t-k -> t``), the only one trained.
         reselect_every: policy steps between view selections (30 in the paper).
         execute: steps of each action chunk executed before planning again.
         device: ``cpu`` or ``cuda``.
@@ -70,6 +70,21 @@ class PolicyConfig:
     execute: int = 10
     device: str = "cpu"
     threads: int = 1
+
+    def __post_init__(self) -> None:
+        if self.views == "full":
+            raise PolicyError(
+                "views=full: the action stage trains actions only after compact views (MITC's "
+                "16 tokens), never after a full 625-token view; use views=auto or a ring camera "
+                "(bench/policy_speed.py times full-view generation alone)"
+            )
+        if self.oracle_tokens == "full":
+            raise PolicyError(
+                "oracle_tokens=full: the action stage trains actions only after compact views "
+                "(MITC's 16 tokens), never after a full 625-token view; use oracle_tokens=compact"
+            )
+        if self.oracle_tokens != "compact":
+            raise PolicyError(f"oracle_tokens={self.oracle_tokens!r}: only compact is trained")
 
 
 class _FamilyPolicy:
@@ -177,27 +192,21 @@ class UniviewVLAPolicy(ManualView, _FamilyPolicy):
         self.oracle = choice == "oracle" or choice.startswith("oracle:")
         if self.oracle:
             choice = choice.partition(":")[2] or "auto"
-            if self.config.oracle_tokens not in ("compact", "full"):
-                raise PolicyError(
-                    f"oracle_tokens={self.config.oracle_tokens!r}: not compact or full"
-                )
-        if choice not in ("auto", "full") and choice not in views:
+        if choice != "auto" and choice not in views:
             raise PolicyError(
-                f"views={self.config.views!r}: not auto, full, oracle, oracle:<view> or one "
+                f"views={self.config.views!r}: not auto, manual, oracle, oracle:<view> or one "
                 f"of {', '.join(views)}"
             )
-        fixed = choice not in ("auto", "full")
+        fixed = choice != "auto"
         self.selector = ViewSelector(
             SelectionConfig(
                 views=views,
                 mode="fixed" if fixed else "auto",
                 fixed_view=choice if fixed else None,
                 interval=self.config.reselect_every,
-                full=choice == "full",
             )
         )
-        full = choice == "full" or (self.oracle and self.config.oracle_tokens == "full")
-        self.aux_tokens = self.model.config.grid**2 if full else self.model.config.compact_k
+        self.aux_tokens = self.model.config.compact_k
         self.real_views: tuple[str, ...] = ()
         self.history: dict[str, list[torch.Tensor]] = {}
         if self.oracle:
@@ -221,24 +230,21 @@ class UniviewVLAPolicy(ManualView, _FamilyPolicy):
         for view, c in zip(self.real_views, codes, strict=True):
             self.history[view] = [*self.history[view], c][-keep:]
 
-    def real_tokens(self, view: str) -> CompactTokens | torch.Tensor:
+    def real_tokens(self, view: str) -> CompactTokens:
         """The oracle's tokens of ``view``: MITC of its real frames ``t-k -> t`` (the
-        oldest kept at the start of an episode), or the real frame ``t``'s full codes."""
+        oldest kept at the start of an episode)."""
         frames = self.history[view]
-        if self.config.oracle_tokens == "full":
-            return frames[-1]
         return compress(frames[0], frames[-1], self.vq.embedding.detach().cpu(),
                         self.model.config.compact_k)  # fmt: skip
 
     def plan(self, context: Context) -> np.ndarray:
         """Generate the candidate views (all in a due round), keep the lowest-entropy one."""
-        full = self.selector.config.full
         candidates = self.selector.candidates(self.step)
         if self.oracle:
             given = {v: self.real_tokens(v) for v in candidates}
             preds = self.model.actions_given_views(context, given)
         else:
-            preds = self.model.action_distributions(context, list(candidates), full=full)
+            preds = self.model.action_distributions(context, list(candidates))
         self.selector.update(self.step, {v: p.entropy for v, p in preds.items()})  # if due
         pred = preds[self.selector.current]
         self.clipped += pred.clipped

@@ -61,3 +61,27 @@ def test_schedules_refuse_nonsense():
     with pytest.raises(UniviewVLAError, match="--lr must be a finite rate"):
         _config(lr=float("nan"))
     assert _config(lr=1e-5).learning_rates == (1e-5, 1e-5)  # the preset's end never above
+
+
+def test_the_readme_states_bases_parameter_count():
+    """The README's "28.6M" is the real model class at ``--config base`` (the six lite
+    instructions, the five LIBERO ring views, a 1024-code VQ, a 1024-token FAST)."""
+    import re
+    from pathlib import Path
+
+    import numpy as np
+
+    from occbench import catalog
+    from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
+    from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
+    from occbench.policies.univiewvla.vocab import Vocabulary
+
+    chunks = np.random.default_rng(0).normal(0, 0.2, (200, 10, 7)).cumsum(axis=1)
+    fast = FASTTokenizer(FASTConfig(vocab_size=1024)).fit(chunks)
+    cfg = UniviewVLAConfig.base()
+    langs = [catalog.load(t).language for t in catalog.task_files("occlusion-lite")]
+    vocab = Vocabulary.fit(langs, cfg.aux_views, 1024, cfg.grid**2, fast.vocab_size)
+    n = sum(p.numel() for p in UniviewVLA(cfg, vocab, fast).parameters())
+    readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
+    (stated,) = re.findall(r"`--config base` is a ([0-9.]+)M-parameter", readme)
+    assert stated == f"{n / 1e6:.1f}" == "28.6"

@@ -176,7 +176,7 @@ def test_univiewvla_reselects_every_30_steps_by_lowest_entropy(checkpoints):
     assert extra["aux_tokens_per_view"] == 16
 
 
-def test_fixed_and_full_view_modes(checkpoints):
+def test_the_fixed_view_mode(checkpoints):
     from occbench import catalog
     from occbench.protocol import EpisodeContext
 
@@ -188,12 +188,36 @@ def test_fixed_and_full_view_modes(checkpoints):
     for _ in range(31):
         fixed.act(_obs(rng, ("agentview", "wrist")))
     assert [v["view"] for v in fixed.episode_extra()["views"]] == ["ring_240", "ring_240"]
-    full, _ = build("univiewvla", {"checkpoint": str(checkpoints["univiewvla"]), "views": "full"})
-    full.reset(ctx)
-    full.act(_obs(rng, ("agentview", "wrist")))
-    assert full.episode_extra()["aux_tokens_per_view"] == 625
-    with pytest.raises(PolicyError, match="views='ring_999': not auto, full, oracle, oracle:"):
+    assert fixed.episode_extra()["aux_tokens_per_view"] == 16
+    with pytest.raises(PolicyError, match="views='ring_999': not auto, manual, oracle, oracle:"):
         build("univiewvla", {"checkpoint": str(checkpoints["univiewvla"]), "views": "ring_999"})
+
+
+@pytest.mark.parametrize(
+    ("args", "first"),
+    [({"views": "full"}, "views=full: "),
+     ({"views": "oracle", "oracle_tokens": "full"}, "oracle_tokens=full: ")],
+)  # fmt: skip
+def test_actions_after_a_full_view_are_refused_they_are_never_trained(args, first, tmp_path):
+    # refused with the config, before any checkpoint is read (there is none here)
+    with pytest.raises(PolicyError) as err:
+        build("univiewvla", {"checkpoint": str(tmp_path / "none"), **args})
+    message = str(err.value)
+    assert message.startswith(first) and "\n" not in message
+    assert "never after a full 625-token view" in message
+
+
+def test_a_full_view_is_refused_by_score_in_one_line(tmp_path, capsys):
+    from occbench.cli import main
+
+    out = tmp_path / "run"
+    argv = ["score", "--policy", "univiewvla", "--policy-arg", f"checkpoint={tmp_path}",
+            "--policy-arg", "views=full", "--tasks", TASK, "--episodes", "1",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "views=full: the action stage trains" in err
+    assert not out.exists()
 
 
 def test_policies_refuse_a_checkpoint_of_another_kind(checkpoints, tmp_path):
@@ -351,7 +375,7 @@ def test_the_oracle_reads_the_real_ring_cameras(checkpoints):
     ctx = EpisodeContext(TASK, catalog.load(TASK))
     fixed, _ = build("univiewvla", {"checkpoint": ck, "views": "oracle:ring_120"})
     assert fixed.needs.cameras == ("agentview", "wrist", "ring_120")
-    auto, _ = build("univiewvla", {"checkpoint": ck, "views": "oracle", "oracle_tokens": "full"})
+    auto, _ = build("univiewvla", {"checkpoint": ck, "views": "oracle"})
     assert auto.needs.cameras == ("agentview", "wrist", *RING)
     rng = np.random.default_rng(2)
     fixed.reset(ctx)
@@ -371,8 +395,8 @@ def test_the_oracle_reads_the_real_ring_cameras(checkpoints):
     auto.act(_obs(rng, ("agentview", "wrist", *RING)))
     (first,) = auto.episode_extra()["views"]
     assert sorted(first["entropies"]) == sorted(RING)
-    assert auto.episode_extra()["aux_tokens_per_view"] == 625
-    with pytest.raises(PolicyError, match="oracle_tokens='some': not compact or full"):
+    assert auto.episode_extra()["aux_tokens_per_view"] == 16
+    with pytest.raises(PolicyError, match="oracle_tokens='some': only compact is trained"):
         build("univiewvla", {"checkpoint": ck, "views": "oracle", "oracle_tokens": "some"})
 
 
