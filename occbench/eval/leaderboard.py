@@ -24,7 +24,7 @@ from typing import Any
 
 from occbench import catalog
 from occbench.atomic import write_atomic
-from occbench.eval import integrity
+from occbench.eval import history, integrity
 from occbench.eval.integrity import SubmissionError, read_records
 from occbench.eval.runner import EPISODES_FILE, RUN_FILE
 from occbench.eval.summary import summarize
@@ -476,8 +476,10 @@ def markdown(
     tasks: list[str],
     episodes: int = PROTOCOL_EPISODES,
     suite: str = DEFAULT_SUITE,
+    label: str = "",
 ) -> str:
-    """The leaderboard tables in Markdown (vision, then privileged), each row's manifest below."""
+    """The leaderboard tables in Markdown (vision, then privileged), each row's manifest below;
+    ``label`` (``history.note``) is shown in bold under the title when set."""
     lines = [
         f"# occbench leaderboard: {suite} suite",
         "",
@@ -485,6 +487,8 @@ def markdown(
         "intervals. Built by `occbench leaderboard build`; add a run with "
         "`occbench leaderboard add RUN_DIR`. Every row is recomputed from its episodes.",
     ]
+    if label:
+        lines += ["", f"**{md_text(label)}**"]
     for title, note, rows in sections(subs):
         lines += ["", f"## {title}", ""]
         if note:
@@ -599,8 +603,10 @@ def html_page(
     episodes: int = PROTOCOL_EPISODES,
     root: Path | None = None,
     suite: str = DEFAULT_SUITE,
+    label: str = "",
 ) -> str:
-    """The tables as a standalone HTML page: a chart per section and per row, manifests folded."""
+    """The tables as a standalone HTML page: a chart per section and per row, manifests folded;
+    ``label`` (``history.note``) in bold under the title when set."""
     esc = html.escape
     root = root or leaderboard_root()
     head = "".join(f"<th>{esc(t)}</th>" for t in tasks)
@@ -632,7 +638,8 @@ def html_page(
         "pre{text-align:left;font-size:11px}</style></head><body>"
         f"<h1>occbench leaderboard: {esc(suite)} suite</h1>"
         f"{board_links(root)}"
-        f"<p>Success rate (%) over {episodes} "
+        + (f"<p class='history'><b>{esc(label)}</b></p>" if label else "")
+        + f"<p>Success rate (%) over {episodes} "
         "fixed init states per task, 95% Wilson intervals in brackets and as whiskers. Every "
         "row is recomputed from its episodes.</p>"
         f"{''.join(tables)}{figures(root)}</body></html>\n"
@@ -651,6 +658,7 @@ def build(root: Path | None = None, suite: str | None = None) -> tuple[Path, Pat
     subs = submissions(root, tasks)
     md, page = root / "README.md", root / "index.html"
     episodes = board_episodes(root)
-    write_atomic(md, markdown(subs, tasks, episodes, suite) + "\n")
-    write_atomic(page, html_page(subs, tasks, episodes, root, suite))
+    label = history.note(subs, tasks)
+    write_atomic(md, markdown(subs, tasks, episodes, suite, label) + "\n")
+    write_atomic(page, html_page(subs, tasks, episodes, root, suite, label))
     return md, page
