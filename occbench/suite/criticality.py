@@ -11,11 +11,10 @@ For each task, over its init states (or the first ``states`` of them):
 * ``replay_blind``: the expert's actions from init state i + 1 played open loop from
   init state i (``--policy replay --policy-arg shift=1``; at most ``REPLAY_BLIND_MAX``).
 
-The three success rates are scored through the normal runner (``occbench.eval.runner``:
-init states, warm-up, max steps, one episode per init state), into run folders that
-``occbench leaderboard add`` takes as they are. A task is action-critical when all four
-bounds hold: the cue moves, the expert that sees it succeeds, and the two that act on
-where it usually is do not.
+The three success rates are scored as ``occbench score`` scores (``run_score``: init
+states, warm-up, max steps, one episode per init state, the manifest), into run folders.
+A task is action-critical when the three bounds hold: the expert that sees the cue
+succeeds, and the two that act on where it usually is do not.
 """
 
 from __future__ import annotations
@@ -143,25 +142,24 @@ def criticality(
     without it they go to a temporary folder that is removed afterwards.
     """
     from occbench.eval import runner
+    from occbench.eval.score import ScoreConfig, run_score
 
     if states is not None and states < 1:
         raise CriticalityError(f"--states must be at least 1, got {states}")
     cue_text, spread = cue_spread(task_id, states)
     n = spread.states
-    max_steps = runner.resolve_max_steps((task_id,))
     crit = Criticality(task_id, cue_text, spread.cm, spread.deg, n)
     stem = task_id.replace("/", "_")
     with tempfile.TemporaryDirectory(prefix="occbench-criticality-") as tmp:
         base = Path(runs_dir) if runs_dir is not None else Path(tmp)
         for name, (policy, args) in POLICIES.items():
-            settings = runner.RunSettings(
-                policy, dict(args), (task_id,), episodes=n, max_steps=max_steps
-            )
             out = base / stem / name
-            records = runner.run(
-                settings, out, workers=workers, resume=out.is_dir(), progress=progress,
-                manifest={"criticality": name},
+            config = ScoreConfig(
+                policy, policy_args=dict(args), suite=None, tasks=(task_id,), episodes=n,
+                workers=workers, out=out, resume=(out / runner.RUN_FILE).is_file(),
             )  # fmt: skip
+            run_score(config, progress=progress)
+            records = runner.read_records(out)
             lost = [r for r in records if r.error]
             if lost:
                 raise CriticalityError(

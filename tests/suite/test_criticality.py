@@ -190,3 +190,27 @@ def test_replay_blind_plays_the_experts_actions_from_the_next_init_state():
     finally:
         env.close()
     np.testing.assert_allclose(played, np.clip(expert, -1, 1), atol=1e-12)
+
+
+@pytest.mark.slow
+def test_certify_criticality_json_scores_the_three_through_the_runner(tmp_path, capsys):
+    import json
+
+    from occbench import cli
+
+    runs = tmp_path / "runs"
+    code = cli.main(["certify", "scene2_bowl", "--states", "2", "--every", "16", "--criticality",
+                     "--runs", str(runs), "--json"])  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    k = doc["tasks"]["scene2_bowl"]["criticality"]
+    assert k["states"] == 2 and k["cue"] == "plate_1"
+    assert k["cue_spread_cm"] == cr.cue_spread("scene2_bowl", 2)[1].cm
+    for name in ("expert", "cue_blind", "replay_blind"):
+        records = [json.loads(line) for line in
+                   (runs / "scene2_bowl" / name / "episodes.jsonl").read_text().splitlines()]
+        assert sorted(r["init_index"] for r in records) == [0, 1]
+        assert k[name] == sum(r["success"] for r in records) / 2
+        run = json.loads((runs / "scene2_bowl" / name / "run.json").read_text())
+        assert run["manifest"]["policy"]["options"] == cr.POLICIES[name][1]
+    assert k["expert"] == 1.0  # the sighted expert solves both
+    assert code == (0 if k["passed"] and doc["tasks"]["scene2_bowl"]["passed"] else 1)
