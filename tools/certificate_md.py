@@ -3,8 +3,9 @@
     python tools/certificate_md.py occlusion.json libero_goal.json ... > leaderboard/certificate.md
 
 Each input is one ``certify --json`` document; its ``tasks`` (occlusion certificates
-along expert episodes) and ``objects`` (objects of interest at the init states) become
-one table each, under a heading named after the file.
+along expert episodes; with ``--criticality``, a second table of their criticality) and
+``objects`` (objects of interest at the init states) become one table each, under a
+heading named after the file.
 """
 
 from __future__ import annotations
@@ -39,6 +40,33 @@ def tasks_table(tasks: dict) -> list[str]:
     return lines
 
 
+def criticality_table(tasks: dict) -> list[str]:
+    """Per task with a ``criticality`` object: spread, the three rates, visibility, verdict."""
+    lines = [
+        "| task | cue | spread (cm) | yaw range (deg) | expert | cue-blind | replay-blind "
+        "| agent view | wrist (approach) | best view | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for task, c in tasks.items():
+        k = c.get("criticality")
+        if not k:
+            continue
+        checks = c["checks"]
+        failed = [name for name, v in k["checks"].items() if not v["ok"]]
+        verdict = "critical" if k["passed"] else "NOT critical: " + ", ".join(failed)
+        n = k["states"]
+        best = c["best_view"]
+        lines.append(
+            f"| {task} | {k['cue']} | {k['cue_spread_cm']:.1f} | {k['cue_spread_deg']:.1f} "
+            f"| {k['successes']['expert']}/{n} | {k['successes']['cue_blind']}/{n} "
+            f"| {k['successes']['replay_blind']}/{n} "
+            f"| {checks['agent_view_episode_mean']['value']:.2f} "
+            f"| {checks['wrist_approach_mean']['value']:.2f} "
+            f"| {best['camera']} ({best['episode_mean']:.2f}) | {verdict} |"
+        )
+    return lines if len(lines) > 2 else []
+
+
 def objects_table(objects: dict) -> list[str]:
     """Per task and object of interest: agent view and wrist mean (min) at the init states."""
     lines = ["| task | object of interest | agentview | wrist |", "|---|---|---|---|"]
@@ -65,6 +93,9 @@ def main(argv: list[str]) -> int:
         print(f"### {Path(name).stem}\n")
         if doc.get("tasks"):
             print("\n".join(tasks_table(doc["tasks"])) + "\n")
+            crit = criticality_table(doc["tasks"])
+            if crit:
+                print("\n".join(crit) + "\n")
         if doc.get("objects"):
             print("\n".join(objects_table(doc["objects"])) + "\n")
     return 0

@@ -21,16 +21,25 @@ def view_of(task, provider=None, seed=0):
     return env, env.scene_view()
 
 
+def _front(v):
+    """Where the cabinet's front (local -y) faces: -x at yaw -pi/2, turned with the cabinet
+    (scene1_bowl's cabinet is placed and turned per init state)."""
+    rot = v.rotation("wooden_cabinet_1")
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    assert abs(yaw + math.pi / 2) <= math.radians(5) + 1e-9  # the sheet's -95..-85 degrees
+    return np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+
+
 def test_builtin_drawer_faces_the_robot_with_its_capsule_handle():
-    env, v = view_of("scene1_bowl")  # the cabinet at yaw -pi/2: its front (local -y) faces -x
+    env, v = view_of("scene1_bowl")  # its front (local -y) faces the robot, turned by its yaw
     d = parts.drawer(v, "wooden_cabinet_1", "bottom")
-    np.testing.assert_allclose(d.out, [-1.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(d.out, _front(v), atol=1e-9)
     bar = d.handle(v)
     assert bar.radius == pytest.approx(0.007, abs=1e-6)  # the capsule's radius
     # the bar is the geom furthest out: 26 mm proud of the drawer front, itself 12 mm proud
     # of the 19 cm deep carcass (LIBERO's sizes)
-    front_x = v.position("wooden_cabinet_1")[0] - 0.095 - 0.012
-    assert bar.centre[0] == pytest.approx(front_x - 0.026, abs=0.002)
+    out = (bar.centre - v.position("wooden_cabinet_1")) @ _front(v)
+    assert out == pytest.approx(0.095 + 0.012 + 0.026, abs=0.002)
     assert d.travel == pytest.approx((-0.16, 0.01))
     env.close()
 
@@ -50,7 +59,7 @@ def test_builtin_knob_lever_follows_the_joint():
 def test_libero_drawer_faces_the_robot_and_stops_at_its_own_travel():
     env, v = view_of("scene1_bowl", "libero")
     d = parts.drawer(v, "wooden_cabinet_1", "bottom")
-    np.testing.assert_allclose(d.out, [-1.0, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(d.out, _front(v), atol=1e-6)
     assert d.travel == pytest.approx((-0.16, 0.01))
     bar = d.handle(v)
     # LIBERO's unnamed bar: a 7.7 x 8.2 mm box 10.16 cm in front of the cabinet's origin

@@ -37,19 +37,19 @@ def bowl() -> str:
     return m.xml(BOWL_HEIGHT, 0.062)
 
 
-PLATE_RADIUS = 0.10
+PLATE_RADIUS = 0.069  # LIBERO's plate is 13.7 cm across
 PLATE_HEIGHT = 0.02
 
 
 def plate() -> str:
-    """The plate: a flat disc and a low, wide rim in a pale blue tint."""
+    """The plate, made to LIBERO's size: a flat disc and a low, wide rim in a pale blue tint."""
     m = Mjcf("plate")
-    m.cylinder(m.obj, "base", 0.07, (0.0, 0.006), PLATE_WHITE, 0.15)
+    m.cylinder(m.obj, "base", 0.048, (0.0, 0.006), PLATE_WHITE, 0.15)
     m.ring(
         m.obj,
         "rim",
         24,
-        bottom=(0.068, 0.003),
+        bottom=(0.047, 0.003),
         top=(PLATE_RADIUS - 0.002, PLATE_HEIGHT - 0.0019),
         thickness=0.004,
         rgba=PLATE_RIM,
