@@ -1,6 +1,7 @@
 """The occlusion certificate along expert episodes: thresholds, the approach, whole projections."""
 
 import dataclasses
+import re
 
 import mujoco
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 from occbench import catalog, init_states
 from occbench.cli import main
 from occbench.env import OccEnv
+from occbench.objects.builtin.containers import PLATE_RADIUS
 from occbench.scene.ring import ring
 from occbench.scene.visibility import resolve_target, visible_fraction
 from occbench.suite import calibrate, section2
@@ -91,7 +93,8 @@ def test_a_sliver_at_the_frame_edge_is_a_small_fraction():
     assert full == pytest.approx(1.0, abs=0.02)
     cam = mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_CAMERA, "overhead")
     half_width = (env.data.cam_xpos[cam][2] - q[2]) * np.tan(np.radians(31.0))
-    q[:2] = [-0.1, -(half_width + 0.07)]  # the plate's centre beyond the frame's edge
+    # the plate's centre beyond the frame's edge by 0.7 of its radius: a sliver shows
+    q[:2] = [-0.1, -(half_width + 0.7 * PLATE_RADIUS)]
     mujoco.mj_forward(env.model, env.data)
     frac, mask = visible_fraction(r, env.data, "overhead", plate, 128)
     assert mask.sum() > 0 and mask[:, 0].any() | mask[:, -1].any() | mask[0].any() | mask[-1].any()
@@ -108,10 +111,14 @@ def test_bad_counts_are_one_line(capsys):
 
 
 def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
-    """scene2_bowl without the cabinet: the agent view and the wrist see the plate."""
+    """scene2_bowl without the cabinet (and the box on it): the agent view sees the plate."""
     text = catalog.resolve("scene2_bowl").read_text()
-    drop = ("cabinet_region", "wooden_cabinet_1 - wooden_cabinet", "(On wooden_cabinet_1")
+    drop = ("cabinet_region", "wooden_cabinet_1 - wooden_cabinet", "(On wooden_cabinet_1",
+            "white_storage_box")  # fmt: skip
     text = "\n".join(ln for ln in text.splitlines() if not any(d in ln for d in drop))
+    # the plate inside the agent view's frame (its patch reaches past the frame's left edge)
+    text = re.sub(r"\(left_plate_region .*", "(left_plate_region (:target kitchen_table) "
+                  "(:ranges ((-0.17 -0.30 -0.13 -0.26))))", text)  # fmt: skip
     path = tmp_path / "scene2_bowl.bddl"
     path.write_text(text)
     init_states.save(calibrate.generate(path, 1, progress=False), init_states.path_for(path))
