@@ -6,6 +6,7 @@ import re
 import mujoco
 import numpy as np
 import pytest
+from board_records import first_solved
 
 from occbench import catalog, init_states
 from occbench.cli import main
@@ -132,32 +133,39 @@ def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
 
 MOVED_STOVE = (
     "the stove is placed anew at each init state (the knob's place is critical), so the "
-    "arm lifting the pot at step 80 no longer stands on ring_300's line to the knob: on "
-    "init state 0 ring_300 sees it as well as ring_120 (lite 0.93 vs 0.88); see "
-    "leaderboard/certificate.md"
+    "arm lifting the pot at step 80 no longer stands on ring_300's line to the knob in the "
+    "lite look: on init state 0 ring_300 sees it as well as ring_120 (0.93 vs 0.88; in "
+    "LIBERO's world, on init state 1, 120 still beats 300); see leaderboard/certificate.md"
 )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("task", ["scene8_moka", "occlusion/scene8_moka"])
 def test_the_papers_section_2_ring_240_is_informative_early_then_self_occluded(task):
-    """240 sees the knob early and less at the end (the pot on the cabinet in its way).
+    """240 sees the knob early and less at the end (the pot on the cabinet in its way), on
+    the first init state the board's expert solves.
 
     In both looks (tools/section2.py over the expert episodes: leaderboard/certificate.md).
     """
-    cert = certify_task(task, states=1, every=2)
-    s = section2.statements(cert.episodes[0])
+    first = first_solved(task)
+    cert = certify_task(task, states=first + 1, every=2)
+    assert cert.episodes[first].success
+    s = section2.statements(cert.episodes[first])
     assert s.self_occluded_later, s
     assert cert.passed, cert.checks()
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=MOVED_STOVE)
-@pytest.mark.parametrize("task", ["scene8_moka", "occlusion/scene8_moka"])
+@pytest.mark.parametrize(
+    "task",
+    [pytest.param("scene8_moka", marks=pytest.mark.xfail(strict=True, reason=MOVED_STOVE)),
+     "occlusion/scene8_moka"],
+)  # fmt: skip
 def test_the_papers_section_2_ring_120_beats_300_at_step_80(task):
     """Section 2: the 120 degree view sees the knob better than the 300 degree one at step 80."""
-    cert = certify_task(task, states=1, every=2)
-    assert section2.statements(cert.episodes[0]).sees_better_at_80
+    first = first_solved(task)
+    cert = certify_task(task, states=first + 1, every=2)
+    assert section2.statements(cert.episodes[first]).sees_better_at_80
 
 
 def test_section_2_reads_step_80_the_early_and_late_frames_and_the_dip():

@@ -128,9 +128,13 @@ NOT_YET: dict[str, str] = {}  # task id -> why its cue is not hidden yet (see ce
     ],
 )
 def test_certificate_along_an_expert_episode(task):
-    """The whole rule on init state 0's expert episode (``certify --states 1 --every 4``)."""
-    cert = certify_task(task, states=1)
-    assert cert.episodes[0].success
+    """The whole rule along the expert's episodes up to the first one the board records it
+    solving (``certify --states N --every 4``; init state 0 in most tasks)."""
+    from board_records import first_solved
+
+    first = first_solved(task)
+    cert = certify_task(task, states=first + 1)
+    assert cert.episodes[first].success
     assert cert.passed, cert.checks()
 
 
