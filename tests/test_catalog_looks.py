@@ -10,6 +10,7 @@ from occbench.cli import main
 from occbench.env import OccEnv
 from occbench.eval import leaderboard
 from occbench.eval.episode import EpisodeRecord
+from occbench.eval.integrity import goal_atoms
 from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
 from occbench.eval.score import manifest
 from occbench.eval.summary import write_outputs
@@ -119,9 +120,12 @@ def _lite_run(path, tamper=None):
         tamper(info)
     path.mkdir(parents=True)
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
-    records = [
-        EpisodeRecord(t, i, i, i, i < 40, 10, 0.1, {}, None) for t in tasks for i in range(50)
-    ]
+    steps = settings.max_steps  # as runs record them: a failure runs to max steps, every
+    records = [  # record carries the task's goal atoms
+        EpisodeRecord(t, i, i, i, i < 40, 10 if i < 40 else steps[t], 0.1,
+                      dict.fromkeys(goal_atoms(t), i < 40), None)
+        for t in tasks for i in range(50)
+    ]  # fmt: skip
     for r in records:
         append_record(path, r)
     write_outputs(path, records, "fake", tasks, info)
