@@ -44,7 +44,7 @@ def test_side_plan_takes_each_datasets_task_best_view_of_its_look(tmp_path, monk
     by_task, by_root = train_mod.side_plan(cfg)
     want = {t: best_view(t) for t in TASKS}
     assert by_task == want  # ids as runs record them: occlusion-lite/<stem> is <stem>
-    assert want == {"scene2_bowl": "ring_060", "scene8_moka": "ring_120"}  # suite.json today
+    assert want == {"scene2_bowl": "ring_120", "scene8_moka": "ring_060"}  # suite.json today
     assert by_root == {str(r.resolve()): want[t] for r, t in zip(roots, TASKS, strict=True)}
     # a chosen ring camera, and the other policies: no per-task plan
     for policy, side in (("three_camera", "ring_300"), ("univiewvla", "manual")):
@@ -56,8 +56,8 @@ def test_side_plan_takes_each_datasets_task_best_view_of_its_look(tmp_path, monk
         codes = {c: torch.full((3, 4), i) for i, c in enumerate(("ring_060", "ring_120"))}
         eps.append(Episode("x", np.zeros((3, 7), np.float32), {}, codes, source=f"{root}#0"))
     train_mod._feed_side(eps, by_root)
-    assert eps[0].codes["manual"] is eps[0].codes["ring_060"]
-    assert eps[1].codes["manual"] is eps[1].codes["ring_120"]
+    assert eps[0].codes["manual"] is eps[0].codes["ring_120"]
+    assert eps[1].codes["manual"] is eps[1].codes["ring_060"]
 
 
 def test_side_plan_without_a_recorded_best_view_is_one_line(tmp_path, monkeypatch):
