@@ -128,12 +128,14 @@ NOT_YET: dict[str, str] = {}  # task id -> why its cue is not hidden yet (see ce
     ],
 )
 def test_certificate_along_an_expert_episode(task):
-    """The whole rule along the expert's episodes up to the first one the board records it
-    solving (``certify --states N --every 4``; init state 0 in most tasks)."""
+    """The whole rule, averaged as the certificate averages it, along the expert's episodes
+    from the first 3 init states (more when the board records it losing them all): a cue's
+    place varies, and the rule holds on average, not on every init state (the full table:
+    leaderboard/certificate.md)."""
     from board_records import first_solved
 
     first = first_solved(task)
-    cert = certify_task(task, states=first + 1)
+    cert = certify_task(task, states=max(first + 1, 3))
     assert cert.episodes[first].success
     assert cert.passed, cert.checks()
 
