@@ -120,7 +120,7 @@ def _certify(args: argparse.Namespace) -> int:
         crits = {
             t: cr.criticality(
                 t, states=args.states, workers=args.workers, runs_dir=args.runs,
-                progress=not args.json,
+                progress=not args.json, scored=tuple(args.scored),
             )
             for t in tasks
         }  # fmt: skip
@@ -367,6 +367,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="episode workers for --criticality")
     p.add_argument(
         "--runs", default=None, metavar="DIR", help="keep --criticality's run folders in DIR"
+    )
+    p.add_argument(
+        "--scored",
+        action="append",
+        default=[],
+        metavar="RUN",
+        help="a finished score run whose episodes --criticality counts instead of scoring "
+        "anew (a board's expert run, a blind policy's whole-suite run; repeatable)",
     )
     p.set_defaults(func=_certify)
 

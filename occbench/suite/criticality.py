@@ -128,6 +128,50 @@ def object_spreads(task_id: str, states: int | None = None) -> dict[str, Any]:
         env.close()
 
 
+def successes_in_run(run: str | Path, task_id: str, rate: str, n: int) -> int | None:
+    """Successes of rate ``rate``'s policy on the task's first ``n`` init states, read from a
+    finished ``occbench score`` run folder (a whole board's run, for one); ``None`` when the
+    run scored another policy or not this task.
+
+    The run must have been scored on today's task file, model and init states, with one
+    episode per init state from 0 and none lost: otherwise its numbers are not this task's.
+    """
+    import json
+
+    from occbench.eval import runner
+    from occbench.eval.history import changed
+
+    run = Path(run)
+    try:
+        doc = json.loads((run / runner.RUN_FILE).read_text())
+        settings = doc["settings"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise CriticalityError(f"{run}: not a scored run folder ({e})") from None
+    policy, args = POLICIES[rate]
+    if (settings.get("policy"), settings.get("policy_args") or {}) != (policy, args):
+        return None
+    if task_id not in (settings.get("tasks") or ()):
+        return None
+    stale = changed(doc, [task_id]).get(task_id)
+    if stale:
+        raise CriticalityError(
+            f"{run}: scored {task_id} on another {', '.join(stale)} than today's; score it again"
+        )
+    records = {r.init_index: r for r in runner.read_records(run) if r.task == task_id}
+    missing = [i for i in range(n) if i not in records]
+    if missing:
+        raise CriticalityError(
+            f"{run}: {task_id} has no episode from init state(s) {missing[:5]} "
+            f"({len(records)} scored, {n} asked for)"
+        )
+    lost = [records[i] for i in range(n) if records[i].error]
+    if lost:
+        raise CriticalityError(
+            f"{run}: {task_id} lost {len(lost)} episode(s), first: {lost[0].error}"
+        )
+    return sum(records[i].success for i in range(n))
+
+
 def criticality(
     task_id: str,
     *,
@@ -135,11 +179,15 @@ def criticality(
     workers: int = 1,
     runs_dir: str | Path | None = None,
     progress: bool = False,
+    scored: tuple[str | Path, ...] = (),
 ) -> Criticality:
     """Measure one task: the cue's spread, then the three policies through the runner.
 
     ``runs_dir``: keep the three run folders there (``<runs_dir>/<stem>/<rate>``);
     without it they go to a temporary folder that is removed afterwards.
+    ``scored``: finished run folders (a board's expert run, the blind policies' whole-suite
+    runs) whose episodes count instead of scoring anew, where one scored that rate's policy
+    on this task (``successes_in_run``); the others are scored.
     """
     from occbench.eval import runner
     from occbench.eval.score import ScoreConfig, run_score
@@ -153,6 +201,11 @@ def criticality(
     with tempfile.TemporaryDirectory(prefix="occbench-criticality-") as tmp:
         base = Path(runs_dir) if runs_dir is not None else Path(tmp)
         for name, (policy, args) in POLICIES.items():
+            found = [(r, successes_in_run(r, task_id, name, n)) for r in scored]
+            found = [(r, k) for r, k in found if k is not None]
+            if found:
+                crit.runs[name], crit.successes[name] = str(found[0][0]), found[0][1]
+                continue
             out = base / stem / name
             config = ScoreConfig(
                 policy, policy_args=dict(args), suite=None, tasks=(task_id,), episodes=n,

@@ -214,3 +214,48 @@ def test_certify_criticality_json_scores_the_three_through_the_runner(tmp_path, 
         assert run["manifest"]["policy"]["options"] == cr.POLICIES[name][1]
     assert k["expert"] == 1.0  # the sighted expert solves both
     assert code == (0 if k["passed"] and doc["tasks"]["scene2_bowl"]["passed"] else 1)
+
+
+def _board_run(tmp_path, policy="scripted", args=None, edit=None):
+    """A run folder made of the lite board's committed expert run (its manifest and
+    records), with the settings a run.json carries."""
+    import json
+
+    from occbench.eval import leaderboard
+
+    sub_dir = leaderboard.look_root("occlusion-lite") / "submissions"
+    sub = json.loads((sub_dir / "scripted-expert-privileged.json").read_text())
+    records = (sub_dir / "scripted-expert-privileged.episodes.jsonl").read_text()
+    if edit:
+        edit(sub["manifest"])
+    run = tmp_path / "run"
+    run.mkdir()
+    settings = {"policy": policy, "policy_args": args or {}, "tasks": sub["tasks"]}
+    (run / "run.json").write_text(json.dumps({"settings": settings, "manifest": sub["manifest"]}))
+    (run / "episodes.jsonl").write_text(records)
+    return run, [json.loads(line) for line in records.splitlines()]
+
+
+def test_rates_are_read_from_a_finished_run_of_the_same_policy_on_todays_task(tmp_path):
+    run, records = _board_run(tmp_path)
+    lost = [r["init_index"] for r in records if r["task"] == "scene1_bowl" and not r["success"]]
+    assert lost  # the board's expert loses some of scene1_bowl's init states
+    n = max(lost) + 1
+    want = n - len(lost)
+    assert cr.successes_in_run(run, "scene1_bowl", "expert", n) == want
+    assert cr.successes_in_run(run, "scene1_bowl", "expert", min(lost)) == min(lost)
+    # another rate's policy, or a task the run did not score: not this run's to give
+    assert cr.successes_in_run(run, "scene1_bowl", "cue_blind", n) is None
+    assert cr.successes_in_run(run, "occlusion/scene1_bowl", "expert", n) is None
+
+
+def test_a_run_scored_on_other_init_states_or_short_of_episodes_is_refused(tmp_path):
+    def edit(manifest):
+        manifest["init_state_sha256"]["scene2_bowl"] = "0" * 64
+
+    run, _ = _board_run(tmp_path, edit=edit)
+    with pytest.raises(cr.CriticalityError, match="another init states than today's"):
+        cr.successes_in_run(run, "scene2_bowl", "expert", 10)
+    assert cr.successes_in_run(run, "scene7_mug", "expert", 50) >= 45  # the others still count
+    with pytest.raises(cr.CriticalityError, match=r"no episode from init state\(s\) \[50, 51\]"):
+        cr.successes_in_run(run, "scene7_mug", "expert", 52)
