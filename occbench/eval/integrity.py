@@ -6,8 +6,9 @@ record, from the protocol's init state and seed; no record took more steps than 
 task's max steps, and a failure without an error took exactly that many; a record
 succeeds only if every atom of its task's goal holds and no error ended it; the
 settings and the manifest say the same; and a policy registered as reading the
-simulator is marked privileged. A forgery consistent in all of these is only caught
-by re-running episodes.
+simulator (under the run's options, where it builds here) is marked privileged. A
+forgery consistent in all of these is only caught by re-running episodes
+(``occbench.eval.verify``).
 """
 
 from __future__ import annotations
@@ -99,12 +100,34 @@ def check_settings(run_dir: Path, settings: dict[str, Any], manifest: dict[str, 
             )
 
 
-def check_policy(run_dir: Path, manifest: dict[str, Any]) -> None:
-    """Refuse a run marked unprivileged whose inputs, or registered policy, read the simulator."""
+def registered_needs(name: str, options: dict[str, Any]) -> Any:
+    """What the registered policy ``name`` (or its entry point's import path) declares it
+    reads under ``options``: the needs of an instance built with them where it builds here
+    (a policy's needs may follow its options or checkpoint: replay's ``shift``, LeRobot's
+    inputs), else its class's; None for a policy not registered here."""
     from occbench.policies import registry
 
+    registered = dict(registry.entry_points())
+    registered.update({ep.value: ep for ep in list(registered.values())})
+    if name not in registered:
+        return None
+    try:
+        policy, _ = registry.build(registered[name].name, {str(k): str(v) for k, v in
+                                                           options.items()})  # fmt: skip
+        return policy.needs
+    except Exception:  # noqa: BLE001  (a checkpoint not here, options it refuses)
+        pass
+    try:
+        return getattr(registry.find(registered[name].name), "needs", None)
+    except registry.PolicyError:  # installed but broken here: nothing to compare with
+        return None
+
+
+def check_policy(run_dir: Path, manifest: dict[str, Any]) -> None:
+    """Refuse a run marked unprivileged whose inputs, or registered policy, read the simulator."""
     policy = manifest["policy"]
     inputs = policy.get("inputs") if isinstance(policy.get("inputs"), dict) else {}
+    options = policy.get("options") if isinstance(policy.get("options"), dict) else {}
     name = policy.get("name")
     if policy.get("privileged") is True:
         return
@@ -113,16 +136,15 @@ def check_policy(run_dir: Path, manifest: dict[str, Any]) -> None:
             f"{run_dir}: the manifest's policy inputs read the simulator's state, "
             "but it says privileged false"
         )
-    registered = {n: ep for n, ep in registry.entry_points().items()}
-    registered.update({ep.value: ep for ep in list(registered.values())})
-    if not isinstance(name, str) or name not in registered:
-        return  # not a registered policy: its class cannot be looked up here
-    needs = getattr(registry.find(registered[name].name), "needs", None)
+    if not isinstance(name, str):
+        return
+    needs = registered_needs(name, options)
     if needs is not None and (getattr(needs, "privileged", False) or
                               getattr(needs, "sim_state", False)):  # fmt: skip
+        with_options = f" with options {options}" if options else ""
         raise SubmissionError(
-            f"{run_dir}: policy {name!r} is registered as reading the simulator's state "
-            "(needs privileged), but the run's manifest says privileged false"
+            f"{run_dir}: policy {name!r}{with_options} is registered as reading the "
+            "simulator's state (needs privileged), but the run's manifest says privileged false"
         )
 
 

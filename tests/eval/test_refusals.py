@@ -28,12 +28,12 @@ SUITE_STEPS = resolve_max_steps(TASKS)
 
 
 def fake_run(path, *, tasks=TASKS, episodes=50, max_steps=None, tamper=None, wins=20, seed=0,
-             policy="fake", needs=None):  # fmt: skip
+             policy="fake", needs=None, policy_args=None):  # fmt: skip
     """A run folder as `occbench score` writes it, with made-up outcomes (5 errors per task)."""
     path.mkdir(parents=True)
     steps = dict(max_steps or {t: SUITE_STEPS[t] for t in tasks})
     settings = RunSettings(policy=policy, tasks=tasks, episodes=episodes, max_steps=steps,
-                           seed=seed)  # fmt: skip
+                           seed=seed, policy_args=dict(policy_args or {}))  # fmt: skip
     info = manifest(settings, needs)
     if tamper:
         tamper(info)
@@ -373,6 +373,27 @@ def test_the_expert_edited_to_unprivileged_is_refused(tmp_path):
         "\\(needs privileged\\), but the run's manifest says privileged false$",
     )
     honest = fake_run(tmp_path / "honest", policy="scripted", needs=ScriptedPolicy.needs)
+    assert leaderboard.validate(honest)["manifest"]["policy"]["privileged"] is True
+
+
+def test_a_policy_privileged_by_its_options_edited_to_unprivileged_is_refused(tmp_path):
+    """replay's class reads nothing; with shift=K it runs the expert in an env of its own."""
+    from occbench.policies.base import Needs
+
+    def unprivileged(info):
+        info["policy"]["privileged"] = False
+        info["policy"]["inputs"]["privileged"] = False
+
+    needs = Needs(cameras=(), state=False, privileged=True)
+    run = fake_run(tmp_path / "run", policy="replay", policy_args={"shift": "1"}, needs=needs,
+                   tamper=unprivileged)  # fmt: skip
+    refused(
+        run,
+        "policy 'replay' with options {'shift': '1'} is registered as reading the simulator's "
+        "state \\(needs privileged\\), but the run's manifest says privileged false$",
+    )
+    honest = fake_run(tmp_path / "honest", policy="replay", policy_args={"shift": "1"},
+                      needs=needs)  # fmt: skip
     assert leaderboard.validate(honest)["manifest"]["policy"]["privileged"] is True
 
 
