@@ -321,12 +321,15 @@ def validate(
 
 MAX_NAME = 200
 """Characters a row name may have."""
-_BIDI = set("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+_NOT_TEXT = ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")
+"""Unicode categories a row name may not hold: controls and line breaks (which could forge
+a row), and invisible format characters (zero-width spaces, bidi overrides: a name that
+looks like another row's), surrogates, private use and unassigned code points."""
 
 
 def check_name(name: str, flag: str = "--name") -> str:
     """A row name as given, or refused: empty, over ``MAX_NAME`` characters, or not one
-    line of plain text (a newline or other control character could forge a row)."""
+    line of visible text (``_NOT_TEXT``)."""
     if not name.strip():
         raise SubmissionError(f"{flag}: a row name cannot be empty")
     if len(name) > MAX_NAME:
@@ -334,7 +337,7 @@ def check_name(name: str, flag: str = "--name") -> str:
             f"{flag} is {len(name)} characters long; a row name has at most {MAX_NAME}"
         )
     for char in name:
-        if unicodedata.category(char) in ("Cc", "Zl", "Zp") or char in _BIDI:
+        if unicodedata.category(char) in _NOT_TEXT:
             raise SubmissionError(
                 f"{flag} {name[:40]!r} holds the control character {char!r}: a row name is "
                 "one line of text"
@@ -342,10 +345,22 @@ def check_name(name: str, flag: str = "--name") -> str:
     return name
 
 
+_MD_SPECIAL = re.compile(r"([\\|`*~\[\]])")
+"""What Markdown would read in a cell's text: pipes (a new cell), links and images
+(brackets), code spans and emphasis. An underscore inside a word (``two_camera``) is text."""
+
+
 def md_text(text: str) -> str:
-    """Text for a Markdown table cell: HTML escaped, pipes and backslashes escaped, one line."""
+    """Text for a Markdown table cell: HTML escaped, Markdown's specials backslash-escaped
+    (``_MD_SPECIAL``), one line."""
     one_line = " ".join(str(text).split())
-    return html.escape(one_line, quote=False).replace("\\", "\\\\").replace("|", "\\|")
+    return _MD_SPECIAL.sub(r"\\\1", html.escape(one_line, quote=False))
+
+
+def html_text(text: str) -> str:
+    """Text inside a Markdown HTML block (``<details>``): HTML escaped, one line (Markdown
+    is not read there, so its escapes would show)."""
+    return html.escape(" ".join(str(text).split()), quote=False)
 
 
 def slug(label: str) -> str:
@@ -504,7 +519,7 @@ def markdown(
     lines.append("")
     for s in subs:
         m = s["manifest"]
-        lines.append(f"<details><summary>{md_text(s['name'])}: manifest</summary>\n")
+        lines.append(f"<details><summary>{html_text(s['name'])}: manifest</summary>\n")
         lines.append("```json")
         lines.append(json.dumps(m, indent=2, default=str))
         lines.append("```\n</details>\n")

@@ -139,7 +139,11 @@ def test_a_name_that_would_forge_a_row_is_refused_in_one_line(tmp_path, capsys):
     assert not root.exists()
 
 
-@pytest.mark.parametrize("char", ["\r", "\x1b", "\x00", "\t", "\u2028", "\u2029", "\u202e"])
+@pytest.mark.parametrize(
+    "char",
+    ["\r", "\x1b", "\x00", "\t", "\u2028", "\u2029", "\u202e",
+     "\u200b", "\ufeff", "\u00ad", "\u2060", "\ue000"],  # fmt: skip
+)
 def test_every_control_character_in_a_name_is_refused(tmp_path, char):
     with pytest.raises(leaderboard.SubmissionError, match="holds the control character"):
         leaderboard.add(tmp_path / "no-run-needed", name=f"A{char}B", root=tmp_path / "board")
@@ -168,8 +172,22 @@ def test_pipes_and_html_in_a_name_are_escaped_in_the_markdown(tmp_path):
     assert rows[1] == f"| {escaped} | " + " | ".join(["50.0 [37-63]"] * len(TASKS)) + " | 50.0 |"
     cells = re.split(r"(?<!\\)\|", rows[1])[1:-1]  # GFM splits a row at pipes not escaped
     assert len(cells) == len(TASKS) + 2
-    assert f"<details><summary>{escaped}: manifest</summary>" in md.read_text()
+    # the summary line is an HTML block: Markdown escapes would show there, HTML's only
+    summary = "<details><summary>&lt;b&gt;A&lt;/b&gt; | 100.0 \\| B: manifest</summary>"
+    assert summary in md.read_text()
     assert "&lt;b&gt;A&lt;/b&gt; | 100.0 \\| B</td>" in page.read_text()  # HTML: escaped once
+
+
+def test_links_images_and_code_in_a_name_are_shown_as_text_in_the_markdown(tmp_path):
+    root = tmp_path / "board"
+    name = "![x](http://e.example/p.png) [top](http://e.example) `a` *b* ~c~ two_camera"
+    leaderboard.add(fake_run(tmp_path / "run"), name=name, root=root)
+    md, _ = leaderboard.build(root)
+    rows = [line for line in md.read_text().splitlines() if line.startswith("| ")]
+    cell = rows[1].split(" | ")[0][2:]
+    assert cell == ("!\\[x\\](http://e.example/p.png) \\[top\\](http://e.example) \\`a\\` "
+                    "\\*b\\* \\~c\\~ two_camera")  # fmt: skip
+    assert f"<details><summary>{name}: manifest</summary>" in md.read_text()
 
 
 def test_a_policy_name_is_checked_as_the_default_row_name(tmp_path):
