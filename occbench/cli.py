@@ -218,6 +218,8 @@ def _leaderboard(args: argparse.Namespace) -> int:
     from occbench.eval import leaderboard
 
     root = Path(args.root) if args.root else None
+    if args.action == "verify":
+        return _verify(args)
     if args.action == "add":
         if not args.run_dir:
             print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
@@ -228,6 +230,23 @@ def _leaderboard(args: argparse.Namespace) -> int:
     md, page = leaderboard.build(root)
     print(f"wrote {md} and {page}")
     return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from occbench.eval import verify
+
+    if not args.run_dir:
+        print("occbench leaderboard verify needs RUN_DIR (or a board row's .json)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    k = 5 if args.episodes is None else args.episodes
+    checks, seed = verify.verify(args.run_dir, k, args.seed, args.workers)
+    for check in checks:
+        print(check.line())
+    differ = sum(not c.agrees for c in checks)
+    print(f"{len(checks) - differ} of {len(checks)} episodes played again agree with "
+          f"{args.run_dir}" + (f"; {differ} differ" if differ else "")
+          + f" (sample seed {seed}: --seed {seed} draws them again)")  # fmt: skip
+    return 1 if differ else 0
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -388,9 +407,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_options(p, ScoreConfig)
     p.set_defaults(func=_score)
 
-    p = sub.add_parser("leaderboard", help="add a validated run; build the leaderboard pages")
-    p.add_argument("action", choices=("add", "build"))
-    p.add_argument("run_dir", nargs="?", default=None)
+    p = sub.add_parser(
+        "leaderboard",
+        help="add a validated run; build the leaderboard pages; verify a run by re-running it",
+    )
+    p.add_argument("action", choices=("add", "build", "verify"))
+    p.add_argument("run_dir", nargs="?", default=None, help="a run folder (verify: or a row)")
     p.add_argument("--name", default=None, help="row label (default: the policy name)")
     p.add_argument("--replace", action="store_true", help="replace the row of the same name")
     p.add_argument(
@@ -400,7 +422,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--episodes",
         type=int,
         default=None,
-        help="episodes per task of a new board under --root (the official board's is 50)",
+        help="add: episodes per task of a new board under --root (the official board's is "
+        "50); verify: how many of the run's episodes to play again (default 5)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="verify: the seed that draws the episodes (default: a fresh random one)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=1, help="verify: episodes played at once (processes)"
     )
     p.set_defaults(func=_leaderboard)
 

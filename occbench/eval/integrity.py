@@ -47,16 +47,21 @@ _TYPES: dict[str, tuple[type, ...]] = {
 
 def read_records(run_dir: Path) -> list[EpisodeRecord]:
     """Every line of a run's ``episodes.jsonl`` as a record; refuses a line that is not one."""
-    path = run_dir / EPISODES_FILE
+    return read_record_file(run_dir / EPISODES_FILE, f"{run_dir}: {EPISODES_FILE}")
+
+
+def read_record_file(path: Path, label: str) -> list[EpisodeRecord]:
+    """Every line of a records file (a run's, or a board row's copy) as a record; ``label``
+    names the file in a refusal."""
     try:
         lines = path.read_text().splitlines()
     except FileNotFoundError:
         return []
     except (OSError, UnicodeDecodeError) as exc:
-        raise SubmissionError(f"{run_dir}: {EPISODES_FILE} is not readable ({exc})") from None
+        raise SubmissionError(f"{label} is not readable ({exc})") from None
     records = []
     for n, line in enumerate(lines, 1):
-        where = f"{run_dir}: {EPISODES_FILE} line {n}"
+        where = f"{label} line {n}"
         try:
             data = json.loads(line)
         except (json.JSONDecodeError, RecursionError):
