@@ -106,26 +106,29 @@ def check_settings(run_dir: Path, settings: dict[str, Any], manifest: dict[str, 
 
 
 def registered_needs(name: str, options: dict[str, Any]) -> Any:
-    """What the registered policy ``name`` (or its entry point's import path) declares it
-    reads under ``options``: the needs of an instance built with them where it builds here
-    (a policy's needs may follow its options or checkpoint: replay's ``shift``, LeRobot's
-    inputs), else its class's; None for a policy not registered here."""
+    """What the policy ``name`` declares it reads under ``options``: a registered one (or its
+    entry point's import path), or a class at an import path that imports here (installed
+    code; the submitter's own files are not on this machine). The needs of an instance built
+    with the options where it builds here (a policy's needs may follow its options or
+    checkpoint: replay's ``shift``, LeRobot's inputs), else its class's; None for a policy
+    that cannot be looked up here."""
     from occbench.policies import registry
 
     registered = dict(registry.entry_points())
     registered.update({ep.value: ep for ep in list(registered.values())})
-    if name not in registered:
+    if name in registered:
+        name = registered[name].name
+    elif ":" not in name:
         return None
     try:
-        policy, _ = registry.build(registered[name].name, {str(k): str(v) for k, v in
-                                                           options.items()})  # fmt: skip
+        cls = registry.find(name)
+    except registry.PolicyError:  # not installed here, or broken: nothing to compare with
+        return None
+    try:
+        policy, _ = registry.build(name, {str(k): str(v) for k, v in options.items()})
         return policy.needs
     except Exception:  # noqa: BLE001  (a checkpoint not here, options it refuses)
-        pass
-    try:
-        return getattr(registry.find(registered[name].name), "needs", None)
-    except registry.PolicyError:  # installed but broken here: nothing to compare with
-        return None
+        return getattr(cls, "needs", None)
 
 
 def check_policy(run_dir: Path, manifest: dict[str, Any]) -> None:

@@ -397,6 +397,21 @@ def test_a_policy_privileged_by_its_options_edited_to_unprivileged_is_refused(tm
     assert leaderboard.validate(honest)["manifest"]["policy"]["privileged"] is True
 
 
+def test_a_privileged_policy_named_by_import_path_edited_to_unprivileged_is_refused(tmp_path):
+    """Not registered, but installed where the board is built: its class says privileged."""
+    from fake_policies import Explodes
+
+    def unprivileged(info):
+        info["policy"]["privileged"] = False
+        info["policy"]["inputs"]["privileged"] = False
+
+    run = fake_run(tmp_path / "run", policy="fake_policies:Explodes", needs=Explodes.needs,
+                   tamper=unprivileged)  # fmt: skip
+    refused(run, "policy 'fake_policies:Explodes' is registered as reading the simulator's state")
+    ghost = fake_run(tmp_path / "ghost", policy="not_installed_here:Policy", tamper=unprivileged)
+    assert leaderboard.validate(ghost)["manifest"]["policy"]["privileged"] is False
+
+
 def test_a_privileged_flag_edited_alone_is_refused(tmp_path):
     from occbench.policies.base import Needs
 
