@@ -32,6 +32,8 @@ from occbench.protocol import CONTROL_HZ, SEED, WARMUP_STEPS
 
 PROTOCOL_EPISODES = 50
 BOARD_FILE = "board.json"
+ROW_EPISODES = ".episodes.jsonl"
+"""The suffix of a row's copy of its run's records (``<row>.episodes.jsonl``)."""
 DEFAULT_SUITE = "occlusion-lite"
 """The suite (look) the official board ranks."""
 LOOKS_DIR = "looks"
@@ -174,23 +176,38 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
+RECOMPUTED = ("episodes", "successes", "success_rate", "ci95", "errors")
+"""The keys of a task's summary that its records decide."""
+
+
+def _differs(fresh: dict[str, Any], claimed: dict[str, Any], tasks: list[str]) -> tuple | None:
+    """``(task, key, claimed, recomputed)`` of the first number that disagrees (task None:
+    the average), or None."""
+    cells = _object(claimed.get("tasks"))
+    for task in tasks:
+        for key in RECOMPUTED:
+            mine, theirs = fresh["tasks"][task][key], _object(cells.get(task)).get(key)
+            if not _same(mine, theirs):
+                return task, key, theirs, mine
+    if not _same(fresh["average"], claimed.get("average")):
+        return None, "average", claimed.get("average"), fresh["average"]
+    return None
+
+
 def recompute(run_dir: Path, summary: dict[str, Any], tasks: list[str]) -> dict[str, Any]:
     """The run's summary recomputed from its ``episodes.jsonl``; refuses one that disagrees."""
     records = read_records(run_dir)
     fresh = summarize(records, summary.get("policy", "?"), tasks, summary.get("manifest", {}))
-    claimed = summary.get("tasks", {})
-    for task in tasks:
-        for key in ("episodes", "successes", "success_rate", "ci95", "errors"):
-            mine, theirs = fresh["tasks"][task][key], claimed.get(task, {}).get(key)
-            if not _same(mine, theirs):
-                raise SubmissionError(
-                    f"{run_dir}: summary.json says {task} {key} = {theirs}, but its "
-                    f"episodes.jsonl gives {mine}: the summary was not made from these episodes"
-                )
-    if not _same(fresh["average"], summary.get("average")):
+    found = _differs(fresh, summary, tasks)
+    if found and found[0] is not None:
+        task, key, theirs, mine = found
         raise SubmissionError(
-            f"{run_dir}: summary.json's average {summary.get('average')} is not the "
-            f"episodes' {fresh['average']}"
+            f"{run_dir}: summary.json says {task} {key} = {theirs}, but its "
+            f"episodes.jsonl gives {mine}: the summary was not made from these episodes"
+        )
+    if found:
+        raise SubmissionError(
+            f"{run_dir}: summary.json's average {found[2]} is not the episodes' {found[3]}"
         )
     return fresh
 
@@ -407,7 +424,8 @@ def add(
     summary["privileged"] = bool(summary["manifest"].get("policy", {}).get("privileged", False))
     if new_board:
         write_atomic(root / BOARD_FILE, json.dumps(new_board) + "\n")
-    write_atomic(path.with_suffix(".episodes.jsonl"), (Path(run_dir) / EPISODES_FILE).read_bytes())
+    write_atomic(path.with_name(path.stem + ROW_EPISODES),
+                 (Path(run_dir) / EPISODES_FILE).read_bytes())  # fmt: skip
     write_atomic(path, json.dumps({"name": label, **summary}, indent=2, default=str) + "\n")
     return path
 
@@ -422,8 +440,35 @@ def submissions(root: Path | None = None, tasks: list[str] | None = None) -> lis
     tasks = board_tasks(root) if tasks is None else tasks
     folder = root / "submissions"
     paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
-    subs = [_read_row(p, tasks) for p in paths]
+    official = board_seed(root) is not None
+    subs = [_check_row_episodes(p, _read_row(p, tasks), tasks, official) for p in paths]
     return sorted(subs, key=lambda s: -s["average"])
+
+
+
+def _check_row_episodes(
+    path: Path, row: dict[str, Any], tasks: list[str], official: bool
+) -> dict[str, Any]:
+    """The row, refused if its numbers are not what its stored episodes give (it was edited
+    after ``add``), or, on an official board, if it keeps no episodes to recompute from."""
+    copy = path.with_name(path.stem + ROW_EPISODES)
+    if not copy.is_file():
+        if official:
+            raise SubmissionError(
+                f"{path}: the row keeps no episodes ({copy.name}); an official board shows "
+                "only rows recomputed from their episodes"
+            )
+        return row  # an experiment board's rows from before add kept a copy
+    records = integrity.read_record_file(copy, str(copy))
+    found = _differs(summarize(records, str(row.get("policy")), tasks, {}), row, tasks)
+    if found:
+        task, key, theirs, mine = found
+        what = f"{task} {key}" if task else key
+        raise SubmissionError(
+            f"{path}: {what} is {theirs}, but its episodes ({copy.name}) give {mine}: the row "
+            "was edited after it was added"
+        )
+    return row
 
 
 def _number(value: Any) -> bool:

@@ -24,10 +24,8 @@ from occbench import catalog, protocol
 from occbench.eval import integrity
 from occbench.eval.episode import EpisodeRecord
 from occbench.eval.integrity import SubmissionError
+from occbench.eval.leaderboard import ROW_EPISODES
 from occbench.eval.runner import EPISODES_FILE, RUN_FILE, LocalPool, RunSettings, episode_specs
-
-ROW_EPISODES = ".episodes.jsonl"
-"""The suffix of a board row's copy of its run's records (``<row>.episodes.jsonl``)."""
 
 
 @dataclass(frozen=True)

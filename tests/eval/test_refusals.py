@@ -458,6 +458,34 @@ def board(tmp_path):
     return root
 
 
+def test_a_row_edited_after_it_was_added_is_refused_on_build(board, capsys):
+    """The page shows only numbers its stored episodes give: a row's rate edited by hand
+    (its successes, interval and average to match) is one line, and nothing is built."""
+    path = board / "submissions" / "a.json"
+    row = json.loads(path.read_text())
+    cell = row["tasks"][TASKS[0]]
+    cell.update(successes=50, success_rate=1.0, ci95=[0.93, 1.0])
+    row["average"] = sum(t["success_rate"] for t in row["tasks"].values()) / len(TASKS)
+    path.write_text(json.dumps(row))
+    assert main(["leaderboard", "build", "--root", str(board)]) == 2
+    assert one_line(capsys) == (
+        f"{path}: {TASKS[0]} successes is 50, but its episodes (a.episodes.jsonl) give 20: "
+        "the row was edited after it was added"
+    )
+    assert not (board / "README.md").exists() and not (board / "index.html").exists()
+
+
+def test_an_official_board_shows_no_row_without_its_episodes(board, capsys, monkeypatch):
+    (board / "submissions" / "a.episodes.jsonl").unlink()
+    leaderboard.build(board)  # an experiment board's older rows kept no copy (history)
+    monkeypatch.setattr(leaderboard, "leaderboard_root", lambda: board)
+    assert main(["leaderboard", "build", "--root", str(board)]) == 2
+    assert one_line(capsys) == (
+        f"{board / 'submissions' / 'a.json'}: the row keeps no episodes (a.episodes.jsonl); "
+        "an official board shows only rows recomputed from their episodes"
+    )
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
