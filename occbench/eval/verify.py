@@ -3,8 +3,8 @@
 A board checks what a run's own files say against each other (``integrity``); a
 forgery consistent in all of them (made-up records a real run could have made) is only
 caught by playing its episodes again. ``verify`` takes a run folder or a board row,
-picks K of its episodes at random (among those that ended without an error: a forgery
-that raises a score must claim successes, and an error's step count can hang on the
+picks K of its episodes at random (successes first: a forgery that raises a score must
+claim successes; never one that ended in an error, whose step count can hang on the
 clock), plays each as the runner does (the manifest's policy and options, the
 protocol's init state, seed and max steps, on today's task files, models and init
 states, which must be the run's), and compares success and step count with the record.
@@ -149,9 +149,15 @@ def check_inputs(manifest: dict[str, Any], settings: RunSettings, where: str) ->
 
 
 def pick(records: list[EpisodeRecord], k: int, seed: int) -> list[EpisodeRecord]:
-    """``k`` records drawn at random (``seed``) among those that ended without an error."""
-    clean = sorted((r for r in records if r.error is None), key=lambda r: (r.task, r.episode))
-    return random.Random(seed).sample(clean, min(k, len(clean)))
+    """``k`` records drawn at random (``seed``) among those that ended without an error:
+    successes first (a score is raised by made-up successes), then failures."""
+    rng = random.Random(seed)
+    chosen: list[EpisodeRecord] = []
+    for won in (True, False):
+        pool = sorted((r for r in records if r.error is None and r.success is won),
+                      key=lambda r: (r.task, r.episode))  # fmt: skip
+        chosen += rng.sample(pool, min(k - len(chosen), len(pool)))
+    return chosen
 
 
 def replay(settings: RunSettings, chosen: list[EpisodeRecord], workers: int) -> Iterator[Check]:

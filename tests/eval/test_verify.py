@@ -62,12 +62,15 @@ def test_a_consistent_forgery_differs_when_played_again(honest, tmp_path, capsys
     assert out[3].startswith(f"2 of 3 episodes played again agree with {forged}; 1 differ")
 
 
-def test_the_sample_is_drawn_by_its_seed_among_episodes_without_an_error():
-    records = [EpisodeRecord(TASK, i, i, i, False, 6, 0.1, {}, "boom" if i % 2 else None)
-               for i in range(10)]  # fmt: skip
-    drawn = verify.pick(records, 3, seed=7)
-    assert [r.episode for r in drawn] == [r.episode for r in verify.pick(records, 3, seed=7)]
-    assert len(drawn) == 3 and all(r.error is None for r in drawn)
+def test_the_sample_is_drawn_by_its_seed_successes_first_never_an_error():
+    # episodes 0-9: odd ones ended in an error; 0, 2, 4 succeeded
+    records = [EpisodeRecord(TASK, i, i, i, i in (0, 2, 4), 6, 0.1, {},
+                             "boom" if i % 2 else None) for i in range(10)]  # fmt: skip
+    drawn = verify.pick(records, 2, seed=7)
+    assert [r.episode for r in drawn] == [r.episode for r in verify.pick(records, 2, seed=7)]
+    assert len(drawn) == 2 and all(r.success for r in drawn)
+    four = verify.pick(records, 4, seed=7)
+    assert sorted(r.episode for r in four[:3]) == [0, 2, 4] and four[3].episode in (6, 8)
     assert sorted(r.episode for r in verify.pick(records, 99, seed=1)) == [0, 2, 4, 6, 8]
 
 
