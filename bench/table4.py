@@ -78,13 +78,32 @@ def board_rows(board: Path) -> dict[str, dict[str, Any]]:
     return {s["name"]: s for s in subs}
 
 
+def missing(rows: Mapping[str, Mapping[str, Any]], tasks: Sequence[str], board: Path) -> str:
+    """Why ``rows`` cannot fill the table (a paper row, or a task of one, not on the board),
+    or an empty string."""
+    for name in PAPER_TABLE4:
+        if name not in rows:
+            have = ", ".join(sorted(rows)) or "none"
+            return f"{board} has no row {name!r} (rows: {have}); run bench/table4.sh to the end"
+        cells = rows[name].get("tasks", {})
+        for task in tasks:
+            if task not in cells:
+                return f"{board}'s row {name!r} has no {task}"
+    return ""
+
+
 def main(argv: Sequence[str]) -> int:
     """Write ``OUT/table4.md`` from ``OUT/board``'s rows and print it."""
     if len(argv) < 2:
         print("usage: table4.py OUT TASK [TASK ...]", file=sys.stderr)
         return 2
     out = Path(argv[0])
-    text = markdown(board_rows(out / "board"), argv[1:])
+    rows = board_rows(out / "board")
+    why = missing(rows, argv[1:], out / "board")
+    if why:
+        print(f"table4.py: {why}", file=sys.stderr)
+        return 2
+    text = markdown(rows, argv[1:])
     (out / "table4.md").write_text(text)
     print(text, end="")
     return 0

@@ -156,3 +156,29 @@ def test_a_task_subset_keeps_the_paper_numbers_by_name():
     assert lines[7] == "| *paper* | *34* | *4* | - |"  # no paper average for two tasks
     assert table4.paper_cell("UniviewVLA (Entropy)", "scene4_drawer") == 88
     assert table4.paper_cell("UniviewVLA (Entropy)", "scene9_new") is None
+
+
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ({}, "table4.py: {board} has no row 'Two-Camera Policy' (rows: none); "
+             "run bench/table4.sh to the end"),
+        ({"Two-Camera Policy": ["scene1_bowl", "scene8_moka"]},
+         "table4.py: {board} has no row 'Three-Camera Policy' (rows: Two-Camera Policy); "
+         "run bench/table4.sh to the end"),
+        ({name: ["scene1_bowl"] for name in ("Two-Camera Policy", "Three-Camera Policy",
+                                            "UniviewVLA (Manual)", "UniviewVLA (Entropy)")},
+         "table4.py: {board}'s row 'Two-Camera Policy' has no scene8_moka"),
+    ],
+)  # fmt: skip
+def test_a_board_without_every_row_and_task_is_one_line_and_no_table(tmp_path, capsys, rows,
+                                                                      message):  # fmt: skip
+    table4 = _module()
+    subs = tmp_path / "board" / "submissions"
+    subs.mkdir(parents=True)
+    for i, (name, tasks) in enumerate(rows.items()):
+        row = {"name": name, "tasks": {t: {"success_rate": 0.5} for t in tasks}, "average": 0.5}
+        (subs / f"{i}.json").write_text(json.dumps(row))
+    assert table4.main([str(tmp_path), "scene1_bowl", "scene8_moka"]) == 2
+    assert capsys.readouterr().err == message.format(board=tmp_path / "board") + "\n"
+    assert not (tmp_path / "table4.md").exists()
