@@ -239,7 +239,12 @@ def _verify(args: argparse.Namespace) -> int:
         print("occbench leaderboard verify needs RUN_DIR (or a board row's .json)", file=sys.stderr)
         return EXIT_BAD_INPUT
     k = 5 if args.episodes is None else args.episodes
-    checks, seed = verify.verify(args.run_dir, k, args.seed, args.workers)
+    try:
+        checks, seed = verify.verify(args.run_dir, k, args.seed, args.workers)
+    except KeyboardInterrupt:
+        print("interrupted: verify stopped before every episode was played again; nothing "
+              "was written", file=sys.stderr)  # fmt: skip
+        return EXIT_INTERRUPTED
     for check in checks:
         print(check.line())
     differ = sum(not c.agrees for c in checks)

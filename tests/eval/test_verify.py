@@ -121,3 +121,35 @@ def test_the_committed_expert_row_replays_exactly():
     checks, seed = verify.verify(row, episodes=2, seed=3)
     assert seed == 3 and [c.agrees for c in checks] == [True, True]
     assert all(c.recorded[0] for c in checks)  # successes, not only failures at max steps
+
+
+def test_a_stopped_verify_is_one_line_exit_130_and_leaves_no_worker(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    row = leaderboard_root() / "submissions" / "scripted-expert-privileged.json"
+    cmd = [sys.executable, "-m", "occbench.cli", "leaderboard", "verify", str(row),
+           "--episodes", "6", "--seed", "1"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ), cwd=tmp_path)  # fmt: skip
+    kids: list[str] = []
+    deadline = time.time() + 120
+    while not kids and time.time() < deadline:  # the worker spawned: an episode is under way
+        assert proc.poll() is None, proc.communicate()
+        kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+        time.sleep(0.2)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == (
+        "interrupted: verify stopped before every episode was played again; nothing was written"
+    )
+    deadline = time.time() + 20
+    while any(Path(f"/proc/{k}").exists() for k in kids) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not [k for k in kids if Path(f"/proc/{k}").exists()], "a worker outlived verify"
