@@ -14,6 +14,7 @@ forgery consistent in all of these is only caught by re-running episodes
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +73,13 @@ def read_record_file(path: Path, label: str) -> list[EpisodeRecord]:
             value = data.get(key)
             if not isinstance(value, kinds) or (bool not in kinds and isinstance(value, bool)):
                 raise SubmissionError(f"{where}: {key} is {value!r}, not a {kinds[0].__name__}")
+        for key in ("steps", "clipped_actions"):
+            if data[key] < 0:
+                raise SubmissionError(f"{where}: {key} is {data[key]}, not a count (0 or more)")
+        if not 0 <= data["wall_s"] < math.inf:
+            raise SubmissionError(
+                f"{where}: wall_s is {data['wall_s']!r}, not a duration (0 or more)"
+            )
         if data.get("error") is not None and not isinstance(data["error"], str):
             raise SubmissionError(f"{where}: error is {data['error']!r}, not text or null")
         if not all(isinstance(v, bool) for v in data["subgoals"].values()):

@@ -348,6 +348,26 @@ def test_a_record_line_that_is_not_a_record_is_refused(tmp_path):
     refused(run, "episodes.jsonl line 26: success is 'yes', not a bool$")
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('"steps": 10', '"steps": -5', "steps is -5, not a count \\(0 or more\\)$"),
+        ('"clipped_actions": 0', '"clipped_actions": -1',
+         "clipped_actions is -1, not a count \\(0 or more\\)$"),
+        ('"wall_s": 0.1', '"wall_s": NaN', "wall_s is nan, not a duration \\(0 or more\\)$"),
+        ('"wall_s": 0.1', '"wall_s": -1.0', "wall_s is -1.0, not a duration \\(0 or more\\)$"),
+    ],
+)  # fmt: skip
+def test_a_success_with_negative_counts_or_time_is_refused(tmp_path, old, new, message):
+    """A success's steps are not compared with max steps from below: -5 passed before."""
+    run = fake_run(tmp_path / "run")
+    lines = (run / "episodes.jsonl").read_text().splitlines()
+    assert '"success": true' in lines[2] and old in lines[2]
+    lines[2] = lines[2].replace(old, new)
+    (run / "episodes.jsonl").write_text("\n".join(lines) + "\n")
+    refused(run, "episodes.jsonl line 3: " + message)
+
+
 def test_another_seed_is_refused_on_the_official_boards_only(tmp_path):
     run = fake_run(tmp_path / "run", seed=7)
     refused(run, "scored with --seed 7; this board's protocol seed is 0$")
