@@ -377,18 +377,27 @@ def test_regions_hold_a_guest(category, guest, site, rule):
     )
 
 
-def test_bottle_standing_on_the_rack_board_is_in_its_top_region():
+@pytest.mark.parametrize(
+    ("at", "in_well"),
+    [
+        ((0.01, -0.005), True),  # inside the collar, off its middle by 1.1 cm
+        ((0.095, 0.0), False),  # on the board beside the collar
+        ((0.05, 0.02), False),  # set down on the collar's front wall
+    ],
+)
+def test_bottle_in_the_rack_well_is_in_its_top_region_and_elsewhere_is_not(at, in_well):
     model = make_world(
         ("wine_rack", True, (0, 0, TABLE_TOP), (0, 0, 0)),
-        ("wine_bottle", False, (0.03, -0.02, TABLE_TOP + 0.175), (0, 0, 0)),
+        ("wine_bottle", False, (*at, TABLE_TOP + 0.185), (0, 0, 0)),
     )
     data = mujoco.MjData(model)
     for _ in range(1000):
         mujoco.mj_step(model, data)
     bottle = bid(model, "wine_bottle_1_main")
-    assert on_site(model, data, "wine_rack_1_top_region", data.xpos[bottle])
-    assert data.xpos[bottle][2] == pytest.approx(TABLE_TOP + 0.165, abs=3e-3)  # on the board
-    assert data.xmat[bottle].reshape(3, 3)[2, 2] > 0.99  # still upright
+    assert on_site(model, data, "wine_rack_1_top_region", data.xpos[bottle]) is in_well
+    if in_well:
+        assert data.xpos[bottle][2] == pytest.approx(TABLE_TOP + 0.165, abs=3e-3)  # on the board
+        assert data.xmat[bottle].reshape(3, 3)[2, 2] > 0.99  # still upright
 
 
 def test_microwave_door_swings_out_through_the_front():

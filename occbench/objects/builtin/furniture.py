@@ -158,16 +158,25 @@ RACK_DEPTH = 0.25
 RACK_WIDTH = 0.25
 RACK_RAIL_TOP = 0.15
 RACK_HEIGHT = 0.165
-RACK_BOARD_INSET = 0.015
-"""How far ``top_region`` stays inside the top board's edges."""
+RACK_WELL_HALF = 0.046
+"""Half the inside width of the square collar a bottle stands in: a bottle's radius
+(3.4 cm) and 1.2 cm of play. A bottle set down more than that off the collar's
+centre lands on its wall, not inside it."""
+RACK_WELL_WALL = 0.01
+RACK_WELL_HEIGHT = 0.015
+RACK_WELL_REGION = 0.03
+"""Half-width of ``top_region``: a bottle standing in the collar has its centre
+within 1.2 cm of the middle; one perched on a wall, at least 4 cm off."""
 
 
 def wine_rack() -> str:
-    """The wine rack: a wooden frame with X-braced sides and a flat top board.
+    """The wine rack: a wooden frame with X-braced sides and a top board with a bottle well.
 
     Below, two bottle slots per level between corner posts and centre pegs; the
-    posts carry a solid board over the top rails, on which a bottle stands upright.
-    ``top_region`` is a thin box whose top face is the board's top surface.
+    posts carry a solid board over the top rails. In the board's middle a low square
+    collar holds one bottle upright, as LIBERO's rack holds its bottle in a narrow
+    slot: where the bottle goes is one spot, not the whole board. ``top_region`` is a
+    thin box inside the collar whose top face is the board's top surface.
     """
     m = Mjcf("wine_rack")
     px, py = RACK_DEPTH / 2 - 0.01, RACK_WIDTH / 2 - 0.01
@@ -223,14 +232,17 @@ def wine_rack() -> str:
             )
     hx, hy = RACK_DEPTH / 2, RACK_WIDTH / 2
     m.box(m.obj, "top_board", (-hx, -hy, RACK_RAIL_TOP), (hx, hy, RACK_HEIGHT), WOOD_FRONT, 0.4)
-    inset = RACK_BOARD_INSET
-    m.region(
-        m.obj,
-        "top_region",
-        (-hx + inset, -hy + inset, RACK_HEIGHT - 0.02),
-        (hx - inset, hy - inset, RACK_HEIGHT),
-    )
-    return m.xml(RACK_HEIGHT, 0.18)
+    a, t, top = RACK_WELL_HALF, RACK_WELL_WALL, RACK_HEIGHT + RACK_WELL_HEIGHT
+    for name, lo, hi in (
+        ("well_back", (-a - t, -a - t, RACK_HEIGHT), (-a, a + t, top)),
+        ("well_front", (a, -a - t, RACK_HEIGHT), (a + t, a + t, top)),
+        ("well_left", (-a, -a - t, RACK_HEIGHT), (a, -a, top)),
+        ("well_right", (-a, a, RACK_HEIGHT), (a, a + t, top)),
+    ):
+        m.box(m.obj, name, lo, hi, WOOD, 0.02)
+    r = RACK_WELL_REGION
+    m.region(m.obj, "top_region", (-r, -r, RACK_HEIGHT - 0.02), (r, r, RACK_HEIGHT))
+    return m.xml(top, 0.18)
 
 
 CATEGORIES: dict[str, Category] = {
@@ -259,7 +271,7 @@ CATEGORIES: dict[str, Category] = {
             "wine_rack",
             sites=("top_region",),
             footprint=(RACK_DEPTH / 2, RACK_WIDTH / 2),
-            height=RACK_HEIGHT,
+            height=RACK_HEIGHT + RACK_WELL_HEIGHT,
         ),
         wine_rack,
     ),
