@@ -110,11 +110,12 @@ def _certify(args: argparse.Namespace) -> int:
             return 0
         if not args.json:
             print(cf.format_objects_table(reports))
-    certs = certify(
+    only = args.criticality_only
+    certs = {} if only else certify(
         tasks, size=args.size, states=args.states, every=args.every, png_dir=args.png
-    )
+    )  # fmt: skip
     crits = {}
-    if args.criticality:
+    if args.criticality or only:
         from occbench.suite import criticality as cr
 
         crits = {
@@ -135,14 +136,15 @@ def _certify(args: argparse.Namespace) -> int:
     if args.json:
         doc = {"tasks": {t: c.as_json() for t, c in certs.items()}}
         for t, c in crits.items():
-            doc["tasks"][t]["criticality"] = c.as_json()
+            doc["tasks"].setdefault(t, {})["criticality"] = c.as_json()
         print(json.dumps({**doc, **({"objects": objects} if reports else {})}, indent=2))
     else:
-        print(format_table(certs))
+        if certs:
+            print(format_table(certs))
         if crits:
-            print()
+            print("\n" if certs else "", end="")
             print(cr.format_table(crits))
-        if args.png:
+        if args.png and certs:
             print(f"contact sheets and visibility curves in {args.png}/")
     passed = all(c.passed for c in certs.values()) and all(c.passed for c in crits.values())
     return 0 if passed else 1
@@ -387,6 +389,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--criticality",
         action="store_true",
         help="also score the sighted, cue-blind and replay-blind experts over the init states",
+    )
+    p.add_argument(
+        "--criticality-only",
+        action="store_true",
+        help="only the criticality certificate (the occlusion certificate is not measured)",
     )
     p.add_argument("--workers", type=int, default=1, help="episode workers for --criticality")
     p.add_argument(

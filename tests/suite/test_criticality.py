@@ -259,3 +259,29 @@ def test_a_run_scored_on_other_init_states_or_short_of_episodes_is_refused(tmp_p
     assert cr.successes_in_run(run, "scene7_mug", "expert", 50) >= 45  # the others still count
     with pytest.raises(cr.CriticalityError, match=r"no episode from init state\(s\) \[50, 51\]"):
         cr.successes_in_run(run, "scene7_mug", "expert", 52)
+
+
+def test_criticality_only_reads_all_three_rates_from_scored_runs(tmp_path, capsys):
+    """``certify --criticality-only --scored ...``: no occlusion measurement, nothing scored
+    anew; each rate is its own run's successes on the first init states."""
+    import json
+
+    from occbench import cli
+
+    runs = {}
+    for name, (policy, args) in cr.POLICIES.items():
+        (tmp_path / name).mkdir()
+        runs[name], records = _board_run(tmp_path / name, policy, args)
+    n = 4
+    want = sum(r["success"] for r in records if r["task"] == "scene1_bowl" and r["init_index"] < n)
+    scored = [a for r in runs.values() for a in ("--scored", str(r))]
+    code = cli.main(["certify", "scene1_bowl", "--criticality-only", "--states", str(n),
+                     "--json", *scored])  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    task = doc["tasks"]["scene1_bowl"]
+    assert set(task) == {"criticality"}  # no occlusion certificate measured
+    k = task["criticality"]
+    assert k["successes"] == {name: want for name in cr.POLICIES}
+    assert k["states"] == n
+    # the blind rates read the expert's records here, so they fail their bounds
+    assert not k["passed"] and code == 1
