@@ -21,7 +21,7 @@ class DecodeError(UniviewVLAError):
     """A token sequence that does not decode to the requested shape."""
 
 
-class ViewError(UniviewVLAError):
+class AuxViewError(UniviewVLAError):
     """A camera name that is not a known or candidate auxiliary view."""
 
 

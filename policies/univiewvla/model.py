@@ -32,7 +32,7 @@ from torch import nn
 
 from occbench.policies.univiewvla.compression import CompactTokens
 from occbench.policies.univiewvla.config import DEFAULT_INTERVAL, VIEW_INPUTS
-from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
+from occbench.policies.univiewvla.errors import AuxViewError, UniviewVLAError
 from occbench.policies.univiewvla.fast import FASTTokenizer
 from occbench.policies.univiewvla.saliency import saliency_loss, top_positions
 from occbench.policies.univiewvla.selection import mean_entropy
@@ -270,7 +270,9 @@ class UniviewVLA(nn.Module):
             if self.config.generated_aux:
                 self._check_view(ex.view)
             elif ex.view is not None:
-                raise ViewError(f"{self.config.view_inputs} has no generated view; got {ex.view!r}")
+                raise AuxViewError(
+                    f"{self.config.view_inputs} has no generated view; got {ex.view!r}"
+                )
         return self.layout.collate([self.layout.action(ex) for ex in examples])
 
     def world_loss(self, examples: Sequence[WorldExample]) -> torch.Tensor:
@@ -334,7 +336,7 @@ class UniviewVLA(nn.Module):
         own batches. For models without a generated view pass ``views=[None]``.
         """
         if not views:
-            raise ViewError("no views to generate; pass the candidate views (or [None])")
+            raise AuxViewError("no views to generate; pass the candidate views (or [None])")
         suffixes = [self._suffix(context, v) for v in views]
         shared = self._shared(context, cache)
         grammar = ViewGrammar(self.layout, full=full if views[0] is not None else None,
@@ -363,9 +365,9 @@ class UniviewVLA(nn.Module):
         codes; then ``<act>`` is fed and only the action tokens are generated.
         """
         if not self.config.generated_aux:
-            raise ViewError(f"{self.config.view_inputs} has no auxiliary view to be given")
+            raise AuxViewError(f"{self.config.view_inputs} has no auxiliary view to be given")
         if not views:
-            raise ViewError("no views given; pass {view: tokens}")
+            raise AuxViewError("no views given; pass {view: tokens}")
         shared = self._shared(context, cache)
         grammar = ViewGrammar(self.layout, full=None, then_actions=True)
         steps = grammar.max_len
@@ -404,7 +406,7 @@ class UniviewVLA(nn.Module):
     def saliency(self, context: Context, view: str) -> torch.Tensor:
         """``(grid**2,)`` the saliency head's position logits for ``view`` (compact mode)."""
         if not self.config.generated_aux:
-            raise ViewError(f"{self.config.view_inputs} has no generated view")
+            raise AuxViewError(f"{self.config.view_inputs} has no generated view")
         self._check_view(view)
         _, _, logits = self._prefill(self._ids([self.layout.prefix(context, view)]))
         return logits[0]
@@ -415,21 +417,21 @@ class UniviewVLA(nn.Module):
     ) -> ActionPrediction:
         """The action chunk for ``context`` prompted with ``view`` (``None`` for the baselines)."""
         if self.config.generated_aux and view is None:
-            raise ViewError("univiewvla needs a prompted auxiliary view; pass view=")
+            raise AuxViewError("univiewvla needs a prompted auxiliary view; pass view=")
         return self.action_distributions(context, [view], full=full)[view]
 
     # -- internals ------------------------------------------------------------------------
 
     def _check_view(self, view: str | None) -> None:
         if view not in self.config.aux_views:
-            raise ViewError(f"view {view!r} is not a candidate; one of {self.config.aux_views}")
+            raise AuxViewError(f"view {view!r} is not a candidate; one of {self.config.aux_views}")
 
     def _suffix(self, context: Context, view: str | None) -> list[int]:
         """The prompt after the shared context: words and ``<view>`` (or ``<act>``)."""
         if view is None and self.config.generated_aux:
-            raise ViewError("univiewvla needs a prompted auxiliary view, got None")
+            raise AuxViewError("univiewvla needs a prompted auxiliary view, got None")
         if view is not None and not self.config.generated_aux:
-            raise ViewError(f"{self.config.view_inputs} has no generated view; got {view!r}")
+            raise AuxViewError(f"{self.config.view_inputs} has no generated view; got {view!r}")
         if view is not None:
             self._check_view(view)
         return self.layout.suffix(context, view)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 
-from occbench.policies.univiewvla.errors import ViewError
+from occbench.policies.univiewvla.errors import AuxViewError
 
 _RING = re.compile(r"ring_(\d{3})")
 
@@ -19,7 +19,7 @@ def view_label(camera: str) -> str:
         return "overhead"
     match = _RING.fullmatch(camera)
     if match is None or int(match.group(1)) >= 360:
-        raise ViewError(
+        raise AuxViewError(
             f"camera {camera!r} is not an auxiliary view; expected 'overhead' or a ring "
             "camera 'ring_DDD' (degrees 000-359, e.g. 'ring_060')"
         )
@@ -39,5 +39,5 @@ def task_prompt(camera: str | None, instruction: str) -> str:
 def _clean(instruction: str) -> str:
     text = " ".join(instruction.split())
     if not text:
-        raise ViewError("the instruction is empty; pass the task's language instruction")
+        raise AuxViewError("the instruction is empty; pass the task's language instruction")
     return text

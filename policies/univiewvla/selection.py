@@ -14,7 +14,7 @@ from typing import Any
 
 import torch
 
-from occbench.policies.univiewvla.errors import ViewError
+from occbench.policies.univiewvla.errors import AuxViewError
 
 MODES = ("auto", "fixed")
 
@@ -23,14 +23,16 @@ def mean_entropy(probs: torch.Tensor) -> float:
     """Mean Shannon entropy (nats) of ``(N_a, V)`` distributions (rows sum to 1)."""
     probs = torch.as_tensor(probs, dtype=torch.float64)
     if probs.ndim != 2 or probs.shape[0] == 0:
-        raise ViewError(f"expected (N_a, V) distributions with N_a >= 1, got {tuple(probs.shape)}")
+        raise AuxViewError(
+            f"expected (N_a, V) distributions with N_a >= 1, got {tuple(probs.shape)}"
+        )
     return float(torch.special.entr(probs).sum(-1).mean())
 
 
 def select_view(entropies: Mapping[str, float]) -> str:
     """The view of lowest mean action entropy; the first listed wins a tie."""
     if not entropies:
-        raise ViewError("no candidate views to select from")
+        raise AuxViewError("no candidate views to select from")
     return min(entropies, key=lambda v: entropies[v])
 
 
@@ -56,16 +58,16 @@ class SelectionConfig:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ViewError(f"mode {self.mode!r} is not one of {MODES}")
+            raise AuxViewError(f"mode {self.mode!r} is not one of {MODES}")
         if not self.views:
-            raise ViewError("SelectionConfig.views is empty; list the candidate auxiliary views")
+            raise AuxViewError("SelectionConfig.views is empty; list the candidate auxiliary views")
         if self.mode == "fixed" and self.fixed_view not in self.views:
-            raise ViewError(
+            raise AuxViewError(
                 f"fixed mode needs fixed_view among the candidate views {self.views}, "
                 f"got {self.fixed_view!r}"
             )
         if self.interval < 1:
-            raise ViewError(f"interval must be at least 1 policy step, got {self.interval}")
+            raise AuxViewError(f"interval must be at least 1 policy step, got {self.interval}")
 
 
 class ViewSelector:
@@ -105,7 +107,7 @@ class ViewSelector:
     def current(self) -> str:
         """The view selected in the latest round."""
         if self._current is None:
-            raise ViewError("no view selected yet; call update() at the first step")
+            raise AuxViewError("no view selected yet; call update() at the first step")
         return self._current
 
     def update(self, step: int, entropies: Mapping[str, float]) -> str:
@@ -118,7 +120,7 @@ class ViewSelector:
             return self.current
         unknown = [v for v in entropies if v not in self.config.views]
         if unknown:
-            raise ViewError(f"views {unknown} are not candidates {self.config.views}")
+            raise AuxViewError(f"views {unknown} are not candidates {self.config.views}")
         if self.config.mode == "fixed":
             view = self.config.fixed_view
         else:

@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from occbench.policies.univiewvla.compression import compress
-from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
+from occbench.policies.univiewvla.errors import AuxViewError, UniviewVLAError
 from occbench.policies.univiewvla.fast import FASTConfig, FASTTokenizer
 from occbench.policies.univiewvla.model import UniviewVLA, UniviewVLAConfig
 from occbench.policies.univiewvla.saliency import top_positions
@@ -101,7 +101,7 @@ def test_baselines_differ_only_in_inputs():
                                               two.vocab.special("<act>")]  # fmt: skip
     assert ids2[: s2 - 1 - len(words)] == two.layout.context_ids(ctx)
     assert three.config.input_cameras == ("agentview", "wrist", "ring_120")
-    with pytest.raises(ViewError, match="no generated view"):
+    with pytest.raises(AuxViewError, match="no generated view"):
         two.action_batch([ActionExample(ctx, [5], "ring_060", None)])
     pred = two.act(ctx)
     assert pred.view is None and pred.compact is None and pred.chunk.shape == (10, 7)
@@ -134,7 +134,7 @@ def test_generation_follows_the_grammar_untrained():
         single = model.act(ctx, p.view)  # the batched round equals one view at a time
         assert single.action_ids == p.action_ids
         assert single.entropy == pytest.approx(p.entropy, abs=1e-4)
-    with pytest.raises(ViewError, match="not a candidate"):
+    with pytest.raises(AuxViewError, match="not a candidate"):
         model.predict_view(ctx, "ring_240")
 
 
@@ -320,5 +320,5 @@ def test_given_view_tokens_reproduce_the_generated_ones():
     assert not torch.allclose(moved.probs[0], generated.probs[0], atol=1e-4)
     full = model.actions_given_views(ctx, {"overhead": torch.arange(25) % CODES})["overhead"]
     assert full.compact.positions.tolist() == list(range(25)) and len(full.action_ids) >= 1
-    with pytest.raises(ViewError, match="has no auxiliary view to be given"):
+    with pytest.raises(AuxViewError, match="has no auxiliary view to be given"):
         _model("two_camera").actions_given_views(ctx, {"ring_060": other})

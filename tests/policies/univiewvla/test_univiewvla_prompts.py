@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from occbench.policies.univiewvla.errors import UniviewVLAError, ViewError
+from occbench.policies.univiewvla.errors import AuxViewError, UniviewVLAError
 from occbench.policies.univiewvla.prompts import task_prompt, view_label, view_prompt
 from occbench.policies.univiewvla.vocab import SPECIALS, Vocabulary
 
@@ -24,9 +24,9 @@ def test_prompts_match_the_paper_appendix():
 
 def test_unknown_views_raise():
     for bad in ("agentview", "wrist", "ring_60", "ring_400"):
-        with pytest.raises(ViewError, match="not an auxiliary view"):
+        with pytest.raises(AuxViewError, match="not an auxiliary view"):
             view_label(bad)
-    with pytest.raises(ViewError, match="empty"):
+    with pytest.raises(AuxViewError, match="empty"):
         view_prompt("overhead", "   ")
 
 

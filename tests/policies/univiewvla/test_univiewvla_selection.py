@@ -3,7 +3,7 @@ import math
 import pytest
 import torch
 
-from occbench.policies.univiewvla.errors import ViewError
+from occbench.policies.univiewvla.errors import AuxViewError
 from occbench.policies.univiewvla.selection import (
     SelectionConfig,
     ViewSelector,
@@ -61,11 +61,11 @@ def test_fixed_mode_always_uses_the_manual_view():
 
 
 def test_bad_configs_raise():
-    with pytest.raises(ViewError, match="fixed_view"):
+    with pytest.raises(AuxViewError, match="fixed_view"):
         SelectionConfig(views=VIEWS, mode="fixed", fixed_view="ring_999")
-    with pytest.raises(ViewError, match="mode"):
+    with pytest.raises(AuxViewError, match="mode"):
         SelectionConfig(views=VIEWS, mode="best")
-    with pytest.raises(ViewError, match="not candidates"):
+    with pytest.raises(AuxViewError, match="not candidates"):
         ViewSelector(SelectionConfig(views=VIEWS)).update(0, {"agentview": 0.1})
-    with pytest.raises(ViewError, match="no view selected"):
+    with pytest.raises(AuxViewError, match="no view selected"):
         _ = ViewSelector(SelectionConfig(views=VIEWS)).current
