@@ -51,18 +51,21 @@ def criticality_table(tasks: dict) -> list[str]:
         k = c.get("criticality")
         if not k:
             continue
-        checks = c["checks"]
+        checks, best = c.get("checks"), c.get("best_view")  # absent: --criticality-only
         failed = [name for name, v in k["checks"].items() if not v["ok"]]
         verdict = "critical" if k["passed"] else "NOT critical: " + ", ".join(failed)
         n = k["states"]
-        best = c["best_view"]
+        seen = (
+            f"{checks['agent_view_episode_mean']['value']:.2f} "
+            f"| {checks['wrist_approach_mean']['value']:.2f} "
+            f"| {best['camera']} ({best['episode_mean']:.2f})"
+            if checks and best
+            else "- | - | -"
+        )
         lines.append(
             f"| {task} | {k['cue']} | {k['cue_spread_cm']:.1f} | {k['cue_spread_deg']:.1f} "
             f"| {k['successes']['expert']}/{n} | {k['successes']['cue_blind']}/{n} "
-            f"| {k['successes']['replay_blind']}/{n} "
-            f"| {checks['agent_view_episode_mean']['value']:.2f} "
-            f"| {checks['wrist_approach_mean']['value']:.2f} "
-            f"| {best['camera']} ({best['episode_mean']:.2f}) | {verdict} |"
+            f"| {k['successes']['replay_blind']}/{n} | {seen} | {verdict} |"
         )
     return lines if len(lines) > 2 else []
 
