@@ -9,14 +9,20 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("certificate_md", ROOT / "tools/certificate_md.py")
+    spec = importlib.util.spec_from_file_location(
+        "certificate_md", ROOT / "tools/certificate_md.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
 def _crit(expert, cue, replay, n=50):
-    ok = {"expert": expert / n >= 0.9, "cue_blind": cue / n <= 0.25, "replay_blind": replay / n <= 0.2}
+    ok = {
+        "expert": expert / n >= 0.9,
+        "cue_blind": cue / n <= 0.25,
+        "replay_blind": replay / n <= 0.2,
+    }
     return {
         "cue": "plate_1", "cue_spread_cm": 27.71, "cue_spread_deg": 0.0, "states": n,
         "successes": {"expert": expert, "cue_blind": cue, "replay_blind": replay},
@@ -28,8 +34,10 @@ def test_criticality_rows_give_counts_and_name_the_failed_bounds():
     tool = _tool()
     tasks = {
         "scene2_bowl": {
-            "checks": {"agent_view_episode_mean": {"value": 0.004},
-                       "wrist_approach_mean": {"value": 0.0}},
+            "checks": {
+                "agent_view_episode_mean": {"value": 0.004},
+                "wrist_approach_mean": {"value": 0.0},
+            },
             "best_view": {"camera": "ring_120", "episode_mean": 0.953},
             "criticality": _crit(50, 3, 0),
         },  # fmt: skip
