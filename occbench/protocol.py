@@ -70,6 +70,15 @@ def subgoals(info: dict[str, Any]) -> dict[str, bool]:
     return {k: bool(v) for k, v in info.items() if k not in INFO_KEYS}
 
 
+class PolicyUnavailable(Exception):
+    """Raised by a policy's ``reset()`` when it cannot play at all now (its server is gone).
+
+    The run stops with this reason before the episode starts; the episodes not played
+    stay missing, so ``score --resume`` finishes the run once the policy is back. (A
+    failure during an episode, a connection lost mid-episode, is that episode's error.)
+    """
+
+
 @dataclass(frozen=True)
 class EpisodeContext:
     """What whoever acts in an episode (a policy, a device) is told when it starts.

@@ -12,7 +12,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from occbench.protocol import EpisodeContext
+from occbench.protocol import EpisodeContext, PolicyUnavailable
+
+__all__ = ["EpisodeContext", "Needs", "Policy", "PolicyUnavailable"]
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,8 @@ def test_a_look_writes_only_its_section(scratch_suite):
 def _lite_run(path, tamper=None):
     tasks = tuple(catalog.task_files("occlusion-lite"))
     settings = RunSettings(
-        policy="fake", tasks=tasks, episodes=50, max_steps=dict(resolve_max_steps(tasks))
+        policy="fake", tasks=tasks, episodes=50, max_steps=dict(resolve_max_steps(tasks)),
+        isolation="process",
     )
     info = manifest(settings)
     if tamper:

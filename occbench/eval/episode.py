@@ -21,8 +21,9 @@ import numpy as np
 
 from occbench import protocol
 from occbench.env import OccEnv
+from occbench.eval.isolation import PolicyFailed
 from occbench.eval.video import VideoFrame, capture
-from occbench.protocol import EpisodeContext
+from occbench.protocol import EpisodeContext, PolicyUnavailable
 
 
 @dataclass(frozen=True)
@@ -165,8 +166,12 @@ def run_episode(
                 raise RuntimeError(why)
         get_extra = getattr(policy, "episode_extra", None)
         extra = dict(get_extra()) if callable(get_extra) else {}
+    except PolicyUnavailable:  # the run stops; this episode stays unplayed
+        raise
     except StepTimeout:
         error = f"policy step took longer than the step timeout ({step_timeout:g} s)"
+    except PolicyFailed as exc:  # in its own process: the reason as it gave it
+        error = str(exc)
     except Exception as exc:  # the episode is lost, the run goes on
         error = f"{type(exc).__name__}: {exc}"
     subgoals = protocol.subgoals(info)

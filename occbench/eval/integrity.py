@@ -5,8 +5,9 @@ The runner writes a run's settings and manifest (``run.json``) and its records
 record, from the protocol's init state and seed; no record took more steps than its
 task's max steps, and a failure without an error took exactly that many; a record
 succeeds only if every atom of its task's goal holds and no error ended it; the
-settings and the manifest say the same; and a policy registered as reading the
-simulator is marked privileged. A forgery consistent in all of these is only caught
+settings and the manifest say the same; a policy registered as reading the
+simulator is marked privileged; and an unprivileged policy ran in its own process
+(``isolation``). A forgery consistent in all of these is only caught
 by re-running episodes.
 """
 
@@ -86,6 +87,7 @@ def check_settings(run_dir: Path, settings: dict[str, Any], manifest: dict[str, 
         ("step_timeout", "step_timeout_s", proto),
         ("policy", "name", policy),
         ("policy_args", "options", policy),
+        ("isolation", "isolation", policy),
     )
     seed = settings.get("seed")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
@@ -124,6 +126,23 @@ def check_policy(run_dir: Path, manifest: dict[str, Any]) -> None:
             f"{run_dir}: policy {name!r} is registered as reading the simulator's state "
             "(needs privileged), but the run's manifest says privileged false"
         )
+
+
+def check_isolation(run_dir: Path, manifest: dict[str, Any]) -> None:
+    """Refuse a vision run whose policy ran in the env's process, where it could change the env.
+
+    Only a privileged policy (it reads the live simulation, which cannot cross a process
+    boundary) may run there, and its row goes to the privileged table.
+    """
+    policy = manifest["policy"]
+    if policy.get("privileged") is True or policy.get("isolation") == "process":
+        return
+    raise SubmissionError(
+        f"{run_dir}: the policy ran in the env's process (isolation "
+        f"{policy.get('isolation', 'not recorded')}), where it can change what it is scored "
+        "on; the vision table takes runs whose policy ran in its own process: re-score with "
+        "--isolation auto (the default) or process"
+    )
 
 
 def check_records(

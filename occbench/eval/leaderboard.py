@@ -307,6 +307,7 @@ def validate(
             )
     integrity.check_settings(run_dir, settings, manifest)
     integrity.check_policy(run_dir, manifest)
+    integrity.check_isolation(run_dir, manifest)
     integrity.check_records(run_dir, records, settings, tasks)
     for task in tasks:
         done = {r.episode for r in records if r.task == task}

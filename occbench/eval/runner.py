@@ -18,7 +18,7 @@ import queue
 import time
 from collections import deque
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,6 +50,9 @@ class RunSettings:
     step_timeout: float = 60.0
     max_steps: dict[str, int] = field(default_factory=dict)
     video: bool = False
+    isolation: str = "none"
+    """Where the policy runs: ``process`` (its own, see ``occbench.eval.isolation``) or
+    ``none`` (the worker's); ``score`` resolves its ``--isolation auto`` to one of them."""
 
     def protocol(self) -> dict[str, Any]:
         """The settings a comparison between runs depends on."""
@@ -163,6 +166,7 @@ def prepare_out(out: Path, settings: RunSettings, resume: bool, manifest: dict[s
                 f"{out} already holds a run: pass --resume to finish it, or another --out"
             )
         previous = _previous_run(run_file)
+        previous["settings"].setdefault("isolation", "none")  # runs from before isolation
         if previous["settings"] != json.loads(json.dumps(settings.protocol())):
             raise RunError(f"{out}: --resume with other settings than the run there ({run_file})")
         check_resume_pins(out, previous, json.loads(json.dumps(manifest, default=str)))
@@ -205,6 +209,18 @@ def locked(out: Path) -> Iterator[None]:
         os.close(fd)  # closing the file releases the lock
 
 
+@dataclass(frozen=True)
+class RunStop:
+    """What a worker returns instead of a record when the policy cannot play any more.
+
+    The episode ``spec`` was not played and is not recorded; the run stops with ``reason``
+    and ``--resume`` finishes it (a policy server that went away and came back).
+    """
+
+    spec: EpisodeSpec
+    reason: str
+
+
 class EpisodeWorker:
     """Plays a run's episodes in one process: the policy built once, the env per task.
 
@@ -214,10 +230,12 @@ class EpisodeWorker:
 
     def __init__(self, settings: RunSettings, video_dir: str | None = None) -> None:
         import occbench  # noqa: F401  (GL backend before mujoco)
-        from occbench.policies import registry
+        from occbench.eval import isolation
 
         self.settings, self.video_dir = settings, video_dir
-        self.policy, _ = registry.build(settings.policy, settings.policy_args)
+        self.policy, _ = isolation.open_policy(
+            settings.policy, settings.policy_args, settings.isolation
+        )
         self.env: Any = None
         self.task: str | None = None
 
@@ -238,20 +256,32 @@ class EpisodeWorker:
             self.task = task
         return self.env
 
-    def run(self, spec: EpisodeSpec, on_step: Any = None) -> EpisodeRecord:
-        """Play one episode (``on_step``: called after every step, the hang watchdog's beat)."""
+    def run(self, spec: EpisodeSpec, on_step: Any = None) -> EpisodeRecord | RunStop:
+        """Play one episode (``on_step``: called after every step, the hang watchdog's beat).
+
+        A policy that cannot play any more (``PolicyUnavailable`` from its ``reset``, or it
+        no longer starts) gives a ``RunStop`` instead of a record.
+        """
         from occbench.eval.episode import run_episode
+        from occbench.eval.isolation import PolicyProcess
+        from occbench.policies.registry import PolicyError
+        from occbench.protocol import PolicyUnavailable
 
         env = self._env_for(spec.task)
         frames: list | None = [] if self.video_dir else None
-        record = run_episode(
-            env,
-            self.policy,
-            spec,
-            step_timeout=self.settings.step_timeout,
-            on_step=on_step,
-            frames=frames,
-        )
+        try:
+            if isinstance(self.policy, PolicyProcess):
+                self.policy.revive()  # after a lost one: a fresh process, not charged to a step
+            record = run_episode(
+                env,
+                self.policy,
+                spec,
+                step_timeout=self.settings.step_timeout,
+                on_step=on_step,
+                frames=frames,
+            )
+        except (PolicyUnavailable, PolicyError) as exc:
+            return RunStop(spec, str(exc))
         if self.video_dir and frames:
             from occbench.eval.video import write_episode_video
 
@@ -269,6 +299,13 @@ class EpisodeWorker:
         if self.env is not None:
             self.env.close()
             self.env, self.task = None, None
+
+    def stop(self) -> None:
+        """Free the env and end the policy's own process, if it has one."""
+        from occbench.eval import isolation
+
+        self.close()
+        isolation.close(self.policy)
 
 
 def _local_worker(
@@ -289,7 +326,7 @@ def _local_worker(
             break
         tick()
         results_q.put(worker.run(spec, on_step=tick))
-    worker.close()
+    worker.stop()
 
 
 class _Slot:
@@ -351,7 +388,7 @@ class LocalPool:
         self.ctx = mp.get_context("spawn")
         self.video_dir = str(video_dir) if video_dir else None
 
-    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord]:
+    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord | RunStop]:
         """Records as episodes end (in completion order)."""
         limit = self.settings.step_timeout + HANG_GRACE_S
         pending = deque(specs)
@@ -367,11 +404,9 @@ class LocalPool:
                 except queue.Empty:
                     record = None
                 if record is not None:
+                    done = record.spec if isinstance(record, RunStop) else record
                     for s in slots:
-                        if s.spec and (s.spec.task, s.spec.episode) == (
-                            record.task,
-                            record.episode,
-                        ):
+                        if s.spec and (s.spec.task, s.spec.episode) == (done.task, done.episode):
                             s.spec = None
                     yield record
                 for s in slots:  # a dead or hung worker, whether or not others are busy
@@ -400,7 +435,7 @@ class RayPool:
         self.settings, self.n = settings, max(1, workers)
         self.video_dir = str(video_dir) if video_dir else None
 
-    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord]:
+    def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord | RunStop]:
         """Records as episodes end; an actor that dies costs its episode."""
         from occbench import parallel
 
@@ -467,10 +502,18 @@ def _run_locked(
         disable=not progress,
         unit="ep",
     )
-    for record in pool.run(specs):
-        append_record(out, record)
-        wins += record.success
-        bar.update(1)
-        bar.set_postfix(success=f"{wins}/{bar.n}")
+    with closing(pool.run(specs)) as results:  # a stop ends the pool: its workers go too
+        for record in results:
+            if isinstance(record, RunStop):
+                bar.close()
+                raise RunError(
+                    f"the run stopped before {record.spec.task} episode {record.spec.episode}: "
+                    f"{record.reason}; {bar.n} episodes are recorded in {out}: when the policy "
+                    "is back, finish with --resume"
+                )
+            append_record(out, record)
+            wins += record.success
+            bar.update(1)
+            bar.set_postfix(success=f"{wins}/{bar.n}")
     bar.close()
     return read_records(out)

@@ -9,16 +9,19 @@ from pathlib import Path
 from typing import Any
 
 from occbench import catalog, protocol, versions
-from occbench.eval import runner, summary
+from occbench.eval import isolation, runner, summary
 from occbench.options import check_out, check_range, check_seed, check_unique
-from occbench.policies import registry
 
 
-def manifest(settings: runner.RunSettings, needs: Any = None) -> dict[str, Any]:
+def manifest(
+    settings: runner.RunSettings, needs: Any = None, info: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """What a number depends on: code and library versions, every input, protocol, policy.
 
     ``needs``: the policy's declared inputs (``policies.base.Needs``); a policy that reads
     the simulator's state (``privileged`` or ``sim_state``) is marked privileged.
+    ``info``: what the policy says of itself (its ``run_info()``: a server's metadata).
+    The policy's ``isolation`` is the settings' (``process``: it ran in its own process).
     """
     inputs = dataclasses.asdict(needs) if needs is not None else {}
     privileged = bool(inputs.get("privileged") or inputs.get("sim_state"))
@@ -42,6 +45,8 @@ def manifest(settings: runner.RunSettings, needs: Any = None) -> dict[str, Any]:
             "options": settings.policy_args,
             "inputs": inputs,
             "privileged": privileged,
+            "isolation": settings.isolation,
+            **({"info": info} if info is not None else {}),
         },
     }
 
@@ -135,6 +140,11 @@ class ScoreConfig:
         resume: finish the run in the run folder.
         step_timeout: seconds a policy step may take before its episode is lost.
         max_steps: override every task's max steps (default: each task's own).
+        isolation: where the policy runs: ``process`` (its own process; it sees only
+            observations and returns actions, so it cannot touch the env), ``none`` (the
+            env's process), ``auto`` (``process`` unless the policy reads the live
+            simulation, like the scripted expert). The vision leaderboard takes only
+            ``process`` runs.
     """
 
     policy: str
@@ -151,6 +161,7 @@ class ScoreConfig:
     resume: bool = False
     step_timeout: float = 60.0
     max_steps: int | None = None
+    isolation: str = field(default="auto", metadata={"choices": isolation.MODES})
 
     def __post_init__(self) -> None:
         check_range("--episodes", self.episodes, 1, MAX_EPISODES)
@@ -173,6 +184,14 @@ def score(policy: str, *, progress: bool = True, **options: Any) -> dict[str, An
     return run_score(ScoreConfig(policy, **options), progress=progress)
 
 
+def _run_info(policy: Any) -> dict[str, Any] | None:
+    """The policy's ``run_info()`` (a policy in its own process has it as ``info``)."""
+    if isinstance(policy, isolation.PolicyProcess):
+        return policy.info
+    get = getattr(policy, "run_info", None)
+    return dict(get()) if callable(get) else None
+
+
 def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
     """Run ``config``; write episodes.jsonl, summary.json, table.md and success.png in its out."""
     policy_args = dict(config.policy_args)
@@ -182,13 +201,19 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
     # one id per task in the run's records (occlusion-lite/<stem> is recorded as <stem>)
     task_ids = tuple(catalog.canonical_id(t) for t in task_ids)
     check_unique("--tasks (as the run records them)", task_ids)
-    policy, _ = registry.build(config.policy, policy_args)  # fail here, once, on a bad policy
-    check_needs(getattr(policy, "needs", None))
-    unsupported = getattr(policy, "unsupported", None)
-    for t in task_ids if callable(unsupported) else ():
-        why = unsupported(t)
-        if why:
-            raise runner.RunError(f"--policy {config.policy}: {why}")
+    # fail here, once, on a bad policy; isolated, this process never imports its code
+    policy, mode = isolation.open_policy(config.policy, policy_args, config.isolation)
+    try:
+        check_needs(getattr(policy, "needs", None))
+        unsupported = getattr(policy, "unsupported", None)
+        for t in task_ids if callable(unsupported) else ():
+            why = unsupported(t)
+            if why:
+                raise runner.RunError(f"--policy {config.policy}: {why}")
+        needs = getattr(policy, "needs", None)
+        run_info = _run_info(policy)
+    finally:
+        isolation.close(policy)
     _warn_workers(config.workers, config.episodes * len(task_ids))
     settings = runner.RunSettings(
         policy=config.policy,
@@ -199,8 +224,9 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
         step_timeout=config.step_timeout,
         max_steps=runner.resolve_max_steps(task_ids, config.max_steps),
         video=config.video,
+        isolation=mode,
     )
-    info = manifest(settings, getattr(policy, "needs", None))
+    info = manifest(settings, needs, run_info)
     records = runner.run(
         settings,
         config.out,

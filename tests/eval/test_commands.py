@@ -46,7 +46,7 @@ def fake_run(path, wins):
     """A complete occlusion-suite run with ``wins`` successes per task out of 50."""
     path.mkdir(parents=True)
     settings = RunSettings(policy="fake", tasks=TASKS, episodes=50,
-                           max_steps=resolve_max_steps(TASKS))  # fmt: skip
+                           max_steps=resolve_max_steps(TASKS), isolation="process")  # fmt: skip
     info = manifest(settings)
     (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
     records = []

@@ -39,7 +39,8 @@ def fake_run(path, *, wins=25, episodes=50, tamper=None, privileged=False):
     """A run folder as `occbench score` writes it, with made-up outcomes."""
     path.mkdir(parents=True)
     settings = RunSettings(
-        policy="fake", tasks=TASKS, episodes=episodes, max_steps=resolve_max_steps(TASKS)
+        policy="fake", tasks=TASKS, episodes=episodes, max_steps=resolve_max_steps(TASKS),
+        isolation="process",
     )
     from occbench.policies.base import Needs
 

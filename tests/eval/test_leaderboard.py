@@ -20,7 +20,8 @@ def fake_run(path, *, wins=25, drop=None, tamper=None, episodes=50, tasks=TASKS)
     """A run folder as `occbench score` writes it, with made-up outcomes."""
     path.mkdir()
     settings = RunSettings(
-        policy="fake", tasks=tasks, episodes=episodes, max_steps=resolve_max_steps(tasks)
+        policy="fake", tasks=tasks, episodes=episodes, max_steps=resolve_max_steps(tasks),
+        isolation="process",
     )
     info = manifest(settings)
     if tamper:

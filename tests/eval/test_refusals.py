@@ -28,12 +28,12 @@ SUITE_STEPS = resolve_max_steps(TASKS)
 
 
 def fake_run(path, *, tasks=TASKS, episodes=50, max_steps=None, tamper=None, wins=20, seed=0,
-             policy="fake", needs=None):  # fmt: skip
+             policy="fake", needs=None, isolation="process"):  # fmt: skip
     """A run folder as `occbench score` writes it, with made-up outcomes (5 errors per task)."""
     path.mkdir(parents=True)
     steps = dict(max_steps or {t: SUITE_STEPS[t] for t in tasks})
     settings = RunSettings(policy=policy, tasks=tasks, episodes=episodes, max_steps=steps,
-                           seed=seed)  # fmt: skip
+                           seed=seed, isolation=isolation)  # fmt: skip
     info = manifest(settings, needs)
     if tamper:
         tamper(info)
@@ -61,6 +61,24 @@ def test_the_reference_run_is_accepted(tmp_path):
     """The run every negative test below changes in one respect is itself accepted."""
     fresh = leaderboard.validate(fake_run(tmp_path / "run"))
     assert fresh["tasks"][TASKS[0]]["successes"] == 20 and fresh["tasks"][TASKS[0]]["errors"] == 5
+
+
+def test_a_vision_run_whose_policy_ran_in_the_envs_process_is_refused(tmp_path):
+    run = fake_run(tmp_path / "run", isolation="none")
+    with pytest.raises(leaderboard.SubmissionError, match="ran in the env's process .isolation "
+                       "none.*--isolation auto"):  # fmt: skip
+        leaderboard.add(run, root=tmp_path / "lb")
+    assert not (tmp_path / "lb").exists()
+
+
+def test_a_run_whose_manifest_claims_isolation_its_settings_do_not_is_refused(tmp_path):
+    def claim(info):
+        info["policy"]["isolation"] = "process"
+
+    run = fake_run(tmp_path / "run", isolation="none", tamper=claim)
+    with pytest.raises(leaderboard.SubmissionError, match="settings say isolation none, its "
+                       "manifest says process"):  # fmt: skip
+        leaderboard.validate(run)
 
 
 # -- the leaderboard -------------------------------------------------------------------

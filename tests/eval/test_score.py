@@ -85,12 +85,17 @@ def test_a_hanging_policy_costs_its_episode(tmp_path):
     assert records[1].error is None and records[1].steps == 6
 
 
-def test_a_dying_worker_costs_its_episode(tmp_path):
+@pytest.mark.parametrize(
+    ("isolation", "reason"),
+    [("auto", "the policy's process died (exit code 3)"), ("none", "worker died (exit code 3)")],
+)
+def test_a_dying_worker_costs_its_episode(tmp_path, isolation, reason):
     out = tmp_path / "run"
-    score("fake_policies:Dies", policy_args={"only_episode": "0"}, episodes=2, out=out, **FAST)
+    score("fake_policies:Dies", policy_args={"only_episode": "0"}, episodes=2, out=out,
+          isolation=isolation, **FAST)  # fmt: skip
     records = sorted(read_records(out), key=lambda r: r.episode)
-    assert records[0].error == "worker died (exit code 3)"
-    assert records[1].error is None
+    assert records[0].error == reason
+    assert records[1].error is None and records[1].steps == 6
 
 
 def test_out_of_range_actions_are_clipped_and_counted(tmp_path):
@@ -269,7 +274,8 @@ def test_a_run_records_its_init_states_sha256_and_refuses_a_resume_after_they_ch
 
     task, npz = copied_task(tmp_path)
     out = tmp_path / "run"
-    settings = runner.RunSettings("noop", tasks=(task,), episodes=1, max_steps={task: 6})
+    settings = runner.RunSettings("noop", tasks=(task,), episodes=1, max_steps={task: 6},
+                                  isolation="process")  # fmt: skip
     runner.prepare_out(out, settings, False, manifest(settings))  # what a run does first
     before = hashlib.sha256(npz.read_bytes()).hexdigest()
     run = json.loads((out / "run.json").read_text())
@@ -294,7 +300,8 @@ def test_a_resume_of_a_run_json_without_init_state_hashes_is_refused(tmp_path):
     from occbench.eval.score import manifest
 
     out = tmp_path / "run"
-    settings = runner.RunSettings("noop", tasks=(TASK,), episodes=1, max_steps={TASK: 6})
+    settings = runner.RunSettings("noop", tasks=(TASK,), episodes=1, max_steps={TASK: 6},
+                                  isolation="process")  # fmt: skip
     info = manifest(settings)
     del info["init_state_sha256"]
     runner.prepare_out(out, settings, False, info)
