@@ -12,6 +12,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from occbench.atomic import write_atomic
 from occbench.eval.episode import EpisodeRecord
 
@@ -47,11 +49,34 @@ def summarize(
             "clipped_actions": sum(r.clipped_actions for r in rs),
         }
     rates = [t["success_rate"] for t in per_task.values()]
+    calls = latency(records)
     return {
         "policy": policy,
         "tasks": per_task,
         "average": sum(rates) / len(rates) if rates else 0.0,
+        **({"latency_ms": calls} if calls else {}),
         "manifest": manifest,
+    }
+
+
+def latency(records: Sequence[EpisodeRecord]) -> dict[str, float] | None:
+    """Round trips of a policy behind a server over the run (its records' ``latency_ms``,
+    one number per call): calls, mean, median, 95th percentile, max; None if none."""
+    calls = [
+        float(x)
+        for r in records
+        for x in (r.extra.get("latency_ms") or [])
+        if isinstance(x, (int, float)) and not isinstance(x, bool)
+    ]
+    if not calls:
+        return None
+    a = np.asarray(calls)
+    return {
+        "calls": len(calls),
+        "mean": round(float(a.mean()), 3),
+        "median": round(float(np.median(a)), 3),
+        "p95": round(float(np.percentile(a, 95)), 3),
+        "max": round(float(a.max()), 3),
     }
 
 

@@ -1,0 +1,4 @@
+"""Policies that run behind a server: occbench is the client, the model lives elsewhere.
+
+``openpi``: openpi's websocket policy protocol (msgpack with numpy arrays).
+"""
