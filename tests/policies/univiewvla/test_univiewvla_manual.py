@@ -106,7 +106,8 @@ def test_score_refuses_the_moved_task_before_anything_is_written(tmp_path, best,
     out = tmp_path / "run"
     argv = ["score", "--policy", "three_camera", "--policy-arg", f"checkpoint={ckpt}",
             "--policy-arg", "side_view=manual", "--tasks", "scene8_moka,scene2_bowl",
-            "--episodes", "1", "--out", str(out)]  # fmt: skip
+            "--episodes", "1", "--out", str(out),
+            "--isolation", "none"]  # fmt: skip  (`best` patches this process's views)
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "scene2_bowl: " in err and "ring_060" in err
