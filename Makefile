@@ -61,11 +61,12 @@ $(CALVIN_STAMP): $(STAMP)
 demo: system-deps setup
 	$(BIN)/occbench demo --out demo_out
 
-# Everything the tests use: the calvin build above, then Ray (score/replay's ray backend).
+# Everything the tests use: the calvin build above, then Ray (score/replay's ray backend) and
+# LeRobot's async-inference policy server (gRPC, for the lerobot_server client).
 setup-test: $(TEST_STAMP)
 
 $(TEST_STAMP): pyproject.toml $(CALVIN_STAMP)
-	$(BIN)/python -m pip install -q -e ".[dev,libero,calvin,calvin-ref,ray]"
+	$(BIN)/python -m pip install -q -e ".[dev,libero,calvin,calvin-ref,ray,servers]"
 	touch $(TEST_STAMP)
 
 test: system-deps system-deps-test setup setup-test
