@@ -3,6 +3,7 @@ cannot change the env it is scored on (issue 28, point 1, first case)."""
 
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,32 @@ def test_wire_carries_no_objects_either_way():
     short = json.dumps({"a": {wire.ARRAY_KEY: ["<f8", [4], 32]}}).encode()
     with pytest.raises(wire.WireError, match="sizes do not add up"):
         wire.decode(len(short).to_bytes(4, "big") + short + b"\0" * 8)
+
+
+def test_a_killed_isolated_run_leaves_no_worker_and_no_policy_process(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from test_honest import alive, children, wait_for_episodes
+
+    out = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "occbench.cli", "score", "--policy", "random", "--tasks", TASK,
+         "--episodes", "6", "--max-steps", "30", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+    )  # fmt: skip
+    try:
+        wait_for_episodes(out, proc)
+        family = children(proc.pid)
+        hosts = [p for p in family if b"policy_host" in Path(f"/proc/{p}/cmdline").read_bytes()]
+        assert len(hosts) == 1 and len(family) >= 2  # the worker and its policy's process
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    deadline = time.time() + 20
+    while any(alive(p) for p in family) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not [p for p in family if alive(p)], "a worker or a policy process outlived its run"
