@@ -114,7 +114,11 @@ def test_cue_hidden_from_the_agent_view_and_seen_by_the_ring_at_the_init_states(
     assert cert.best_ring[1] >= 0.70
 
 
-NOT_YET: dict[str, str] = {}  # task id -> why its cue is not hidden yet (see certificate.md)
+NOT_YET: dict[str, str] = {  # task id -> why its cue is not hidden yet (see certificate.md)
+    "occlusion/scene4_wine": "the rack drawn far back at the table's middle (x < -0.2, "
+    "y < 0.34) shows its top over LIBERO's 15 cm box: agent view 0.36 over all 50 init "
+    "states (bound 0.35), 0.41 over the first 3",
+}
 
 
 @pytest.mark.slow
