@@ -18,6 +18,11 @@ and the official board were made with) and also answers to ``<look>/<stem>``; th
 others' ids are ``<look>/<stem>`` (``occlusion/scene2_bowl``). A task given by its file
 path is a task of the folder's bare look. The provider follows the id: ``OccEnv``
 builds a task in its suite's world (``provider_of``).
+
+Companion folders: a folder whose ``suite.json`` says ``"listed": false`` (``tasks/twins/``,
+the unoccluded twins of the occlusion tasks) ships its looks as suites that answer when
+named (``twin-lite/scene2_bowl``, ``occbench tasks --suite twin-lite``) but that no
+listing of the shipped suites includes: they are beside the benchmark, not in it.
 """
 
 from __future__ import annotations
@@ -148,6 +153,8 @@ class FolderSuite:
             for key, value in meta.items():
                 if key in ("suite", "max_steps_rule"):
                     doc[key] = self.folder.name if key == "suite" else value
+                elif key in doc and key not in section and doc[key] == value:
+                    continue  # a key the file shares among its looks, as meta() read it
                 else:
                     section[key] = value
             doc["looks"][self.look] = section
@@ -205,20 +212,36 @@ def _looks(folder: Path) -> tuple[str, ...]:
     return tuple(json.loads(path.read_text()).get("looks", {}))
 
 
-def _shipped() -> dict[str, tuple[Path, str | None]]:
-    """``{suite name: (folder, look)}`` for every shipped suite."""
+def _listed(folder: Path) -> bool:
+    """Whether a task folder's suites are listed (``"listed": false``: a companion folder)."""
+    path = folder / SUITE_FILE
+    return not path.is_file() or bool(json.loads(path.read_text()).get("listed", True))
+
+
+def _folders(listed: bool) -> dict[str, tuple[Path, str | None]]:
+    """``{suite name: (folder, look)}`` of the task folders that are (not) listed."""
     found: dict[str, tuple[Path, str | None]] = {}
     for folder in sorted(p for p in task_root().iterdir() if p.is_dir()):
-        if not any(folder.glob("*.bddl")):
+        if not any(folder.glob("*.bddl")) or _listed(folder) != listed:
             continue
         for look in _looks(folder) or (None,):
             found[look or folder.name] = (folder, look)
     return found
 
 
+def _shipped() -> dict[str, tuple[Path, str | None]]:
+    """``{suite name: (folder, look)}`` for every shipped (listed) suite."""
+    return _folders(True)
+
+
 def shipped_suites() -> tuple[str, ...]:
     """Names of the shipped suites (task folders of the task root, or their looks)."""
     return tuple(sorted(_shipped()))
+
+
+def companion_suites() -> tuple[str, ...]:
+    """Names of the suites of companion folders: shipped, answering when named, never listed."""
+    return tuple(sorted(_folders(False)))
 
 
 def registered_suites() -> tuple[str, ...]:
@@ -227,15 +250,16 @@ def registered_suites() -> tuple[str, ...]:
 
 
 def suites() -> tuple[str, ...]:
-    """Every suite's name: the shipped ones, then the registered ones."""
+    """Every suite's name: the shipped ones, the registered ones, then the companions."""
     shipped = shipped_suites()
-    return shipped + tuple(s for s in registered_suites() if s not in shipped)
+    registered = tuple(s for s in registered_suites() if s not in shipped)
+    return shipped + registered + tuple(s for s in companion_suites() if s not in shipped)
 
 
 @cache
 def suite(name: str) -> TaskSuite:
     """The suite called ``name``."""
-    shipped = _shipped()
+    shipped = {**_folders(False), **_shipped()}
     if name in shipped:
         folder, look = shipped[name]
         return FolderSuite(folder, name, look)

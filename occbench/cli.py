@@ -99,6 +99,8 @@ def _certify(args: argparse.Namespace) -> int:
     from occbench.suite.certify import certify, format_table
 
     tasks = args.tasks or list(catalog.task_files(args.suite))
+    if args.visible:
+        return _certify_visible(tasks, args)
     plain = [t for t in tasks if not cf.has_cue(t)]  # LIBERO's files: objects of interest
     reports = {t: cf.certify_objects(t, size=args.size, states=args.states) for t in plain}
     if reports:
@@ -146,6 +148,26 @@ def _certify(args: argparse.Namespace) -> int:
             print(f"contact sheets and visibility curves in {args.png}/")
     passed = all(c.passed for c in certs.values()) and all(c.passed for c in crits.values())
     return 0 if passed else 1
+
+
+def _certify_visible(tasks: list[str], args: argparse.Namespace) -> int:
+    """``certify --visible``: the agent view sees the cue (an unoccluded twin's check)."""
+    from occbench.suite import twins
+
+    checks = {
+        t: twins.visible_check(
+            t, states=3 if args.states is None else args.states, size=args.size, every=args.every
+        )
+        for t in tasks
+    }
+    if args.record:
+        for path in sorted({twins.record(c) for c in checks.values()}):
+            print(f"agent-view visibility written to {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps({"visible": {t: c.as_json() for t, c in checks.items()}}, indent=2))
+    else:
+        print(twins.format_table(checks))
+    return 0 if all(c.passed for c in checks.values()) else 1
 
 
 def _policies(args: argparse.Namespace) -> int:
@@ -363,6 +385,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--criticality",
         action="store_true",
         help="also score the sighted, cue-blind and replay-blind experts over the init states",
+    )
+    p.add_argument(
+        "--visible",
+        action="store_true",
+        help="instead: the agent view must see the cue (>= 0.70 over the expert's episodes "
+        "from the first --states init states, default 3): an unoccluded twin's check",
     )
     p.add_argument("--workers", type=int, default=1, help="episode workers for --criticality")
     p.add_argument(
