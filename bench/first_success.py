@@ -32,8 +32,13 @@ CAMERAS = ("agentview", "wrist")
 IMAGE = "observation.images."
 
 
-def render_frames(dataset_root: Path, out: Path, size: int | None = None) -> Path:
+def render_frames(
+    dataset_root: Path, out: Path, size: int | None = None, cameras: tuple[str, ...] = CAMERAS
+) -> Path:
     """Re-render every episode's frames from its states at ``size`` (default: the recorded one).
+
+    ``cameras``: the policy's inputs in order; a ring camera (``ring_060``) is added to the
+    env as the scorer adds it (``occbench.scene.ring.named``) and rendered from the same states.
 
     At the recorded size every image is checked against the sha256 taken at collection (a
     difference is refused); at another size the frames are what the env renders at that size
@@ -44,12 +49,13 @@ def render_frames(dataset_root: Path, out: Path, size: int | None = None) -> Pat
     from occbench.collect.dataset import episode_columns, episode_states, open_lerobot
     from occbench.replay.render import RenderPlan, render_episode
     from occbench.replay.verify import env_for
+    from occbench.scene.ring import named
 
     spec = sidecar.read_spec(dataset_root)
     dataset = open_lerobot(dataset_root)
-    env = env_for(spec)
+    env = env_for(spec, named(cameras))
     size = size or spec.image_size
-    plan = RenderPlan({c: size for c in CAMERAS})
+    plan = RenderPlan({c: size for c in cameras})
     images, states, actions, episodes, seeds = [], [], [], [], []
     t0 = time.time()
     for record in sidecar.read_episodes(dataset_root):
@@ -60,7 +66,7 @@ def render_frames(dataset_root: Path, out: Path, size: int | None = None) -> Pat
         if rendered.image_mismatches:
             raise SystemExit(f"episode {index}: {rendered.first_mismatch()}")
         cols = episode_columns(dataset, index, ["observation.state", "action"])
-        images.append(np.stack([rendered.images[c] for c in CAMERAS], axis=1))
+        images.append(np.stack([rendered.images[c] for c in cameras], axis=1))
         states.append(cols["observation.state"])
         actions.append(cols["action"])
         episodes.append(np.full(len(cols["action"]), index, dtype=np.int32))
@@ -75,6 +81,7 @@ def render_frames(dataset_root: Path, out: Path, size: int | None = None) -> Pat
             episode=np.concatenate(episodes),
             seeds=np.array([-1 if s is None else s for s in seeds]),
             image_size=np.array(size),
+            cameras=np.array(cameras),
         )
     n = sum(len(a) for a in actions)
     print(f"{len(actions)} episodes, {n} frames re-rendered exactly in {time.time() - t0:.0f} s")
@@ -89,7 +96,8 @@ class Frames:
         keep = np.ones(len(data["episode"]), bool)
         if episodes is not None:
             keep = np.isin(data["episode"], episodes)
-        self.images = data["images"][keep]  # (N, 2, H, W, 3) uint8
+        self.cameras = _cameras(data)
+        self.images = data["images"][keep]  # (N, cameras, H, W, 3) uint8
         self.state = data["state"][keep]
         self.action = data["action"][keep]
         self.episode = data["episode"][keep]
@@ -111,7 +119,7 @@ class Frames:
         out: dict[str, object] = {}
         if images:
             px = torch.from_numpy(self.images[rows]).permute(1, 0, 4, 2, 3).float() / 255
-            out.update({IMAGE + c: px[i] for i, c in enumerate(CAMERAS)})
+            out.update({IMAGE + c: px[i] for i, c in enumerate(self.cameras)})
         out["observation.state"] = torch.from_numpy(self.state[rows])
         out["action"] = torch.from_numpy(self.action[steps])
         out["action_is_pad"] = torch.from_numpy(pad)
@@ -120,12 +128,17 @@ class Frames:
     def stats(self) -> dict[str, dict[str, np.ndarray]]:
         """Normalisation statistics of these frames (images per channel), as LeRobot keeps them."""
         out = {}
-        for i, c in enumerate(CAMERAS):
+        for i, c in enumerate(self.cameras):
             px = self.images[::7, i].reshape(-1, 3).astype(np.float64) / 255
             out[IMAGE + c] = _stats(px, (3, 1, 1))
         out["observation.state"] = _stats(self.state.astype(np.float64), self.state.shape[1:])
         out["action"] = _stats(self.action.astype(np.float64), self.action.shape[1:])
         return out
+
+
+def _cameras(data: object) -> tuple[str, ...]:
+    """The cameras of a frames file, in its image order (files before ``cameras``: CAMERAS)."""
+    return tuple(str(c) for c in data["cameras"]) if "cameras" in data.files else CAMERAS
 
 
 def _stats(x: np.ndarray, shape: tuple[int, ...]) -> dict[str, np.ndarray]:
@@ -159,11 +172,11 @@ def act_config(args: argparse.Namespace) -> object:
     )
 
 
-def _features(image_size: int) -> tuple[dict, dict]:
+def _features(image_size: int, cameras: tuple[str, ...] = CAMERAS) -> tuple[dict, dict]:
     from lerobot.configs.types import FeatureType, PolicyFeature
 
     inputs = {
-        IMAGE + c: PolicyFeature(FeatureType.VISUAL, (3, image_size, image_size)) for c in CAMERAS
+        IMAGE + c: PolicyFeature(FeatureType.VISUAL, (3, image_size, image_size)) for c in cameras
     }
     inputs["observation.state"] = PolicyFeature(FeatureType.STATE, (8,))
     return inputs, {"action": PolicyFeature(FeatureType.ACTION, (7,))}
@@ -195,11 +208,11 @@ def stem_features(policy: object, pre: object, frames: Frames, chunk: int = 256)
     """Each camera's frozen ``layer3`` features of every frame (float16, computed once)."""
     import torch
 
-    out = [[] for _ in CAMERAS]
+    out = [[] for _ in frames.cameras]
     with torch.inference_mode():
         for lo in range(0, len(frames), chunk):
             batch = pre(frames.batch(np.arange(lo, min(lo + chunk, len(frames)))))
-            for i, c in enumerate(CAMERAS):
+            for i, c in enumerate(frames.cameras):
                 out[i].append(_stem(policy.model.backbone, batch[IMAGE + c]).half())
     return [torch.cat(f) for f in out]
 
@@ -226,7 +239,7 @@ def train(args: argparse.Namespace) -> None:
     frames = Frames(args.frames, args.chunk, train_eps)
     size = int(data["image_size"])
     config = act_config(args)
-    config.input_features, config.output_features = _features(size)
+    config.input_features, config.output_features = _features(size, frames.cameras)
     policy = ACTPolicy(config)
     if args.init:  # fine-tune: every weight from an earlier run (its stem is this seed's too)
         from safetensors.torch import load_file
@@ -265,7 +278,7 @@ def train(args: argparse.Namespace) -> None:
         rows = rng.integers(0, len(frames), args.batch)
         batch = frames.batch(rows, images=False)
         batch = pre(batch)
-        for i, c in enumerate(CAMERAS):
+        for i, c in enumerate(frames.cameras):
             batch[IMAGE + c] = feats[i][rows].float()
         loss, _ = policy.forward(batch)
         optimizer.zero_grad()
@@ -285,7 +298,7 @@ def train(args: argparse.Namespace) -> None:
             last_save = time.time()
     policy.model.backbone = backbone
     _checkpoint(policy, pre, post, out, step, time.time() - t0, log)
-    loss_curve(log["loss"], out / "loss_act.png", f"ACT on scene2_bowl (L1), {step} steps")
+    loss_curve(log["loss"], out / "loss_act.png", f"ACT on {args.title} (L1), {step} steps")
 
 
 def _frozen(name: str) -> bool:
@@ -421,6 +434,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("dataset", type=Path)
     f.add_argument("out", type=Path)
     f.add_argument("--size", type=int, help="image size (default: the recorded one)")
+    f.add_argument(
+        "--cameras", default=",".join(CAMERAS), help="the policy's cameras, comma-separated"
+    )
     t = sub.add_parser("train")
     t.add_argument("frames", type=Path)
     t.add_argument("out", type=Path)
@@ -439,6 +455,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--holdout", type=int, default=10)
     t.add_argument("--threads", type=int, default=1)
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--title", default="scene2_bowl", help="the task named on the loss plot")
     h = sub.add_parser("heldout")
     h.add_argument("frames", type=Path)
     h.add_argument("checkpoint", type=Path)
@@ -462,7 +479,8 @@ def main(argv: list[str] | None = None) -> int:
         if not (args.dataset / "meta" / "info.json").is_file():
             print(f"{args.dataset}: not an occbench dataset", file=sys.stderr)
             return 2
-        render_frames(args.dataset, args.out, args.size)
+        cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())
+        render_frames(args.dataset, args.out, args.size, cameras)
     elif args.cmd == "train":
         train(args)
     elif args.cmd == "closed":
