@@ -36,7 +36,13 @@ from occbench.calvin.worker import (
 )
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
-from occbench.replay.fragment import PREVIEW_FILE, assemble, fragment_dir, read_fragment_record
+from occbench.replay.fragment import (
+    PREVIEW_FILE,
+    RECORD_FILE,
+    assemble,
+    fragment_dir,
+    read_fragment_record,
+)
 from occbench.replay.run import (
     REPLAY_FILE,
     SETTINGS_FILE,
@@ -166,12 +172,15 @@ def _prepare(config: CalvinReplayConfig, settings: dict[str, Any]) -> Path:
     path = parts / SETTINGS_FILE
     if parts.exists():
         if not config.resume:
+            whole = len(list(parts.glob(f"*/{RECORD_FILE}")))
             raise CalvinError(
-                f"an interrupted replay into {out} is at {parts}: pass --resume to finish it, "
-                "or delete that folder"
+                f"an interrupted replay into {out} is at {parts} (it holds {whole} whole "
+                "episodes): pass --resume to finish it, or delete that folder"
             )
         if path.is_file() and json.loads(path.read_text()) != settings:
             raise CalvinError(f"--resume with other settings than the replay at {parts}")
+    elif config.resume:
+        raise CalvinError(f"--resume: no interrupted replay into {out} ({parts} does not exist)")
     parts.mkdir(parents=True, exist_ok=True)
     sidecar.write_atomic(path, json.dumps(settings, indent=2) + "\n")
     return parts
@@ -237,8 +246,15 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
             worker, todo, config.workers, config.backend, config.ray_address, CalvinError
         )
 
-    ordered, whole, replay_s = run_fragments(parts, rows, results_of, "calvin replay", progress)
+    try:
+        ordered, whole, replay_s = run_fragments(parts, rows, results_of, "calvin replay", progress)
+    except CalvinError:  # refused before any episode was rendered (a Ray cluster not found)
+        if not list(parts.glob(f"*/{RECORD_FILE}")):
+            shutil.rmtree(parts, ignore_errors=True)
+        raise
     if not whole:
+        # every episode ran and failed: not an interrupted replay, so nothing is kept to resume
+        shutil.rmtree(parts, ignore_errors=True)
         return ReplaySummary(None, ordered, replay_s)
     _finish(config, setup, settings, parts, whole, cameras, ordered)
     return ReplaySummary(

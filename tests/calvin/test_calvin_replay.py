@@ -302,3 +302,38 @@ def test_ray_backend_writes_the_local_dataset(replayed, split_d, checkout, tmp_p
     )
     assert not summary.failed
     assert sidecar.read_episodes(local) == sidecar.read_episodes(tmp_path / "ray")
+
+
+def test_a_replay_that_writes_nothing_leaves_nothing(split_d, checkout, tmp_path):
+    """Every episode failing is not an interruption: no hidden parts folder is left, and
+    the next replay into that --out is not refused as one to resume."""
+    src = tmp_path / "all_broken"
+    shutil.copytree(split_d, src)
+    split = CalvinSplit(src)
+    for row in range(len(split)):
+        frame_file(src, split.episode(row).start + 2).unlink()
+    out = tmp_path / "out"
+    summary = replay_calvin(config(src, out, checkout), progress=False)
+    assert summary.out is None and [r["status"] for r in summary.results] == ["failed"] * 3
+    assert not out.exists() and not calvin_run.parts_dir(out).exists()
+    with pytest.raises(CalvinError, match="no interrupted replay into"):
+        replay_calvin(config(split_d, out, checkout, resume=True), progress=False)
+    again = replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
+    assert again.out == out and not again.failed
+
+
+def test_an_interrupted_replay_is_named_with_what_it_holds(
+    split_d, checkout, tmp_path, monkeypatch
+):
+    out = tmp_path / "out"
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(calvin_run, "_finish", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
+    monkeypatch.undo()
+    (fragment_dir(calvin_run.parts_dir(out), 1) / RECORD_FILE).unlink()
+    with pytest.raises(CalvinError, match=r"interrupted replay .* holds 2 whole episodes"):
+        replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
