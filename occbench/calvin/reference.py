@@ -11,7 +11,9 @@ gitpython) beside the ``calvin`` extra. Two commands, run with the checkout on
 
 ``make-split`` records a few episodes of scripted random actions with
 ``PlayTableSimEnv.step`` (CALVIN's physics, IK and cameras) in CALVIN's format:
-frame files, ``ep_start_end_ids.npy``, language annotations and ``scene_info.npy``.
+frame files, ``ep_start_end_ids.npy``, language annotations, ``scene_info.npy`` and,
+for one scene, ``.hydra/merged_config.yaml`` (the composed config, as CALVIN's
+``datarenderer.py`` saves it).
 ``render`` restores frames the way CALVIN documents it (``scene.reset(scene_obs)``
 then ``robot.reset(robot_obs)``, no step), renders the static camera and any extra
 cameras with ``calvin_env``'s ``StaticCamera`` and reads the observations back.
@@ -100,18 +102,25 @@ ENV_CONFIG = {
 """CALVIN's ``conf/env/play_table_env.yaml``, used when the checkout lacks it."""
 
 
-def make_env(checkout: Path, scene: str, renderer: str, seed: int = 0) -> Any:
-    """``PlayTableSimEnv`` for ``calvin_scene_<scene>`` with the static and gripper cameras,
-    built as CALVIN's own scripts build it (hydra compose, then instantiate)."""
+def compose_config(checkout: Path, scene: str, seed: int = 0) -> Any:
+    """CALVIN's data-collection config for ``calvin_scene_<scene>`` with the static and
+    gripper cameras, composed by hydra as CALVIN's own scripts compose it."""
     from hydra import compose, initialize_config_dir
     from hydra.core.config_store import ConfigStore
-    from hydra.utils import instantiate
 
     if not (checkout / "conf" / "env" / "play_table_env.yaml").is_file():
         ConfigStore.instance().store(group="env", name="play_table_env", node=ENV_CONFIG)
     overrides = [f"scene=calvin_scene_{scene}", "cameras=static_and_gripper", f"seed={seed}"]
     with initialize_config_dir(config_dir=str(checkout / "conf"), version_base=None):
-        cfg = compose("config_data_collection", overrides=overrides)
+        return compose("config_data_collection", overrides=overrides)
+
+
+def make_env(checkout: Path, scene: str, renderer: str, seed: int = 0) -> Any:
+    """``PlayTableSimEnv`` for ``calvin_scene_<scene>`` (``compose_config``), instantiated
+    as CALVIN's own scripts do it."""
+    from hydra.utils import instantiate
+
+    cfg = compose_config(checkout, scene, seed)
     return instantiate(
         cfg.env, show_gui=False, use_vr=False, use_scene_info=True, use_egl=renderer == "egl"
     )
@@ -205,6 +214,11 @@ def make_split(
     }
     np.save(out / "lang_annotations" / "auto_lang_ann.npy", lang, allow_pickle=True)
     np.save(out / "scene_info.npy", scene_info, allow_pickle=True)
+    if "," not in scene:  # CALVIN's datarenderer saves the recording's config beside the frames
+        from omegaconf import OmegaConf
+
+        (out / ".hydra").mkdir(exist_ok=True)
+        OmegaConf.save(compose_config(checkout, scene, seed), out / ".hydra" / "merged_config.yaml")
     return {"episodes": ids, "windows": windows, "scenes": scene_info, "renderer": renderer}
 
 

@@ -24,9 +24,11 @@ from typing import Any
 
 from occbench.calvin.bullet import bullet
 from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
+from occbench.calvin.checkout import check_checkout
 from occbench.calvin.errors import CalvinError
 from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
 from occbench.calvin.source import CalvinSplit
+from occbench.calvin.split_scene import choose_scenes, split_scenes
 from occbench.calvin.worker import (
     GRIPPER,
     STATIC,
@@ -67,8 +69,9 @@ class CalvinReplayConfig:
         source: the CALVIN split folder (``.../task_D_D/training``).
         out: the new dataset's folder (must not exist).
         calvin_env: the user's ``calvin_env`` checkout (URDFs and configs are read from it).
-        scene: ``A``, ``B``, ``C`` or ``D`` (the split's scene), or ``auto``: each episode's
-            scene from the split's ``scene_info.npy`` (mixed splits such as ABC->D's).
+        scene: ``auto``: the split's scene, from its ``scene_info.npy`` (each episode's, so
+            mixed splits such as ABC->D's work) or its ``.hydra/`` config; or ``A`` .. ``D``,
+            refused where the split says otherwise, needed where it says nothing.
         cameras: ``ring`` (every camera of ``ring``) and/or ring camera names.
         ring: ``calvin`` (30/216/288 + overhead), ``libero`` or azimuths in degrees.
         size: image size of the ring cameras (None: the recorded static camera's).
@@ -203,13 +206,11 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
             "--format calvin needs PyBullet: pip install 'occbench[calvin]'"
         ) from None
     split = CalvinSplit(config.source)
-    if config.scene == AUTO:
-        if not split.scenes:
-            raise CalvinError(f"{split.root} has no scene_info.npy: pass --scene A, B, C or D")
-        used = sorted(split.scenes)
-    else:
-        used = [config.scene]
+    said = split_scenes(split, Path(config.calvin_env), SCENES)
+    used = choose_scenes(said, config.scene, split.root)
     setups = {s: load_setup(config.calvin_env, s) for s in used}
+    for s in setups.values():
+        check_checkout(s)
     setup = setups[used[0]]
     cameras = plan_cameras(config, split.static_size, setup)
     for name, s in setups.items():
@@ -228,7 +229,7 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
     job = CalvinJob(
         str(split.root),
         str(config.calvin_env),
-        config.scene,
+        config.scene if config.scene != AUTO or said.per_episode else used[0],
         str(parts),
         cameras,
         renderer,

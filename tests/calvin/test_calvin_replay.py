@@ -3,6 +3,7 @@
 import hashlib
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -248,17 +249,13 @@ def test_a_mixed_split_is_replayed_scene_by_scene(split_of, checkout, tmp_path):
     names = open_lerobot(tmp_path / "auto").meta.features["observation.environment_state"]
     # A lists its blocks pink, blue, red and D red, blue, pink: named by position
     assert names["names"][6:8] == ["block_0_x", "block_0_y"]
-    # the wrong scene for A's episodes: --verify sees another table
-    forced = replay_calvin(
-        config(mixed, tmp_path / "forced", checkout, verify=True, cameras=("overhead",)),
-        progress=False,
-    )
-    assert [r["status"] for r in forced.results] == ["failed"] * EPISODES + ["ok"] * EPISODES
-    assert "the re-rendered static image is" in forced.results[0]["reason"]
+    # one scene for a split that says it holds two: refused before any episode
+    with pytest.raises(CalvinError, match=r"--scene D disagrees with the split: .* says A, D"):
+        replay_calvin(config(mixed, tmp_path / "forced", checkout), progress=False)
     bare = tmp_path / "no_scene_info"
     shutil.copytree(mixed, bare)
     (bare / "scene_info.npy").unlink()
-    with pytest.raises(CalvinError, match="has no scene_info.npy: pass --scene"):
+    with pytest.raises(CalvinError, match="says nothing of its scene .*: pass --scene"):
         replay_calvin(CalvinReplayConfig(bare, tmp_path / "o", checkout), progress=False)
 
 
@@ -337,3 +334,46 @@ def test_an_interrupted_replay_is_named_with_what_it_holds(
     (fragment_dir(calvin_run.parts_dir(out), 1) / RECORD_FILE).unlink()
     with pytest.raises(CalvinError, match=r"interrupted replay .* holds 2 whole episodes"):
         replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
+
+
+def test_the_scene_comes_from_the_split(split_d, checkout, tmp_path, capsys):
+    """From ``scene_info.npy``, else from the ``.hydra/`` config CALVIN's datarenderer saves;
+    a --scene that disagrees is refused with one line (exit 2), before anything is written."""
+    from occbench.cli import main
+
+    hydra_only = tmp_path / "hydra_only"
+    shutil.copytree(split_d, hydra_only)
+    (hydra_only / "scene_info.npy").unlink()
+    auto = CalvinReplayConfig(
+        hydra_only, tmp_path / "auto", checkout, renderer="tiny", cameras=("overhead",)
+    )
+    assert not replay_calvin(auto, progress=False).failed
+    assert {r["scene"] for r in sidecar.read_episodes(tmp_path / "auto")} == {"D"}
+    for split, says in ((hydra_only, ".hydra/merged_config.yaml"), (split_d, "scene_info.npy")):
+        out = tmp_path / "b"
+        args = ["replay", str(split), "--format", "calvin", "--calvin-env", str(checkout)]
+        assert main([*args, "--scene", "B", "--renderer", "tiny", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        assert err.startswith(f"--scene B disagrees with the split: {split / says} says D")
+        assert not out.exists() and not calvin_run.parts_dir(out).exists()
+    (hydra_only / ".hydra" / "merged_config.yaml").unlink()
+    with pytest.raises(CalvinError, match="says nothing of its scene.*pass --scene"):
+        replay_calvin(replace(auto, out=tmp_path / "o"), progress=False)
+
+
+def test_a_checkout_missing_a_scene_file_is_refused_before_any_episode(split_d, checkout, tmp_path):
+    partial = tmp_path / "calvin_env"
+    (partial / "data").mkdir(parents=True)
+    (partial / "conf").symlink_to(checkout / "conf")
+    for d in (checkout / "data").iterdir():
+        if d.name != "calvin_table_D":
+            (partial / "data" / d.name).symlink_to(d)
+    shutil.copytree(checkout / "data" / "calvin_table_D", partial / "data" / "calvin_table_D")
+    mesh = partial / "data" / "calvin_table_D" / "meshes" / "drawer_link.obj"
+    mesh.unlink()
+    out = tmp_path / "out"
+    with pytest.raises(CalvinError) as refused:
+        replay_calvin(config(split_d, out, partial), progress=False)
+    assert str(refused.value).startswith(f"scene D needs {mesh} (table), missing from the checkout")
+    assert not out.exists() and not calvin_run.parts_dir(out).exists()
