@@ -104,7 +104,7 @@ def command(args: argparse.Namespace) -> int:
     from occbench.replay.report import format_report
 
     try:
-        summary = replay_calvin(config_from(args))
+        summary = replay_calvin(config_from(args), say=lambda line: print(line, flush=True))
     except CalvinError as exc:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT

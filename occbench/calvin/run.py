@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +26,8 @@ from occbench.calvin.bullet import bullet
 from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
 from occbench.calvin.checkout import check_checkout
 from occbench.calvin.errors import CalvinError
-from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
+from occbench.calvin.renderer import RendererChoice, choose_renderer
+from occbench.calvin.scene import SCENES, CalvinScene, load_setup
 from occbench.calvin.source import CalvinSplit
 from occbench.calvin.split_scene import choose_scenes, split_scenes
 from occbench.calvin.worker import (
@@ -115,24 +116,7 @@ class CalvinReplayConfig:
 
 def resolve_renderer(requested: str) -> str:
     """``egl`` or ``tiny``: what ``auto`` gives on this machine (EGL where it loads)."""
-    if requested not in RENDERERS:
-        raise CalvinError(f"--renderer must be one of {', '.join(RENDERERS)}, got {requested!r}")
-    if requested != "auto":
-        return requested
-    from occbench.calvin.bullet import quiet_stdout
-    from occbench.calvin.scene import egl_plugin
-
-    plugin = egl_plugin()
-    if plugin is None:
-        return "tiny"
-    p = bullet()
-    with quiet_stdout():
-        cid = p.connect(p.DIRECT)
-        try:
-            ok = p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=cid) >= 0
-        finally:
-            p.disconnect(physicsClientId=cid)
-    return "egl" if ok else "tiny"
+    return choose_renderer(requested).name
 
 
 def scene_labels(setups: list) -> list[str]:
@@ -189,8 +173,16 @@ def _prepare(config: CalvinReplayConfig, settings: dict[str, Any]) -> Path:
     return parts
 
 
-def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySummary:
-    """Replay every episode of the CALVIN split ``config.source`` into ``config.out``."""
+def replay_calvin(
+    config: CalvinReplayConfig,
+    progress: bool = True,
+    say: Callable[[str], None] | None = None,
+) -> ReplaySummary:
+    """Replay every episode of the CALVIN split ``config.source`` into ``config.out``.
+
+    ``say`` is given, once, the line that names the renderer (and a fallback to
+    TinyRenderer, where ``auto`` did not get EGL).
+    """
     if config.backend not in BACKENDS:
         raise CalvinError(f"--backend must be one of {', '.join(BACKENDS)}, got {config.backend!r}")
     if config.scene not in (*SCENES, AUTO):
@@ -221,8 +213,11 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
                 f"{name} has {n_scene}: is it the split's scene?"
             )
     labels = scene_labels(list(setups.values()))
-    renderer = resolve_renderer(config.renderer)
+    choice = choose_renderer(config.renderer)
+    renderer = choice.name
     settings = config.settings(renderer)
+    if say is not None:
+        say(choice.line())
     parts = _prepare(config, settings)
     features = output_features(split, setup.robot_obs_labels(), labels, cameras)
     threads = config.encoder_threads or (1 if config.workers > 1 else None)
@@ -257,7 +252,7 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
         # every episode ran and failed: not an interrupted replay, so nothing is kept to resume
         shutil.rmtree(parts, ignore_errors=True)
         return ReplaySummary(None, ordered, replay_s)
-    _finish(config, setup, settings, parts, whole, cameras, ordered)
+    _finish(config, setup, settings, choice, parts, whole, cameras, ordered)
     return ReplaySummary(
         Path(config.out), ordered, replay_s, time.perf_counter() - started - replay_s
     )
@@ -275,6 +270,7 @@ def _finish(
     config: CalvinReplayConfig,
     setup: Any,
     settings: dict[str, Any],
+    renderer: RendererChoice,
     parts: Path,
     whole: list[int],
     cameras: tuple,
@@ -312,6 +308,7 @@ def _finish(
     info = {
         "format": FORMAT,
         "settings": settings,
+        "renderer": renderer.as_json(),
         "created_with": versions.manifest(),
         "calvin_env": {
             "path": str(Path(config.calvin_env).resolve()),

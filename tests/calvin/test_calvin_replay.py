@@ -281,9 +281,9 @@ def test_cli_replays_and_refuses(split_d, checkout, tmp_path, capsys):
         ]
     )
     assert code == 0
-    assert f"replayed {EPISODES} of {EPISODES} episodes ({EPISODES * LENGTH} frames)" in (
-        capsys.readouterr().out
-    )
+    out = capsys.readouterr().out
+    assert out.startswith("renderer: tiny, TinyRenderer (CPU)\n")
+    assert f"replayed {EPISODES} of {EPISODES} episodes ({EPISODES * LENGTH} frames)" in out
     feats = open_lerobot(tmp_path / "o").meta.features
     assert feats[image_key("ring_030")]["shape"] == (64, 64, 3)
     assert image_key("overhead") not in feats
@@ -377,3 +377,30 @@ def test_a_checkout_missing_a_scene_file_is_refused_before_any_episode(split_d, 
         replay_calvin(config(split_d, out, partial), progress=False)
     assert str(refused.value).startswith(f"scene D needs {mesh} (table), missing from the checkout")
     assert not out.exists() and not calvin_run.parts_dir(out).exists()
+
+
+def test_the_renderer_is_recorded_and_a_fallback_is_said_once(
+    split_d, checkout, tmp_path, monkeypatch
+):
+    from occbench.calvin import scene
+
+    monkeypatch.setattr(scene, "egl_plugin", lambda: None)  # a PyBullet without EGL
+    said: list[str] = []
+    cfg = replace(config(split_d, tmp_path / "auto", checkout), renderer="auto")
+    summary = replay_calvin(replace(cfg, cameras=("overhead",)), progress=False, say=said.append)
+    assert not summary.failed and len(said) == 1
+    assert said[0].startswith("renderer: tiny, TinyRenderer (CPU); EGL was asked for")
+    assert "built without its EGL plugin" in said[0] and "about 20 dB" in said[0]
+    info = json.loads((tmp_path / "auto" / sidecar.SIDECAR / "replay.json").read_text())
+    assert info["renderer"] == {
+        "name": "tiny",
+        "requested": "auto",
+        "fallback": "this PyBullet was built without its EGL plugin (eglRenderer)",
+        "description": "TinyRenderer (CPU)",
+    }
+    assert info["settings"]["renderer"] == "tiny"
+    assert {r["renderer"] for r in sidecar.read_episodes(tmp_path / "auto")} == {"tiny"}
+    asked: list[str] = []
+    tiny = config(split_d, tmp_path / "tiny", checkout, cameras=("overhead",))
+    replay_calvin(tiny, progress=False, say=asked.append)
+    assert asked == ["renderer: tiny, TinyRenderer (CPU)"]
