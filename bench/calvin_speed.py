@@ -70,7 +70,7 @@ def frame_loop(checkout: Path, split: Path, renderer: str, size: int, repeats: i
     data = CalvinSplit(split)
     frames = [f for row in range(len(data)) for f in data.frames(data.episode(row))]
     scene = CalvinScene(setup, renderer, size)
-    ring = calvin_ring(setup.static_camera, "calvin", size)
+    ring = calvin_ring(setup.static_camera, setup.robot_base, "calvin", size)
     ours = FrameRenderer(scene, ring)
     p, cid = scene.p, scene.cid
     mats = [(c.width, c.height, c.view_matrix(), c.projection_matrix()) for c in ring]
@@ -126,7 +126,7 @@ def loop_only(checkout: Path, split: Path, size: int) -> float:
     data = CalvinSplit(split)
     frames = [f for row in range(len(data)) for f in data.frames(data.episode(row))]
     scene = CalvinScene(setup, "tiny", size)
-    ours = FrameRenderer(scene, calvin_ring(setup.static_camera, "calvin", size))
+    ours = FrameRenderer(scene, calvin_ring(setup.static_camera, setup.robot_base, "calvin", size))
     t = time.perf_counter()
     for f in frames:
         ours.frame(f)

@@ -5,13 +5,16 @@ target, up, vertical field of view, near and far) plus its image size, exactly a
 CALVIN's ``StaticCamera`` builds its matrices, so CALVIN's own static camera re-renders
 bit for bit.
 
-The ring's angle convention is occbench's (``occbench.scene.ring``, the paper's) with
-CALVIN's static camera in the role of the agent view: the static camera stands at
-azimuth 180, so azimuth 0 is the opposite side (the robot's), seen from the static
-camera's ``look_at`` point; azimuths grow counter-clockwise seen from above (about
-world +z), and every ring camera looks at that point from the static camera's
-elevation. ``overhead`` looks straight down at it with image-up towards the static
-camera.
+The ring's angle convention (the paper's CALVIN azimuths, 30/216/288, read so that
+every ring camera sees the tabletop, the blocks and the drawer in scenes A-D; measured
+by ``occbench.calvin.visibility``, shown in ``docs/calvin_ring.png``): azimuth 0 is the
+robot's side, the horizontal direction from the static camera's ``look_at`` point to
+the robot's base, and azimuths grow clockwise seen from above (about world -z). The
+static camera then stands at azimuth 270 (270.3 in scenes A-D). Every ring camera looks
+at that point from the static camera's elevation. ``overhead`` looks straight down at
+it with image-up towards the static camera. Read counter-clockwise (occbench's LIBERO
+reading), 216 would stand behind the desk's back panel and see neither the tabletop nor
+the blocks; with the static camera at 180, 288 would.
 """
 
 from __future__ import annotations
@@ -35,6 +38,13 @@ OVERHEAD_HEIGHT = 1.4
 """Metres above the look-at point of the overhead camera."""
 OVERHEAD_FOV = 45.0
 CONVENTION = "OpenCV (x right, y down, z forward); pixel centres at +0.5"
+RING_CONVENTION = (
+    "azimuth 0 is the robot's side (the horizontal direction from the static camera's look_at "
+    "to the robot's base); azimuths grow clockwise seen from above; the static camera stands "
+    "at about 270; ring cameras look at the static camera's look_at from its elevation; "
+    "overhead looks straight down with image-up towards the static camera"
+)
+"""The ring's convention in words, as ``replay.json`` records it."""
 
 
 @dataclass(frozen=True)
@@ -144,12 +154,25 @@ def intrinsics(fov: float, width: int, height: int) -> np.ndarray:
     return np.array([[f, 0.0, width / 2.0], [0.0, f, height / 2.0], [0.0, 0.0, 1.0]])
 
 
-def azimuth_zero(static: BulletCamera) -> float:
-    """Radians: the static camera's horizontal direction from its look-at point."""
-    d = np.subtract(static.look_from, static.look_at)
+def azimuth_zero(static: BulletCamera, robot_base: Sequence[float]) -> float:
+    """Radians, world frame: azimuth 0, the horizontal direction from the static camera's
+    look-at point to the robot's base."""
+    d = np.subtract(robot_base[:2], static.look_at[:2])
     if math.hypot(d[0], d[1]) < 1e-9:
-        raise CalvinError("the static camera looks straight down: the ring has no azimuth 0")
+        raise CalvinError("the robot's base is under the static camera's look-at point")
     return math.atan2(d[1], d[0])
+
+
+def world_angle(static: BulletCamera, robot_base: Sequence[float], azimuth: float) -> float:
+    """Radians, world frame (counter-clockwise from +x): where azimuth ``azimuth``
+    (degrees, clockwise from the robot's side) points from the look-at point."""
+    return azimuth_zero(static, robot_base) - math.radians(azimuth)
+
+
+def azimuth_of(static: BulletCamera, robot_base: Sequence[float], eye: Sequence[float]) -> float:
+    """Degrees in [0, 360): the ring azimuth of a camera at ``eye`` (the static camera's own)."""
+    d = np.subtract(eye[:2], static.look_at[:2])
+    return math.degrees(azimuth_zero(static, robot_base) - math.atan2(d[1], d[0])) % 360.0
 
 
 def elevation(static: BulletCamera) -> float:
@@ -160,6 +183,7 @@ def elevation(static: BulletCamera) -> float:
 
 def calvin_ring(
     static: BulletCamera,
+    robot_base: Sequence[float],
     preset: str | Sequence[float] = "calvin",
     size: int = 200,
     *,
@@ -183,11 +207,11 @@ def calvin_ring(
         raise CalvinError(f"ring azimuths {list(azimuths)} give duplicate camera names {names}")
     if size < 1:
         raise CalvinError(f"ring image size must be positive, got {size}")
-    a0, el = azimuth_zero(static), elevation(static)
+    el = elevation(static)
     target = tuple(float(v) for v in static.look_at)
     cams = []
     for azimuth, name in zip(azimuths, names, strict=True):
-        a = a0 + math.pi + math.radians(azimuth)  # the static camera at azimuth 180
+        a = world_angle(static, robot_base, azimuth)
         eye = (
             target[0] + distance * math.cos(el) * math.cos(a),
             target[1] + distance * math.cos(el) * math.sin(a),
@@ -196,6 +220,7 @@ def calvin_ring(
         cams.append(BulletCamera(name, eye, target, (0.0, 0.0, 1.0), fov, size, size))  # type: ignore[arg-type]
     if overhead:
         eye = (target[0], target[1], target[2] + OVERHEAD_HEIGHT)
-        up = (math.cos(a0), math.sin(a0), 0.0)
+        d = np.subtract(static.look_from[:2], target[:2])
+        up = (float(d[0]), float(d[1]), 0.0)  # image-up towards the static camera
         cams.append(BulletCamera("overhead", eye, target, up, OVERHEAD_FOV, size, size))  # type: ignore[arg-type]
     return tuple(cams)

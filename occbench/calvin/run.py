@@ -23,7 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from occbench.calvin.bullet import bullet
-from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
+from occbench.calvin.cameras import (
+    CONVENTION,
+    RING_CONVENTION,
+    azimuth_of,
+    calvin_ring,
+    intrinsics,
+)
 from occbench.calvin.checkout import check_checkout
 from occbench.calvin.errors import CalvinError
 from occbench.calvin.renderer import RendererChoice, choose_renderer
@@ -136,7 +142,7 @@ def scene_labels(setups: list) -> list[str]:
 def plan_cameras(config: CalvinReplayConfig, static_size: tuple[int, int], setup: Any) -> tuple:
     """The ring cameras the replay renders, at their size, in output order."""
     size = config.size or static_size[0]
-    ring = calvin_ring(setup.static_camera, config.ring, size)
+    ring = calvin_ring(setup.static_camera, setup.robot_base, config.ring, size)
     by_name = {c.name: c for c in ring}
     wanted: list[str] = []
     for name in config.cameras:
@@ -317,11 +323,8 @@ def _finish(
         },
         "ring": {
             "preset": config.ring if isinstance(config.ring, str) else list(config.ring),
-            "convention": (
-                "azimuth 0 is the static camera's horizontal direction from its look_at; "
-                "counter-clockwise seen from above; ring cameras look at the static camera's "
-                "look_at from its elevation; overhead has image-up towards azimuth 0"
-            ),
+            "convention": RING_CONVENTION,
+            "static_camera_azimuth": azimuth_of(static, setup.robot_base, static.look_from),
         },
         "cameras": described,
         "episodes": results,

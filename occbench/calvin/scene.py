@@ -110,6 +110,12 @@ class CalvinSetup:
         )
 
     @property
+    def robot_base(self) -> tuple[float, float, float]:
+        """The robot's base position (the ring's azimuth 0 is towards it)."""
+        x, y, z = (float(v) for v in self.robot["base_position"])
+        return (x, y, z)
+
+    @property
     def movable_objects(self) -> list[str]:
         """The blocks in ``scene_obs`` order."""
         return list(self.scene_cfg["objects"].get("movable_objects", {}))

@@ -9,12 +9,14 @@ pytest.importorskip("pybullet", reason="pybullet is not installed (make setup-ca
 
 from occbench.calvin.cameras import (  # noqa: E402
     BulletCamera,
+    azimuth_of,
     azimuth_zero,
     calvin_ring,
     elevation,
 )
 from occbench.calvin.errors import CalvinError  # noqa: E402
 from occbench.calvin.scene import CalvinScene, load_setup  # noqa: E402
+from occbench.calvin.visibility import showcase_state, visibility  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -27,39 +29,63 @@ def horizontal_angle(cam: BulletCamera) -> float:
     return math.atan2(d[1], d[0])
 
 
-def test_azimuths_put_the_static_camera_at_180_counting_counter_clockwise(setup):
-    static = setup.static_camera
-    assert math.degrees(azimuth_zero(static)) == pytest.approx(-36.4, abs=0.1)
-    cams = calvin_ring(static, (0.0, 90.0, 216.0), 128, overhead=False)
+def test_azimuth_0_is_the_robots_side_and_azimuths_grow_clockwise_from_above(setup):
+    static, robot = setup.static_camera, setup.robot_base
+    towards_robot = math.atan2(robot[1] - static.look_at[1], robot[0] - static.look_at[0])
+    assert azimuth_zero(static, robot) == pytest.approx(towards_robot)
+    assert azimuth_of(static, robot, static.look_from) == pytest.approx(270.27, abs=0.01)
+    cams = calvin_ring(static, robot, (0.0, 90.0, 216.0), 128, overhead=False)
     assert [c.name for c in cams] == ["ring_000", "ring_090", "ring_216"]
     for cam, az in zip(cams, (0.0, 90.0, 216.0), strict=True):
-        turned = math.degrees(horizontal_angle(cam) - azimuth_zero(static)) % 360
-        assert turned == pytest.approx((az + 180.0) % 360, abs=1e-9)  # occbench's convention
+        assert azimuth_of(static, robot, cam.look_from) == pytest.approx(az, abs=1e-9)
+        turned = math.degrees(towards_robot - horizontal_angle(cam)) % 360
+        assert turned == pytest.approx(az, abs=1e-9)
         assert elevation(cam) == pytest.approx(elevation(static), abs=1e-12)
         assert cam.look_at == static.look_at and cam.width == cam.height == 128
-    # counter-clockwise seen from above: azimuth 90 is 90 degrees left of azimuth 0
+    # clockwise seen from above: azimuth 90 is 90 degrees right of azimuth 0
     a, b = (np.subtract(c.look_from, c.look_at)[:2] for c in cams[:2])
-    assert a[0] * b[1] - a[1] * b[0] > 0
-    names = [c.name for c in calvin_ring(static, "calvin")]
+    assert a[0] * b[1] - a[1] * b[0] < 0
+    names = [c.name for c in calvin_ring(static, robot, "calvin")]
     assert names == ["ring_030", "ring_216", "ring_288", "overhead"]
     with pytest.raises(CalvinError, match="duplicate camera names"):
-        calvin_ring(static, (30.0, 390.0))
+        calvin_ring(static, robot, (30.0, 390.0))
+
+
+@pytest.mark.parametrize("scene", ["A", "B", "C", "D"])
+def test_every_ring_camera_sees_the_tabletop_the_blocks_and_the_drawer(checkout, scene):
+    """Measured on the segmentation of the scene's fixed parts (and its blocks); read the
+    other way round (counter-clockwise), ring_216 stands behind the desk's back panel."""
+    setup = load_setup(checkout, scene)
+    sc = CalvinScene(setup, "tiny")
+    try:
+        sc.restore(*showcase_state(sc))
+        assert visibility(sc, setup.static_camera).sees_all()
+        for cam in calvin_ring(setup.static_camera, setup.robot_base, "calvin", 200):
+            seen = visibility(sc, cam)
+            assert seen.sees_all(), seen
+            assert seen.tabletop >= 0.6 and min(seen.blocks) >= 50 and seen.drawer >= 900, seen
+        static = setup.static_camera
+        mirrored = calvin_ring(static, setup.robot_base, (-216.0,), 200, overhead=False)[0]
+        behind = visibility(sc, mirrored)
+        assert behind.tabletop == 0.0 and max(behind.blocks) == 0, behind
+    finally:
+        sc.close()
 
 
 def test_overhead_looks_down_with_the_static_camera_up_in_the_image(setup):
     static = setup.static_camera
-    over = calvin_ring(static, (), 100)[0]
+    over = calvin_ring(static, setup.robot_base, (), 100)[0]
     e = over.extrinsics()
     assert np.allclose(e[2, :3], [0, 0, -1])  # the optical axis points down
     # a point towards the static camera from the centre appears above the image centre
-    a0 = azimuth_zero(static)
+    a0 = horizontal_angle(static)
     ahead = np.add(static.look_at, [0.1 * math.cos(a0), 0.1 * math.sin(a0), 0.0])
     u, v, _ = over.project(ahead)
     assert v < 50 - 5 and abs(u - 50) < 1e-6
 
 
 def test_extrinsics_are_pybullets_view_matrix_in_opencv_axes(setup):
-    for cam in (setup.static_camera, *calvin_ring(setup.static_camera)):
+    for cam in (setup.static_camera, *calvin_ring(setup.static_camera, setup.robot_base)):
         gl = np.asarray(cam.view_matrix()).reshape(4, 4).T
         assert np.abs(np.diag([1.0, -1.0, -1.0, 1.0]) @ gl - cam.extrinsics()).max() < 1e-6
         assert np.allclose(cam.extrinsics() @ np.append(cam.look_from, 1), [0, 0, 0, 1])
@@ -77,9 +103,9 @@ def test_each_block_projects_onto_its_own_pixels(setup):
         for k, x in enumerate((0.05, 0.15, 0.25)):
             objs[6 + 6 * k : 12 + 6 * k] = [x, -0.1, 0.48, 0.0, 0.0, 0.3 * k]
         scene.restore(robot, objs)
-        ring = calvin_ring(setup.static_camera, "calvin", 200)
+        ring = calvin_ring(setup.static_camera, setup.robot_base, "calvin", 200)
         p = scene.p
-        for cam in (setup.static_camera, *[c for c in ring if c.name != "ring_288"]):
+        for cam in (setup.static_camera, *ring):
             w, h, _, _, seg = p.getCameraImage(
                 cam.width,
                 cam.height,

@@ -81,7 +81,7 @@ def test_calvins_own_restore_renders_what_ours_does(calvin_git, split_d, scenes,
     the ring seen through its own StaticCamera and its observations equal ours."""
     split = CalvinSplit(split_d)
     sc = scenes("D")
-    ring = calvin_ring(sc.setup.static_camera, "calvin", 96)
+    ring = calvin_ring(sc.setup.static_camera, sc.setup.robot_base, "calvin", 96)
     frames = [split.episode(0).start, split.episode(2).start + 4]
     cams = [
         {**c.describe(), "look_from": list(c.look_from), "look_at": list(c.look_at)} for c in ring

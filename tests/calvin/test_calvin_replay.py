@@ -14,6 +14,7 @@ pytest.importorskip("pybullet", reason="pybullet is not installed (make setup-ca
 
 from occbench.calvin import CalvinError, CalvinReplayConfig, replay_calvin  # noqa: E402
 from occbench.calvin import run as calvin_run  # noqa: E402
+from occbench.calvin.cameras import RING_CONVENTION  # noqa: E402
 from occbench.calvin.source import CalvinSplit, frame_file  # noqa: E402
 from occbench.collect import sidecar  # noqa: E402
 from occbench.collect.dataset import episode_columns, image_key, open_lerobot  # noqa: E402
@@ -99,6 +100,9 @@ def test_every_camera_has_intrinsics_and_extrinsics_and_the_checks_are_recorded(
     assert np.allclose((e @ centre)[:3], 0.0, atol=1e-9)
     assert info["cameras"]["gripper"]["extrinsics"] is None
     assert info["settings"]["renderer"] == "tiny" and info["format"] == "calvin"
+    assert info["ring"]["convention"] == RING_CONVENTION
+    assert "clockwise seen from above" in RING_CONVENTION and "robot's side" in RING_CONVENTION
+    assert info["ring"]["static_camera_azimuth"] == pytest.approx(270.27, abs=0.01)
     records = sidecar.read_episodes(out)
     assert [r["episode_index"] for r in records] == list(range(EPISODES))
     exact = sum(r["checks"]["static_exact_frames"] for r in records)
