@@ -109,4 +109,8 @@ def command(args: argparse.Namespace) -> int:
         print(exc, file=sys.stderr)
         return EXIT_BAD_INPUT
     print(format_report(summary, verbose=args.verify))
+    for r in summary.results:
+        for f in r.get("unreproducible", []):
+            psnr = f["psnr"] if isinstance(f["psnr"], str) else f"{f['psnr']:.1f}"
+            print(f"episode {r['episode']}, frame {f['frame']}: {psnr} dB, not held: {f['why']}")
     return 1 if summary.failed else 0

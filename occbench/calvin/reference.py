@@ -3,11 +3,17 @@
 This is the only module of occbench that imports ``calvin_env``, and only in a child
 process, so occbench itself never needs its requirements. That child needs them: the
 ``calvin-ref`` extra (hydra-core, hydra-colorlog, omegaconf, gym, numpy-quaternion,
-gitpython) beside the ``calvin`` extra. Two commands, run with the checkout on
+gitpython) beside the ``calvin`` extra. Four commands, run with the checkout on
 ``PYTHONPATH`` (``run_child`` does it):
 
     python -m occbench.calvin.reference make-split CHECKOUT OUT --scene D --episodes 3 ...
+    python -m occbench.calvin.reference record CHECKOUT REC --scene D --renderer egl ...
+    python -m occbench.calvin.reference render-recording CHECKOUT REC SPLIT
     python -m occbench.calvin.reference render CHECKOUT SPLIT OUT.npz --scene D ...
+
+``record`` and ``render-recording`` make a split the way CALVIN's datasets are made: its
+``DataRecorder`` pickles the full PyBullet state of every step, then its
+``datarenderer.py`` (unchanged, run as a script) restores each, steps once and renders.
 
 ``make-split`` records a few episodes of scripted random actions with
 ``PlayTableSimEnv.step`` (CALVIN's physics, IK and cameras) in CALVIN's format:
@@ -102,15 +108,17 @@ ENV_CONFIG = {
 """CALVIN's ``conf/env/play_table_env.yaml``, used when the checkout lacks it."""
 
 
-def compose_config(checkout: Path, scene: str, seed: int = 0) -> Any:
-    """CALVIN's data-collection config for ``calvin_scene_<scene>`` with the static and
-    gripper cameras, composed by hydra as CALVIN's own scripts compose it."""
+def compose_config(
+    checkout: Path, scene: str, seed: int = 0, cameras: str = "static_and_gripper", *more: str
+) -> Any:
+    """CALVIN's data-collection config for ``calvin_scene_<scene>`` with ``cameras``,
+    composed by hydra as CALVIN's own scripts compose it (``more``: further overrides)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.config_store import ConfigStore
 
     if not (checkout / "conf" / "env" / "play_table_env.yaml").is_file():
         ConfigStore.instance().store(group="env", name="play_table_env", node=ENV_CONFIG)
-    overrides = [f"scene=calvin_scene_{scene}", "cameras=static_and_gripper", f"seed={seed}"]
+    overrides = [f"scene=calvin_scene_{scene}", f"cameras={cameras}", f"seed={seed}", *more]
     with initialize_config_dir(config_dir=str(checkout / "conf"), version_base=None):
         return compose("config_data_collection", overrides=overrides)
 
@@ -222,6 +230,67 @@ def make_split(
     return {"episodes": ids, "windows": windows, "scenes": scene_info, "renderer": renderer}
 
 
+def record(
+    checkout: Path, out: Path, scene: str, episodes: int, length: int, seed: int, renderer: str
+) -> dict[str, Any]:
+    """Record ``episodes`` episodes of ``length`` steps of scripted random actions into
+    ``out`` as CALVIN's VR data collection does (``vrdatacollector.py``): ``PlayTableSimEnv``
+    stepped, CALVIN's own ``DataRecorder`` pickling every step's full PyBullet state, the
+    last step of an episode marked done, and the composed config in ``.hydra/config.yaml``
+    (as hydra saves it). ``renderer`` goes into that config (``env.use_egl``): it is what
+    ``datarenderer.py`` will render with."""
+    from calvin_env.io_utils.data_recorder import DataRecorder
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    out.mkdir(parents=True, exist_ok=True)
+    use_egl = "true" if renderer == "egl" else "false"
+    overrides = ("use_vr=false", f"env.use_egl={use_egl}", "env.use_scene_info=true")
+    cfg = compose_config(checkout, scene, seed, "no_cameras", *overrides)
+    (out / ".hydra").mkdir(exist_ok=True)
+    OmegaConf.save(cfg, out / ".hydra" / "config.yaml")
+    env = instantiate(cfg.env, show_gui=False, use_vr=False)
+    rng = np.random.default_rng(seed)
+    here = os.getcwd()
+    os.chdir(out)  # DataRecorder writes its pickles into the working directory
+    recorder = DataRecorder(env, 1e9, False)  # every step recorded (no wall-clock pacing)
+    try:
+        for _ in range(episodes):
+            _random_scene(env, rng)
+            rel, gripper = np.zeros(6), 1
+            for t in range(length):
+                rel = np.clip(0.6 * rel + rng.normal(0.0, 0.6, 6), -1.0, 1.0)
+                if rng.random() < 0.2:
+                    gripper = -gripper
+                obs, _, _, info = env.step(np.array([*rel, gripper], dtype=np.float64))
+                recorder.step([], obs, t == length - 1, info)
+    finally:
+        recorder.close()
+        os.chdir(here)
+        close(env)
+    return {"frames": episodes * length, "renderer": renderer}
+
+
+def render_recording(checkout: Path, recording: Path, out: Path, processes: int) -> None:
+    """Render a recording into a CALVIN split with CALVIN's own ``datarenderer.py``, run as
+    its users run it (the script, its hydra config ``config_rendering``), with the static
+    and gripper cameras."""
+    out.mkdir(parents=True, exist_ok=True)
+    subprocess.run(
+        [
+            sys.executable,
+            str(checkout / "calvin_env" / "datarenderer.py"),
+            f"load_dir={recording.resolve()}",
+            f"save_dir={out.resolve()}",
+            f"hydra.run.dir={out.resolve()}",
+            "cameras=static_and_gripper",
+            f"processes={processes}",
+        ],
+        cwd=out,
+        check=True,
+    )
+
+
 def render(
     checkout: Path,
     split: Path,
@@ -285,6 +354,19 @@ def main(argv: list[str] | None = None) -> int:
     m.add_argument("--length", type=int, default=12)
     m.add_argument("--seed", type=int, default=0)
     m.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    rec = sub.add_parser("record")
+    rec.add_argument("checkout", type=Path)
+    rec.add_argument("out", type=Path)
+    rec.add_argument("--scene", default="D")
+    rec.add_argument("--episodes", type=int, default=2)
+    rec.add_argument("--length", type=int, default=12)
+    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--renderer", choices=("tiny", "egl"), default="tiny")
+    rs = sub.add_parser("render-recording")
+    rs.add_argument("checkout", type=Path)
+    rs.add_argument("recording", type=Path)
+    rs.add_argument("out", type=Path)
+    rs.add_argument("--processes", type=int, default=1)
     r = sub.add_parser("render")
     r.add_argument("checkout", type=Path)
     r.add_argument("split", type=Path)
@@ -294,7 +376,20 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--frames", required=True, help="comma-separated CALVIN frame numbers")
     r.add_argument("--cameras", default="[]", help="JSON list of extra cameras")
     args = ap.parse_args(argv)
-    if args.cmd == "make-split":
+    if args.cmd == "record":
+        info = record(
+            args.checkout,
+            args.out,
+            args.scene,
+            args.episodes,
+            args.length,
+            args.seed,
+            args.renderer,
+        )
+        print(json.dumps(info))
+    elif args.cmd == "render-recording":
+        render_recording(args.checkout, args.recording, args.out, args.processes)
+    elif args.cmd == "make-split":
         info = make_split(
             args.checkout,
             args.out,

@@ -5,7 +5,8 @@ physics), the ring cameras are rendered, and the state is read back: the arm joi
 the gripper opening and every ``scene_obs`` entry must equal the recorded ones
 within ``tolerance`` (CALVIN's recorded TCP fields lag the joints by one substep, so
 they are reported, not checked). On request the static camera is re-rendered too and
-compared with the recorded ``rgb_static`` (PSNR, and whether it is bit for bit).
+compared with the recorded ``rgb_static``: PSNR per frame (held to ``MIN_PSNR`` but on
+the frames named unreproducible), whether it is bit for bit, and its sha256.
 """
 
 from __future__ import annotations
@@ -18,9 +19,15 @@ import numpy as np
 from occbench.calvin.cameras import BulletCamera
 from occbench.calvin.scene import ARM_JOINTS, GRIPPER_WIDTH, TCP, CalvinScene
 from occbench.calvin.source import CalvinFrame
+from occbench.collect.sidecar import image_sha256
 
-MIN_PSNR = 35.0
-"""dB: the least a re-rendered static frame may differ from the recorded one under --verify."""
+MIN_PSNR = 30.0
+"""dB: the floor a re-rendered static frame is held to against the recorded one under
+--verify. CALVIN's datarenderer steps physics once after restoring a state and before
+rendering it, so no restore from the stored vectors draws the recorded image exactly;
+CALVIN's own restore, which occbench's equals bit for bit, stays above this floor on
+splits made by CALVIN's recorder and datarenderer (36.7 dB at worst seen, median about
+47), but for the frames ``occbench.calvin.recorded`` names."""
 TOLERANCE = 1e-5
 """The largest difference allowed between a restored and a recorded joint or scene entry."""
 
@@ -41,12 +48,14 @@ class FrameCheck:
         tcp_error: the same over the TCP fields (reported only).
         static_psnr: the re-rendered static frame against ``rgb_static`` (None: not checked).
         static_exact: whether it is bit for bit (None: not checked).
+        static_sha256: the re-rendered static frame's sha256 (None: not checked).
     """
 
     state_error: float
     tcp_error: float
     static_psnr: float | None = None
     static_exact: bool | None = None
+    static_sha256: str | None = None
 
 
 @dataclass
@@ -61,19 +70,28 @@ class EpisodeChecks:
     static_psnr_frame: int = -1
     static_exact_frames: int = 0
     checked_static: bool = False
-    inexact: list[int] = field(default_factory=list)
+    static_psnr: list[float] = field(default_factory=list)
+    static_sha256: list[str] = field(default_factory=list)
+    unreproducible: list[dict] = field(default_factory=list)
 
-    def add(self, frame: int, check: FrameCheck) -> None:
-        """Fold one frame's check in."""
+    def add(self, frame: int, check: FrameCheck, unreproducible: str | None = None) -> None:
+        """Fold one frame's check in; ``unreproducible``: why no restore reproduces its
+        recorded image (its PSNR is recorded and named, not held to the floor)."""
         self.frames += 1
         if check.state_error > self.state_error or self.state_error_frame < 0:
             self.state_error, self.state_error_frame = check.state_error, frame
         self.tcp_error = max(self.tcp_error, check.tcp_error)
         if check.static_psnr is not None:
             self.checked_static = True
-            if self.static_psnr_min is None or check.static_psnr < self.static_psnr_min:
-                self.static_psnr_min, self.static_psnr_frame = check.static_psnr, frame
+            self.static_psnr.append(check.static_psnr)
+            self.static_sha256.append(check.static_sha256 or "")
             self.static_exact_frames += bool(check.static_exact)
+            if unreproducible:
+                self.unreproducible.append(
+                    {"frame": frame, "psnr": _json_db(check.static_psnr), "why": unreproducible}
+                )
+            elif self.static_psnr_min is None or check.static_psnr < self.static_psnr_min:
+                self.static_psnr_min, self.static_psnr_frame = check.static_psnr, frame
 
     def problem(self, tolerance: float = TOLERANCE, min_psnr: float = MIN_PSNR) -> str:
         """What fails the episode under --verify, in words ('' when nothing does)."""
@@ -98,12 +116,19 @@ class EpisodeChecks:
             "tcp_error": self.tcp_error,
             "static_checked": self.checked_static,
             "static_psnr_min": (
-                None
-                if self.static_psnr_min is None
-                else ("inf" if math.isinf(self.static_psnr_min) else self.static_psnr_min)
+                None if self.static_psnr_min is None else _json_db(self.static_psnr_min)
             ),
             "static_exact_frames": self.static_exact_frames,
+            "static_psnr": [_json_db(v) for v in self.static_psnr],
+            "static_sha256": self.static_sha256,
+            "min_psnr": MIN_PSNR,
+            "unreproducible": self.unreproducible,
         }
+
+
+def _json_db(value: float) -> float | str:
+    """A PSNR as JSON: ``"inf"`` for equal images."""
+    return "inf" if math.isinf(value) else value
 
 
 class FrameRenderer:
@@ -156,4 +181,5 @@ class FrameRenderer:
             img = self.render(static)
             check.static_psnr = psnr(img, frame.rgb_static)
             check.static_exact = bool(np.array_equal(img, frame.rgb_static))
+            check.static_sha256 = image_sha256(img)
         return images, check

@@ -32,6 +32,12 @@ from occbench.calvin.cameras import (
 )
 from occbench.calvin.checkout import check_checkout
 from occbench.calvin.errors import CalvinError
+from occbench.calvin.recorded import (
+    RecordedRendering,
+    recorded_rendering,
+    unreproducible_frames,
+)
+from occbench.calvin.render import MIN_PSNR
 from occbench.calvin.renderer import RendererChoice, choose_renderer
 from occbench.calvin.scene import SCENES, CalvinScene, load_setup
 from occbench.calvin.source import CalvinSplit
@@ -88,7 +94,9 @@ class CalvinReplayConfig:
         backend: ``local`` or ``ray``.
         ray_address: an existing Ray cluster (None: ``RAY_ADDRESS`` or a local one).
         verify: fail an episode whose restored state is off the record by more than 1e-5,
-            or whose re-rendered static image is under 35 dB PSNR from the recorded one.
+            or whose re-rendered static image is under ``MIN_PSNR`` (30 dB) from the
+            recorded one on a frame a restore can reproduce (``occbench.calvin.recorded``
+            names the others: their PSNR is recorded, not held to the floor).
         resume: finish an interrupted replay into the same ``out``.
         encoder_threads: threads per video encoder (None: 1 with several workers).
     """
@@ -221,6 +229,13 @@ def replay_calvin(
     labels = scene_labels(list(setups.values()))
     choice = choose_renderer(config.renderer)
     renderer = choice.name
+    recorded = recorded_rendering(split.root)
+    if config.verify and recorded.renderer not in (None, renderer):
+        raise CalvinError(
+            f"--verify: {recorded.where} says the split was rendered with {recorded.renderer}, "
+            f"this replay renders with {renderer} (their images are about 20 dB apart): "
+            f"pass --renderer {recorded.renderer}"
+        )
     settings = config.settings(renderer)
     if say is not None:
         say(choice.line())
@@ -238,6 +253,7 @@ def replay_calvin(
         FPS,
         config.verify,
         threads,
+        unreproducible_frames(split.ids, recorded) if config.verify else {},
     )
     rows = list(range(len(split)))
     started = time.perf_counter()
@@ -258,7 +274,7 @@ def replay_calvin(
         # every episode ran and failed: not an interrupted replay, so nothing is kept to resume
         shutil.rmtree(parts, ignore_errors=True)
         return ReplaySummary(None, ordered, replay_s)
-    _finish(config, setup, settings, choice, parts, whole, cameras, ordered)
+    _finish(config, setup, settings, choice, recorded, parts, whole, cameras, ordered)
     return ReplaySummary(
         Path(config.out), ordered, replay_s, time.perf_counter() - started - replay_s
     )
@@ -277,6 +293,7 @@ def _finish(
     setup: Any,
     settings: dict[str, Any],
     renderer: RendererChoice,
+    recorded: RecordedRendering,
     parts: Path,
     whole: list[int],
     cameras: tuple,
@@ -315,6 +332,12 @@ def _finish(
         "format": FORMAT,
         "settings": settings,
         "renderer": renderer.as_json(),
+        "recorded_rendering": {
+            "renderer": recorded.renderer,
+            "processes": recorded.processes,
+            "config": None if recorded.where is None else str(recorded.where),
+            "min_psnr": MIN_PSNR,
+        },
         "created_with": versions.manifest(),
         "calvin_env": {
             "path": str(Path(config.calvin_env).resolve()),

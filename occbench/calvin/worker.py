@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,8 @@ class CalvinJob:
         fps: frames per second of the output.
         verify: a restored state or static frame off the record fails the episode.
         encoder_threads: threads per video encoder (None: the codec's default).
+        unreproducible: ``{frame: why}``: recorded frames no restore reproduces (their PSNR
+            is recorded and named, not held to the floor).
     """
 
     split: str
@@ -60,6 +62,7 @@ class CalvinJob:
     fps: int
     verify: bool
     encoder_threads: int | None = None
+    unreproducible: dict[int, str] = field(default_factory=dict)
 
 
 def output_features(
@@ -143,6 +146,8 @@ class CalvinWorker:
         try:
             record = self._write(row, folder)
             result.update(status="ok", frames=record["length"], render_s=self.render_s)
+            if record["checks"]["unreproducible"]:
+                result["unreproducible"] = record["checks"]["unreproducible"]
         except (EpisodeError, CalvinError) as exc:
             result["reason"] = exc.reason if isinstance(exc, EpisodeError) else str(exc)
         except Exception as exc:  # noqa: BLE001  (one episode's failure must not stop the rest)
@@ -183,7 +188,7 @@ class CalvinWorker:
                 tick = time.perf_counter()
                 images, check = renderer.frame(frame, static)
                 render_s += time.perf_counter() - tick
-                checks.add(frame.index, check)
+                checks.add(frame.index, check, self.job.unreproducible.get(frame.index))
                 if self.job.verify and (problem := checks.problem()):
                     raise EpisodeError(row, problem)
                 out: dict[str, Any] = {image_key(STATIC): frame.rgb_static}

@@ -55,3 +55,28 @@ def split_of(tmp_path_factory, calvin_git):
 def split_d(split_of) -> Path:
     """Scene D's split."""
     return split_of("D")
+
+
+@pytest.fixture(scope="session")
+def rendered_split(tmp_path_factory, calvin_git):
+    """``rendered_split("tiny")``: a split made as CALVIN's own datasets are: two 12-step
+    episodes recorded by CALVIN's ``DataRecorder`` from ``PlayTableSimEnv`` (scene D),
+    then rendered by CALVIN's ``datarenderer.py``, unchanged, with that renderer (``egl``
+    or ``tiny``): its frames, ``ep_start_end_ids.npy``, ``ep_lens.npy`` and ``.hydra/``."""
+    from occbench.calvin.reference import run_child
+
+    made: dict[str, Path] = {}
+
+    def make(renderer: str) -> Path:
+        if renderer not in made:
+            root = tmp_path_factory.mktemp(f"rendered_{renderer}")
+            rec, out = root / "recording", root / "training"
+            run_child(
+                calvin_git, "record", str(calvin_git), str(rec), "--scene", "D",
+                "--episodes", "2", "--length", "12", "--seed", "5", "--renderer", renderer,
+            )  # fmt: skip
+            run_child(calvin_git, "render-recording", str(calvin_git), str(rec), str(out))
+            made[renderer] = out
+        return made[renderer]
+
+    return make
