@@ -54,7 +54,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calvin-env", type=Path, required=True, help="your calvin_env checkout")
     ap.add_argument("--out", type=Path, default=Path("docs/calvin_ring.png"))
     args = ap.parse_args(argv)
-    print(contact_sheet(ring_rows(args.calvin_env), args.out))
+    path = contact_sheet(ring_rows(args.calvin_env), args.out)
+    from PIL import Image
+
+    # 256 colours (octree keeps the red and pink blocks apart): a quarter of the bytes
+    sheet = Image.open(path).convert("RGB")
+    sheet.quantize(256, Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(
+        path, optimize=True
+    )
+    print(path)
     return 0
 
 
