@@ -36,7 +36,8 @@ class RecordedRendering:
 
     Attributes:
         renderer: ``egl``, ``tiny`` or None (the split does not say).
-        processes: how many renderer processes drew it (None: not said).
+        processes: how many renderer processes drew it (None: not said, so not drawn by
+            CALVIN's datarenderer, whose config holds ``processes``).
         where: the config that says it (None: there is none).
     """
 
@@ -70,7 +71,7 @@ def unreproducible_frames(ids: np.ndarray, rendering: RecordedRendering) -> dict
     """``{frame: why}``: the recorded frames no restore reproduces (``ids``: the split's
     ``ep_start_end_ids``). CALVIN's datarenderer gives each of its processes a contiguous
     share of the episodes (``np.array_split``); with EGL, each share's first frame."""
-    if rendering.renderer != "egl":
-        return {}
+    if rendering.renderer != "egl" or rendering.processes is None:
+        return {}  # not drawn by CALVIN's datarenderer (it saves ``processes``)
     shares = np.array_split(np.arange(len(ids)), rendering.processes or 1)
     return {int(ids[s[0], 0]): FIRST_EGL_FRAME for s in shares if len(s)}

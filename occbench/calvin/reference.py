@@ -226,7 +226,9 @@ def make_split(
         from omegaconf import OmegaConf
 
         (out / ".hydra").mkdir(exist_ok=True)
-        OmegaConf.save(compose_config(checkout, scene, seed), out / ".hydra" / "merged_config.yaml")
+        use_egl = f"env.use_egl={'true' if renderer == 'egl' else 'false'}"
+        cfg = compose_config(checkout, scene, seed, "static_and_gripper", use_egl)
+        OmegaConf.save(cfg, out / ".hydra" / "merged_config.yaml")
     return {"episodes": ids, "windows": windows, "scenes": scene_info, "renderer": renderer}
 
 
