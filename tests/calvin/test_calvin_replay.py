@@ -353,6 +353,7 @@ def test_the_scene_comes_from_the_split(split_d, checkout, tmp_path, capsys):
     )
     assert not replay_calvin(auto, progress=False).failed
     assert {r["scene"] for r in sidecar.read_episodes(tmp_path / "auto")} == {"D"}
+    capsys.readouterr()  # what that replay wrote is not the refusals' output
     for split, says in ((hydra_only, ".hydra/merged_config.yaml"), (split_d, "scene_info.npy")):
         out = tmp_path / "b"
         args = ["replay", str(split), "--format", "calvin", "--calvin-env", str(checkout)]
