@@ -15,7 +15,11 @@ recorded by CALVIN's own ``PlayTableSimEnv`` first, into a temporary folder).
    occbench does). The loops take turns frame by frame and each frame's best of
    ``--repeats`` is kept (the machine is shared). Goal: occbench at least 0.9x the bare
    loop.
-2. Worker scaling: the frame loop in one process, then in two at once; and
+2. The whole replay against the bare loop: ``replay_calvin`` end to end (set-up, render,
+   encode, assemble) with 2 workers on 60-frame episodes, against the bare loop run in 2
+   processes at once over the same frames. Goal: at least 0.9x. ``--only-whole`` runs
+   only this.
+3. Worker scaling: the frame loop in one process, then in two at once; and
    ``replay_calvin`` end to end (worker start-up, render, encode; assembling excluded)
    with 1 and 2 workers on the same split, frames/s over the replay.
 """
@@ -133,6 +137,65 @@ def loop_only(checkout: Path, split: Path, size: int) -> float:
     return time.perf_counter() - t
 
 
+def bare_only(checkout: Path, split: Path, size: int) -> float:
+    """Child process: seconds of the bare loop over the split (TinyRenderer): restore, then
+    ``getCameraImage`` per ring camera, matrices computed once, no segmentation mask."""
+    import numpy as np
+
+    from occbench.calvin.cameras import calvin_ring
+    from occbench.calvin.scene import CalvinScene, load_setup
+    from occbench.calvin.source import CalvinSplit
+
+    setup = load_setup(checkout, "D")
+    data = CalvinSplit(split)
+    frames = [f for row in range(len(data)) for f in data.frames(data.episode(row))]
+    scene = CalvinScene(setup, "tiny", size)
+    ring = calvin_ring(setup.static_camera, setup.robot_base, "calvin", size)
+    mats = [(c.width, c.height, c.view_matrix(), c.projection_matrix()) for c in ring]
+    p, cid, flags = scene.p, scene.cid, scene.p.ER_NO_SEGMENTATION_MASK
+    t = time.perf_counter()
+    for f in frames:
+        scene.restore(f.robot_obs, f.scene_obs)
+        for w, h, view, proj in mats:
+            img = p.getCameraImage(w, h, view, proj, flags=flags, physicsClientId=cid)
+            np.reshape(img[2], (h, w, 4))[:, :, :3]
+    return time.perf_counter() - t
+
+
+def whole_vs_bare(checkout: Path, split: Path, work: Path, size: int, workers: int) -> dict:
+    """The whole replay end to end (``replay_calvin`` from call to return: set-up, render,
+    encode, assemble) with ``workers`` workers against the bare loop in as many processes
+    at once over the same split, in frames/s; the goal is a ratio >= 0.9."""
+    from occbench.calvin import CalvinReplayConfig, replay_calvin
+
+    cmd = [
+        sys.executable, __file__, "--checkout", str(checkout), "--size", str(size),
+        "--child-bare", str(split),
+    ]  # fmt: skip
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(workers)]
+    bare_s = max(float(p.communicate()[0].split()[-1]) for p in procs)
+    dest = work / "whole"
+    shutil.rmtree(dest, ignore_errors=True)
+    t = time.perf_counter()
+    s = replay_calvin(
+        CalvinReplayConfig(split, dest, checkout, size=size, renderer="tiny", workers=workers),
+        progress=False,
+    )
+    whole_s = time.perf_counter() - t
+    assert not s.failed, s.failed
+    frames = sum(r["frames"] for r in s.results)
+    bare_fps = workers * frames / bare_s  # each bare process renders every frame
+    return {
+        "frames": frames,
+        "episodes": len(s.results),
+        "bare_fps": bare_fps,
+        "whole_fps": frames / whole_s,
+        "replay_fps": frames / s.replay_s,
+        "ratio": frames / whole_s / bare_fps,
+        "ratio_without_assembling": frames / s.replay_s / bare_fps,
+    }
+
+
 def render_scaling(checkout: Path, split: Path, size: int) -> dict:
     """The frame loop in one process, then in two at once (each over the same frames)."""
     cmd = [
@@ -184,7 +247,15 @@ def main() -> int:
     ap.add_argument("--scaling-length", type=int, default=30)
     ap.add_argument("--child", nargs=2, metavar=("SPLIT", "RENDERER"), help=argparse.SUPPRESS)
     ap.add_argument("--child-loop", metavar="SPLIT", help=argparse.SUPPRESS)
+    ap.add_argument("--child-bare", metavar="SPLIT", help=argparse.SUPPRESS)
+    ap.add_argument("--whole-episodes", type=int, default=4, help="0: skip the whole replay")
+    ap.add_argument("--whole-length", type=int, default=60)
+    ap.add_argument("--whole-workers", type=int, default=2)
+    ap.add_argument("--only-whole", action="store_true", help="run only the whole-replay ratio")
     args = ap.parse_args()
+    if args.child_bare:
+        print(bare_only(args.checkout, Path(args.child_bare), args.size))
+        return 0
     if args.child_loop:
         print(loop_only(args.checkout, Path(args.child_loop), args.size))
         return 0
@@ -194,6 +265,19 @@ def main() -> int:
         return 0
     with tempfile.TemporaryDirectory(prefix="calvin_speed.") as tmp:
         work = Path(tmp)
+        if args.whole_episodes:
+            (work / "whole").mkdir()
+            long = make_split(args.checkout, work / "whole", args.whole_episodes, args.whole_length)
+            w = whole_vs_bare(args.checkout, long, work / "whole", args.size, args.whole_workers)
+            print(
+                f"whole replay (tiny, {w['episodes']} x {args.whole_length}-frame episodes, "
+                f"{args.whole_workers} workers, ring of 4 at {args.size}): "
+                f"{w['whole_fps']:.2f} frames/s end to end ({w['replay_fps']:.2f} without "
+                f"assembling); bare loop in {args.whole_workers} processes {w['bare_fps']:.2f} "
+                f"-> {w['ratio']:.2f}x ({w['ratio_without_assembling']:.2f}x) (goal >= 0.9x)"
+            )
+        if args.only_whole:
+            return 0
         split = make_split(args.checkout, work, 2, args.frames // 2)
         for renderer in args.renderers.split(","):
             cmd = [
