@@ -17,16 +17,31 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from occbench.calvin.bullet import bullet
-from occbench.calvin.cameras import CONVENTION, calvin_ring, intrinsics
+from occbench.calvin.cameras import (
+    CONVENTION,
+    RING_CONVENTION,
+    azimuth_of,
+    calvin_ring,
+    intrinsics,
+)
+from occbench.calvin.checkout import check_checkout
 from occbench.calvin.errors import CalvinError
-from occbench.calvin.scene import RENDERERS, SCENES, CalvinScene, load_setup
+from occbench.calvin.recorded import (
+    RecordedRendering,
+    recorded_rendering,
+    unreproducible_frames,
+)
+from occbench.calvin.render import MIN_PSNR
+from occbench.calvin.renderer import RendererChoice, choose_renderer
+from occbench.calvin.scene import SCENES, CalvinScene, load_setup
 from occbench.calvin.source import CalvinSplit
+from occbench.calvin.split_scene import choose_scenes, split_scenes
 from occbench.calvin.worker import (
     GRIPPER,
     STATIC,
@@ -36,7 +51,13 @@ from occbench.calvin.worker import (
 )
 from occbench.collect import sidecar
 from occbench.collect.dataset import repo_id
-from occbench.replay.fragment import PREVIEW_FILE, assemble, fragment_dir, read_fragment_record
+from occbench.replay.fragment import (
+    PREVIEW_FILE,
+    RECORD_FILE,
+    assemble,
+    fragment_dir,
+    read_fragment_record,
+)
 from occbench.replay.run import (
     REPLAY_FILE,
     SETTINGS_FILE,
@@ -61,8 +82,9 @@ class CalvinReplayConfig:
         source: the CALVIN split folder (``.../task_D_D/training``).
         out: the new dataset's folder (must not exist).
         calvin_env: the user's ``calvin_env`` checkout (URDFs and configs are read from it).
-        scene: ``A``, ``B``, ``C`` or ``D`` (the split's scene), or ``auto``: each episode's
-            scene from the split's ``scene_info.npy`` (mixed splits such as ABC->D's).
+        scene: ``auto``: the split's scene, from its ``scene_info.npy`` (each episode's, so
+            mixed splits such as ABC->D's work) or its ``.hydra/`` config; or ``A`` .. ``D``,
+            refused where the split says otherwise, needed where it says nothing.
         cameras: ``ring`` (every camera of ``ring``) and/or ring camera names.
         ring: ``calvin`` (30/216/288 + overhead), ``libero`` or azimuths in degrees.
         size: image size of the ring cameras (None: the recorded static camera's).
@@ -72,7 +94,9 @@ class CalvinReplayConfig:
         backend: ``local`` or ``ray``.
         ray_address: an existing Ray cluster (None: ``RAY_ADDRESS`` or a local one).
         verify: fail an episode whose restored state is off the record by more than 1e-5,
-            or whose re-rendered static image is under 35 dB PSNR from the recorded one.
+            or whose re-rendered static image is under ``MIN_PSNR`` (30 dB) from the
+            recorded one on a frame a restore can reproduce (``occbench.calvin.recorded``
+            names the others: their PSNR is recorded, not held to the floor).
         resume: finish an interrupted replay into the same ``out``.
         encoder_threads: threads per video encoder (None: 1 with several workers).
     """
@@ -106,24 +130,7 @@ class CalvinReplayConfig:
 
 def resolve_renderer(requested: str) -> str:
     """``egl`` or ``tiny``: what ``auto`` gives on this machine (EGL where it loads)."""
-    if requested not in RENDERERS:
-        raise CalvinError(f"--renderer must be one of {', '.join(RENDERERS)}, got {requested!r}")
-    if requested != "auto":
-        return requested
-    from occbench.calvin.bullet import quiet_stdout
-    from occbench.calvin.scene import egl_plugin
-
-    plugin = egl_plugin()
-    if plugin is None:
-        return "tiny"
-    p = bullet()
-    with quiet_stdout():
-        cid = p.connect(p.DIRECT)
-        try:
-            ok = p.loadPlugin(plugin, "_eglRendererPlugin", physicsClientId=cid) >= 0
-        finally:
-            p.disconnect(physicsClientId=cid)
-    return "egl" if ok else "tiny"
+    return choose_renderer(requested).name
 
 
 def scene_labels(setups: list) -> list[str]:
@@ -143,7 +150,7 @@ def scene_labels(setups: list) -> list[str]:
 def plan_cameras(config: CalvinReplayConfig, static_size: tuple[int, int], setup: Any) -> tuple:
     """The ring cameras the replay renders, at their size, in output order."""
     size = config.size or static_size[0]
-    ring = calvin_ring(setup.static_camera, config.ring, size)
+    ring = calvin_ring(setup.static_camera, setup.robot_base, config.ring, size)
     by_name = {c.name: c for c in ring}
     wanted: list[str] = []
     for name in config.cameras:
@@ -166,19 +173,30 @@ def _prepare(config: CalvinReplayConfig, settings: dict[str, Any]) -> Path:
     path = parts / SETTINGS_FILE
     if parts.exists():
         if not config.resume:
+            whole = len(list(parts.glob(f"*/{RECORD_FILE}")))
             raise CalvinError(
-                f"an interrupted replay into {out} is at {parts}: pass --resume to finish it, "
-                "or delete that folder"
+                f"an interrupted replay into {out} is at {parts} (it holds {whole} whole "
+                "episodes): pass --resume to finish it, or delete that folder"
             )
         if path.is_file() and json.loads(path.read_text()) != settings:
             raise CalvinError(f"--resume with other settings than the replay at {parts}")
+    elif config.resume:
+        raise CalvinError(f"--resume: no interrupted replay into {out} ({parts} does not exist)")
     parts.mkdir(parents=True, exist_ok=True)
     sidecar.write_atomic(path, json.dumps(settings, indent=2) + "\n")
     return parts
 
 
-def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySummary:
-    """Replay every episode of the CALVIN split ``config.source`` into ``config.out``."""
+def replay_calvin(
+    config: CalvinReplayConfig,
+    progress: bool = True,
+    say: Callable[[str], None] | None = None,
+) -> ReplaySummary:
+    """Replay every episode of the CALVIN split ``config.source`` into ``config.out``.
+
+    ``say`` is given, once, the line that names the renderer (and a fallback to
+    TinyRenderer, where ``auto`` did not get EGL).
+    """
     if config.backend not in BACKENDS:
         raise CalvinError(f"--backend must be one of {', '.join(BACKENDS)}, got {config.backend!r}")
     if config.scene not in (*SCENES, AUTO):
@@ -194,13 +212,11 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
             "--format calvin needs PyBullet: pip install 'occbench[calvin]'"
         ) from None
     split = CalvinSplit(config.source)
-    if config.scene == AUTO:
-        if not split.scenes:
-            raise CalvinError(f"{split.root} has no scene_info.npy: pass --scene A, B, C or D")
-        used = sorted(split.scenes)
-    else:
-        used = [config.scene]
+    said = split_scenes(split, Path(config.calvin_env), SCENES)
+    used = choose_scenes(said, config.scene, split.root)
     setups = {s: load_setup(config.calvin_env, s) for s in used}
+    for s in setups.values():
+        check_checkout(s)
     setup = setups[used[0]]
     cameras = plan_cameras(config, split.static_size, setup)
     for name, s in setups.items():
@@ -211,15 +227,25 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
                 f"{name} has {n_scene}: is it the split's scene?"
             )
     labels = scene_labels(list(setups.values()))
-    renderer = resolve_renderer(config.renderer)
+    choice = choose_renderer(config.renderer)
+    renderer = choice.name
+    recorded = recorded_rendering(split.root)
+    if config.verify and recorded.renderer not in (None, renderer):
+        raise CalvinError(
+            f"--verify: {recorded.where} says the split was rendered with {recorded.renderer}, "
+            f"this replay renders with {renderer} (their images are about 20 dB apart): "
+            f"pass --renderer {recorded.renderer}"
+        )
     settings = config.settings(renderer)
+    if say is not None:
+        say(choice.line())
     parts = _prepare(config, settings)
     features = output_features(split, setup.robot_obs_labels(), labels, cameras)
     threads = config.encoder_threads or (1 if config.workers > 1 else None)
     job = CalvinJob(
         str(split.root),
         str(config.calvin_env),
-        config.scene,
+        config.scene if config.scene != AUTO or said.per_episode else used[0],
         str(parts),
         cameras,
         renderer,
@@ -227,6 +253,7 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
         FPS,
         config.verify,
         threads,
+        unreproducible_frames(split.ids, recorded) if config.verify else {},
     )
     rows = list(range(len(split)))
     started = time.perf_counter()
@@ -237,10 +264,17 @@ def replay_calvin(config: CalvinReplayConfig, progress: bool = True) -> ReplaySu
             worker, todo, config.workers, config.backend, config.ray_address, CalvinError
         )
 
-    ordered, whole, replay_s = run_fragments(parts, rows, results_of, "calvin replay", progress)
+    try:
+        ordered, whole, replay_s = run_fragments(parts, rows, results_of, "calvin replay", progress)
+    except CalvinError:  # refused before any episode was rendered (a Ray cluster not found)
+        if not list(parts.glob(f"*/{RECORD_FILE}")):
+            shutil.rmtree(parts, ignore_errors=True)
+        raise
     if not whole:
+        # every episode ran and failed: not an interrupted replay, so nothing is kept to resume
+        shutil.rmtree(parts, ignore_errors=True)
         return ReplaySummary(None, ordered, replay_s)
-    _finish(config, setup, settings, parts, whole, cameras, ordered)
+    _finish(config, setup, settings, choice, recorded, parts, whole, cameras, ordered)
     return ReplaySummary(
         Path(config.out), ordered, replay_s, time.perf_counter() - started - replay_s
     )
@@ -258,6 +292,8 @@ def _finish(
     config: CalvinReplayConfig,
     setup: Any,
     settings: dict[str, Any],
+    renderer: RendererChoice,
+    recorded: RecordedRendering,
     parts: Path,
     whole: list[int],
     cameras: tuple,
@@ -295,6 +331,13 @@ def _finish(
     info = {
         "format": FORMAT,
         "settings": settings,
+        "renderer": renderer.as_json(),
+        "recorded_rendering": {
+            "renderer": recorded.renderer,
+            "processes": recorded.processes,
+            "config": None if recorded.where is None else str(recorded.where),
+            "min_psnr": MIN_PSNR,
+        },
         "created_with": versions.manifest(),
         "calvin_env": {
             "path": str(Path(config.calvin_env).resolve()),
@@ -303,11 +346,8 @@ def _finish(
         },
         "ring": {
             "preset": config.ring if isinstance(config.ring, str) else list(config.ring),
-            "convention": (
-                "azimuth 0 is the static camera's horizontal direction from its look_at; "
-                "counter-clockwise seen from above; ring cameras look at the static camera's "
-                "look_at from its elevation; overhead has image-up towards azimuth 0"
-            ),
+            "convention": RING_CONVENTION,
+            "static_camera_azimuth": azimuth_of(static, setup.robot_base, static.look_from),
         },
         "cameras": described,
         "episodes": results,

@@ -3,6 +3,7 @@
 import hashlib
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ pytest.importorskip("pybullet", reason="pybullet is not installed (make setup-ca
 
 from occbench.calvin import CalvinError, CalvinReplayConfig, replay_calvin  # noqa: E402
 from occbench.calvin import run as calvin_run  # noqa: E402
+from occbench.calvin.cameras import RING_CONVENTION  # noqa: E402
 from occbench.calvin.source import CalvinSplit, frame_file  # noqa: E402
 from occbench.collect import sidecar  # noqa: E402
 from occbench.collect.dataset import episode_columns, image_key, open_lerobot  # noqa: E402
@@ -98,6 +100,9 @@ def test_every_camera_has_intrinsics_and_extrinsics_and_the_checks_are_recorded(
     assert np.allclose((e @ centre)[:3], 0.0, atol=1e-9)
     assert info["cameras"]["gripper"]["extrinsics"] is None
     assert info["settings"]["renderer"] == "tiny" and info["format"] == "calvin"
+    assert info["ring"]["convention"] == RING_CONVENTION
+    assert "clockwise seen from above" in RING_CONVENTION and "robot's side" in RING_CONVENTION
+    assert info["ring"]["static_camera_azimuth"] == pytest.approx(270.27, abs=0.01)
     records = sidecar.read_episodes(out)
     assert [r["episode_index"] for r in records] == list(range(EPISODES))
     exact = sum(r["checks"]["static_exact_frames"] for r in records)
@@ -248,17 +253,13 @@ def test_a_mixed_split_is_replayed_scene_by_scene(split_of, checkout, tmp_path):
     names = open_lerobot(tmp_path / "auto").meta.features["observation.environment_state"]
     # A lists its blocks pink, blue, red and D red, blue, pink: named by position
     assert names["names"][6:8] == ["block_0_x", "block_0_y"]
-    # the wrong scene for A's episodes: --verify sees another table
-    forced = replay_calvin(
-        config(mixed, tmp_path / "forced", checkout, verify=True, cameras=("overhead",)),
-        progress=False,
-    )
-    assert [r["status"] for r in forced.results] == ["failed"] * EPISODES + ["ok"] * EPISODES
-    assert "the re-rendered static image is" in forced.results[0]["reason"]
+    # one scene for a split that says it holds two: refused before any episode
+    with pytest.raises(CalvinError, match=r"--scene D disagrees with the split: .* says A, D"):
+        replay_calvin(config(mixed, tmp_path / "forced", checkout), progress=False)
     bare = tmp_path / "no_scene_info"
     shutil.copytree(mixed, bare)
     (bare / "scene_info.npy").unlink()
-    with pytest.raises(CalvinError, match="has no scene_info.npy: pass --scene"):
+    with pytest.raises(CalvinError, match="says nothing of its scene .*: pass --scene"):
         replay_calvin(CalvinReplayConfig(bare, tmp_path / "o", checkout), progress=False)
 
 
@@ -284,9 +285,9 @@ def test_cli_replays_and_refuses(split_d, checkout, tmp_path, capsys):
         ]
     )
     assert code == 0
-    assert f"replayed {EPISODES} of {EPISODES} episodes ({EPISODES * LENGTH} frames)" in (
-        capsys.readouterr().out
-    )
+    out = capsys.readouterr().out
+    assert out.startswith("renderer: tiny, TinyRenderer (CPU)\n")
+    assert f"replayed {EPISODES} of {EPISODES} episodes ({EPISODES * LENGTH} frames)" in out
     feats = open_lerobot(tmp_path / "o").meta.features
     assert feats[image_key("ring_030")]["shape"] == (64, 64, 3)
     assert image_key("overhead") not in feats
@@ -302,3 +303,109 @@ def test_ray_backend_writes_the_local_dataset(replayed, split_d, checkout, tmp_p
     )
     assert not summary.failed
     assert sidecar.read_episodes(local) == sidecar.read_episodes(tmp_path / "ray")
+
+
+def test_a_replay_that_writes_nothing_leaves_nothing(split_d, checkout, tmp_path):
+    """Every episode failing is not an interruption: no hidden parts folder is left, and
+    the next replay into that --out is not refused as one to resume."""
+    src = tmp_path / "all_broken"
+    shutil.copytree(split_d, src)
+    split = CalvinSplit(src)
+    for row in range(len(split)):
+        frame_file(src, split.episode(row).start + 2).unlink()
+    out = tmp_path / "out"
+    summary = replay_calvin(config(src, out, checkout), progress=False)
+    assert summary.out is None and [r["status"] for r in summary.results] == ["failed"] * 3
+    assert not out.exists() and not calvin_run.parts_dir(out).exists()
+    with pytest.raises(CalvinError, match="no interrupted replay into"):
+        replay_calvin(config(split_d, out, checkout, resume=True), progress=False)
+    again = replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
+    assert again.out == out and not again.failed
+
+
+def test_an_interrupted_replay_is_named_with_what_it_holds(
+    split_d, checkout, tmp_path, monkeypatch
+):
+    out = tmp_path / "out"
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(calvin_run, "_finish", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
+    monkeypatch.undo()
+    (fragment_dir(calvin_run.parts_dir(out), 1) / RECORD_FILE).unlink()
+    with pytest.raises(CalvinError, match=r"interrupted replay .* holds 2 whole episodes"):
+        replay_calvin(config(split_d, out, checkout, cameras=("overhead",)), progress=False)
+
+
+def test_the_scene_comes_from_the_split(split_d, checkout, tmp_path, capsys):
+    """From ``scene_info.npy``, else from the ``.hydra/`` config CALVIN's datarenderer saves;
+    a --scene that disagrees is refused with one line (exit 2), before anything is written."""
+    from occbench.cli import main
+
+    hydra_only = tmp_path / "hydra_only"
+    shutil.copytree(split_d, hydra_only)
+    (hydra_only / "scene_info.npy").unlink()
+    auto = CalvinReplayConfig(
+        hydra_only, tmp_path / "auto", checkout, renderer="tiny", cameras=("overhead",)
+    )
+    assert not replay_calvin(auto, progress=False).failed
+    assert {r["scene"] for r in sidecar.read_episodes(tmp_path / "auto")} == {"D"}
+    capsys.readouterr()  # what that replay wrote is not the refusals' output
+    for split, says in ((hydra_only, ".hydra/merged_config.yaml"), (split_d, "scene_info.npy")):
+        out = tmp_path / "b"
+        args = ["replay", str(split), "--format", "calvin", "--calvin-env", str(checkout)]
+        assert main([*args, "--scene", "B", "--renderer", "tiny", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        assert err.startswith(f"--scene B disagrees with the split: {split / says} says D")
+        assert not out.exists() and not calvin_run.parts_dir(out).exists()
+    (hydra_only / ".hydra" / "merged_config.yaml").unlink()
+    with pytest.raises(CalvinError, match="says nothing of its scene.*pass --scene"):
+        replay_calvin(replace(auto, out=tmp_path / "o"), progress=False)
+
+
+def test_a_checkout_missing_a_scene_file_is_refused_before_any_episode(split_d, checkout, tmp_path):
+    partial = tmp_path / "calvin_env"
+    (partial / "data").mkdir(parents=True)
+    (partial / "conf").symlink_to(checkout / "conf")
+    for d in (checkout / "data").iterdir():
+        if d.name != "calvin_table_D":
+            (partial / "data" / d.name).symlink_to(d)
+    shutil.copytree(checkout / "data" / "calvin_table_D", partial / "data" / "calvin_table_D")
+    mesh = partial / "data" / "calvin_table_D" / "meshes" / "drawer_link.obj"
+    mesh.unlink()
+    out = tmp_path / "out"
+    with pytest.raises(CalvinError) as refused:
+        replay_calvin(config(split_d, out, partial), progress=False)
+    assert str(refused.value).startswith(f"scene D needs {mesh} (table), missing from the checkout")
+    assert not out.exists() and not calvin_run.parts_dir(out).exists()
+
+
+def test_the_renderer_is_recorded_and_a_fallback_is_said_once(
+    split_d, checkout, tmp_path, monkeypatch
+):
+    from occbench.calvin import scene
+
+    monkeypatch.setattr(scene, "egl_plugin", lambda: None)  # a PyBullet without EGL
+    said: list[str] = []
+    cfg = replace(config(split_d, tmp_path / "auto", checkout), renderer="auto")
+    summary = replay_calvin(replace(cfg, cameras=("overhead",)), progress=False, say=said.append)
+    assert not summary.failed and len(said) == 1
+    assert said[0].startswith("renderer: tiny, TinyRenderer (CPU); EGL was asked for")
+    assert "built without its EGL plugin" in said[0] and "about 20 dB" in said[0]
+    info = json.loads((tmp_path / "auto" / sidecar.SIDECAR / "replay.json").read_text())
+    assert info["renderer"] == {
+        "name": "tiny",
+        "requested": "auto",
+        "fallback": "this PyBullet was built without its EGL plugin (eglRenderer)",
+        "description": "TinyRenderer (CPU)",
+    }
+    assert info["settings"]["renderer"] == "tiny"
+    assert {r["renderer"] for r in sidecar.read_episodes(tmp_path / "auto")} == {"tiny"}
+    asked: list[str] = []
+    tiny = config(split_d, tmp_path / "tiny", checkout, cameras=("overhead",))
+    replay_calvin(tiny, progress=False, say=asked.append)
+    assert asked == ["renderer: tiny, TinyRenderer (CPU)"]
