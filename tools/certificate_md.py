@@ -22,6 +22,8 @@ def tasks_table(tasks: dict) -> list[str]:
     head = "| task | cue | " + " | ".join(CAMS) + " | best view | verdict |"
     lines = [head, "|" + "---|" * (len(CAMS) + 4)]
     for task, c in tasks.items():
+        if "checks" not in c:  # certify --criticality-only: no occlusion certificate
+            continue
         ep = c.get("episode", {})
         cells = []
         for cam in CAMS:
@@ -37,7 +39,7 @@ def tasks_table(tasks: dict) -> list[str]:
             f"| {task} | {c['critical_object']} | " + " | ".join(cells)
             + f" | {best['camera']} ({best['episode_mean']:.2f}) | {verdict} |"
         )  # fmt: skip
-    return lines
+    return lines if len(lines) > 2 else []
 
 
 def criticality_table(tasks: dict) -> list[str]:
@@ -95,7 +97,9 @@ def main(argv: list[str]) -> int:
         doc = json.loads(Path(name).read_text())
         print(f"### {Path(name).stem}\n")
         if doc.get("tasks"):
-            print("\n".join(tasks_table(doc["tasks"])) + "\n")
+            occ = tasks_table(doc["tasks"])
+            if occ:
+                print("\n".join(occ) + "\n")
             crit = criticality_table(doc["tasks"])
             if crit:
                 print("\n".join(crit) + "\n")

@@ -51,3 +51,8 @@ def test_criticality_rows_give_counts_and_name_the_failed_bounds():
         "| scene4_wine | plate_1 | 27.7 | 0.0 | 47/50 | 13/50 | 11/50 | - | - | - "
         "| NOT critical: cue_blind, replay_blind |",  # 13/50 > 0.25, 11/50 > 0.20
     ]
+
+
+def test_a_criticality_only_document_prints_no_occlusion_table():
+    tool = _tool()
+    assert tool.tasks_table({"scene4_wine": {"criticality": _crit(47, 4, 2)}}) == []
