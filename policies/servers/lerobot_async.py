@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from occbench.policies.base import Needs, PolicyUnavailable
+from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
-from occbench.protocol import EpisodeContext
+from occbench.policies.servers.client import ServedPolicy
 
 STATE_NAMES = tuple(f"state_{i}" for i in range(8))
 """The raw observation's names of occbench's 8 state entries (eef pos, axis-angle, fingers)."""
@@ -111,7 +111,7 @@ def read_actions(data: bytes) -> np.ndarray:
     return np.stack([np.asarray(a.get_action(), dtype=np.float64) for a in chunk])
 
 
-class LeRobotServerPolicy:
+class LeRobotServerPolicy(ServedPolicy):
     """A policy behind LeRobot's async-inference gRPC server (``--policy lerobot_server``)."""
 
     Config = LeRobotServerConfig
@@ -130,20 +130,23 @@ class LeRobotServerPolicy:
             from lerobot.async_inference import helpers  # noqa: F401
         except ImportError as exc:
             raise PolicyError(
-                f"LeRobot's policy server client needs grpcio ({exc}): pip install "
-                "'lerobot[async]'"
+                f"LeRobot's policy server client needs grpcio ({exc}): pip install 'lerobot[async]'"
             ) from None
         self.cameras = tuple(c for c in config.cameras.split(",") if c)
         self.needs = Needs(cameras=self.cameras, image_size=config.image_size)
         self.address = f"{config.host}:{config.port}"
         self.channel: Any = None
         self.stub: Any = None
+        super().__init__()
         self.timestep = 0
-        self.prompt = ""
-        self.latency_ms: list[float] = []
         self._connect()
         if config.probe:
             self._probe()
+
+    @property
+    def connected(self) -> bool:
+        """Whether the gRPC channel is open."""
+        return self.stub is not None
 
     def _unreachable(self, exc: Exception) -> str:
         import grpc
@@ -229,24 +232,6 @@ class LeRobotServerPolicy:
         chunk = read_actions(answer.data)
         self.latency_ms.append(round(1e3 * (time.perf_counter() - t0), 3))
         return chunk
-
-    def reset(self, task: EpisodeContext) -> None:
-        """A new episode: its prompt, no latencies yet, and a connection (reopened if lost)."""
-        self.prompt = self.config.instruction or task.problem.language
-        self.latency_ms = []
-        if self.stub is None:
-            try:
-                self._connect()
-            except PolicyError as exc:
-                raise PolicyUnavailable(str(exc)) from None
-
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        """The first ``replan`` actions of the server's chunk (played open loop)."""
-        return self._infer(observation)[: self.config.replan]
-
-    def episode_extra(self) -> dict[str, Any]:
-        """The episode's calls and each call's round trip in milliseconds."""
-        return {"server_calls": len(self.latency_ms), "latency_ms": list(self.latency_ms)}
 
     def run_info(self) -> dict[str, Any]:
         """What the manifest records: the server and what it was told to load."""

@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from occbench.policies.base import Needs, PolicyUnavailable
+from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
 from occbench.policies.servers import msgpack_numpy
-from occbench.protocol import EpisodeContext
+from occbench.policies.servers.client import ServedPolicy
 
 
 @dataclass(frozen=True)
@@ -104,7 +104,7 @@ def jsonable(value: Any) -> Any:
     return value
 
 
-class OpenpiPolicy:
+class OpenpiPolicy(ServedPolicy):
     """A policy behind openpi's websocket policy server (``--policy openpi``)."""
 
     Config = OpenpiConfig
@@ -125,9 +125,8 @@ class OpenpiPolicy:
         cameras = ("agentview", "wrist") if config.wrist_key else ("agentview",)
         self.needs = Needs(cameras=cameras, image_size=config.render_size)
         self.uri = server_uri(config.host, config.port)
+        super().__init__()
         self.ws: Any = None
-        self.prompt = ""
-        self.latency_ms: list[float] = []
         try:
             self.metadata = self._connect()
             if config.probe:
@@ -136,6 +135,11 @@ class OpenpiPolicy:
             raise PolicyError(self._unreachable(exc)) from None
 
     # -- the connection ---------------------------------------------------------------
+
+    @property
+    def connected(self) -> bool:
+        """Whether the websocket is open."""
+        return self.ws is not None
 
     def _unreachable(self, exc: BaseException) -> str:
         return f"openpi server at {self.uri} is not reachable: {type(exc).__name__}: {exc}"
@@ -232,25 +236,7 @@ class OpenpiPolicy:
             raise ValueError(f"openpi server at {self.uri} answered {keys}, without 'actions'")
         return np.asarray(reply["actions"])
 
-    # -- the policy -------------------------------------------------------------------
-
-    def reset(self, task: EpisodeContext) -> None:
-        """A new episode: its prompt, no latencies yet, and a connection (reopened if lost)."""
-        self.prompt = self.config.instruction or task.problem.language
-        self.latency_ms = []
-        if self.ws is None:
-            try:
-                self._connect()
-            except (PolicyError, OSError) as exc:
-                raise PolicyUnavailable(str(exc)) from None
-
-    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
-        """The first ``replan`` actions of the server's chunk (the runner plays them open loop)."""
-        return self._infer(observation)[: self.config.replan]
-
-    def episode_extra(self) -> dict[str, Any]:
-        """The episode's calls and each call's round trip in milliseconds."""
-        return {"server_calls": len(self.latency_ms), "latency_ms": list(self.latency_ms)}
+    # -- the policy (reset, act, episode_extra: ServedPolicy) ---------------------
 
     def run_info(self) -> dict[str, Any]:
         """What the manifest records: the server and the metadata it sent."""
@@ -265,4 +251,3 @@ class OpenpiPolicy:
             except Exception:  # noqa: BLE001  (closing a broken socket)
                 pass
             self.ws = None
-
