@@ -70,10 +70,10 @@ $(TEST_STAMP): pyproject.toml $(CALVIN_STAMP)
 	touch $(TEST_STAMP)
 
 test: system-deps system-deps-test setup setup-test
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 test-slow: system-deps system-deps-test setup setup-test
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup -m slow
 
 # Mutation testing of the modules that decide a score (tools/mutmut.cfg), in a scratch copy;
 # hours for every mutant on 2 cores: MUTANTS='occbench.protocol*' picks some,

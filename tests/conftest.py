@@ -49,3 +49,17 @@ def scratch_suite(tmp_path, monkeypatch):
     catalog.suite.cache_clear()
     yield root / "occlusion"
     catalog.suite.cache_clear()
+
+
+# -- xdist: a file's tests on one worker -----------------------------------------------------
+# .ci/run and `make test` run the suites with `-n 2 --dist loadgroup`. Each file's tests go
+# to one worker (its module fixtures are built once), and CALVIN's folder to one worker (its
+# session fixtures, made by CALVIN's own env, are built once).
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark each test with its xdist group: its file, or ``tests/calvin`` for CALVIN's."""
+    for item in items:
+        path = item.nodeid.split("::")[0]
+        group = "tests/calvin" if path.startswith("tests/calvin/") else path
+        item.add_marker(pytest.mark.xdist_group(group))
