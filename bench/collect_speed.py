@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 
 import occbench  # noqa: F401  (GL backend before mujoco)
-from occbench.collect.dataset import DemoDataset
 from occbench.collect.live import ViserView
 from occbench.collect.mcap_log import SessionLog
 from occbench.collect.recorder import EpisodeStart, RecordedEpisode, RecorderConfig, record_episode
 from occbench.collect.session import CAMERAS, spec_for
 from occbench.collectors.scripted import ScriptedDevice
+from occbench.dataset.format import DemoDataset
 from occbench.env import OccEnv
 
 

@@ -45,8 +45,8 @@ def render_frames(
     from the same exact states, which is what the scorer gives a policy of that size.
     """
     from occbench.atomic import atomic_path
-    from occbench.collect import sidecar
-    from occbench.collect.dataset import episode_columns, episode_states, open_lerobot
+    from occbench.dataset import sidecar
+    from occbench.dataset.format import episode_columns, episode_states, open_lerobot
     from occbench.replay.render import RenderPlan, render_episode
     from occbench.replay.verify import env_for
     from occbench.scene.ring import named

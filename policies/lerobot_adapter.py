@@ -7,7 +7,7 @@ one occbench gives (``observation.images.<camera>`` to that camera, ``observatio
 to the 8-D state, ``observation.sim_state`` to the MuJoCo state), and a policy that reads
 anything else is refused when it is built. A policy trained on LeRobot's LIBERO datasets
 (``observation.images.image``/``image2``) is fed through the ``libero`` conventions
-(``occbench.libero.conventions``): the same cameras, renamed and oriented as LeRobot's
+(``occbench.dataset.conventions``): the same cameras, renamed and oriented as LeRobot's
 LIBERO env presents them. Loading never reaches the network: the Hub is
 switched off while it runs and torchvision backbone weights are not fetched (the saved
 weights replace them). Inference is LeRobot's own: preprocessor, ``select_action`` (with
@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from occbench.libero import conventions as obs_conventions
-from occbench.libero.conventions import Conventions
+from occbench.dataset import conventions as obs_conventions
+from occbench.dataset.conventions import Conventions
 from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
 from occbench.protocol import EpisodeContext
@@ -203,7 +203,7 @@ class LeRobotPolicy:
         import torch
         from lerobot.policies.utils import prepare_observation_for_inference
 
-        from occbench.collect.dataset import ROBOT_TYPE
+        from occbench.dataset.format import ROBOT_TYPE
 
         frame = {}
         for key, source in self.sources.items():

@@ -46,7 +46,7 @@ def train_act(dataset_root: Path, out: Path, steps: int = 4, batch_size: int = 4
     """Train a tiny ACT for ``steps`` steps; save it and its processors in ``out``."""
     import torch
 
-    from occbench.collect.dataset import open_lerobot
+    from occbench.dataset.format import open_lerobot
 
     torch.manual_seed(0)
     config = tiny_act_config()

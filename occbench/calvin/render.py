@@ -19,7 +19,7 @@ import numpy as np
 from occbench.calvin.cameras import BulletCamera
 from occbench.calvin.scene import ARM_JOINTS, GRIPPER_WIDTH, TCP, CalvinScene
 from occbench.calvin.source import CalvinFrame
-from occbench.collect.sidecar import image_sha256
+from occbench.dataset.sidecar import image_sha256
 
 MIN_PSNR = 30.0
 """dB: the floor a re-rendered static frame is held to against the recorded one under

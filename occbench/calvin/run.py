@@ -49,8 +49,8 @@ from occbench.calvin.worker import (
     CalvinWorker,
     output_features,
 )
-from occbench.collect import sidecar
-from occbench.collect.dataset import repo_id
+from occbench.dataset import sidecar
+from occbench.dataset.format import repo_id
 from occbench.replay.fragment import (
     PREVIEW_FILE,
     RECORD_FILE,

@@ -23,8 +23,8 @@ from occbench.calvin.errors import CalvinError
 from occbench.calvin.render import EpisodeChecks, FrameRenderer
 from occbench.calvin.scene import CalvinScene, load_setup
 from occbench.calvin.source import CalvinSplit
-from occbench.collect import sidecar
-from occbench.collect.dataset import ROBOT_TYPE, image_key, rgb_encoder
+from occbench.dataset import sidecar
+from occbench.dataset.format import ROBOT_TYPE, image_key, rgb_encoder
 from occbench.replay.errors import EpisodeError
 from occbench.replay.fragment import PREVIEW_FILE, RECORD_FILE, fragment_dir
 

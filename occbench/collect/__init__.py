@@ -1,6 +1,6 @@
 """occbench collect: teleoperated demonstrations into LeRobot datasets that replay exactly.
 
-    device --> recorder (episode loop, 20 Hz) --> dataset (LeRobot v3.0 + occbench sidecar)
+    device --> recorder (episode loop, 20 Hz) --> dataset (``occbench.dataset``)
                  |--> live view (viser page, OpenCV window or a status line)
                  '--> raw log (MCAP, Foxglove schemas)
 
@@ -8,14 +8,13 @@
 restores every recorded state and checks the recorded images and success flags.
 """
 
-from occbench.collect.errors import CollectError, DatasetRefused
+from occbench.collect.errors import CollectError
 from occbench.collect.session import CollectConfig, CollectSummary, collect, scripted_demos
 
 __all__ = [
     "CollectConfig",
     "CollectError",
     "CollectSummary",
-    "DatasetRefused",
     "collect",
     "scripted_demos",
 ]

@@ -9,9 +9,5 @@ class CollectError(OccbenchError, RuntimeError):
     """A collection session that cannot start or go on."""
 
 
-class DatasetRefused(CollectError):
-    """A dataset folder that cannot be created, resumed or read as an occbench dataset."""
-
-
 class DeviceNotFound(CollectError):
     """A device name that no installed package provides, or options it does not take."""

@@ -18,7 +18,6 @@ from typing import IO, Any
 import numpy as np
 
 from occbench.collect import registry
-from occbench.collect.dataset import DemoDataset
 from occbench.collect.errors import CollectError
 from occbench.collect.live import LiveView, open_view
 from occbench.collect.mcap_log import INFO, WARNING, SessionLog
@@ -33,8 +32,9 @@ from occbench.collect.recorder import (
     RecorderConfig,
     record_episode,
 )
-from occbench.collect.sidecar import DatasetSpec
 from occbench.collectors.base import Device, DeviceError
+from occbench.dataset.format import DemoDataset
+from occbench.dataset.sidecar import DatasetSpec
 from occbench.env import STATE_SPEC, OccEnv
 from occbench.options import check_out, check_range
 from occbench.scene.render import MAX_IMAGE_SIZE
@@ -101,7 +101,7 @@ class CollectConfig:
     conventions: str = "occbench"
 
     def __post_init__(self) -> None:
-        from occbench.libero.conventions import get
+        from occbench.dataset.conventions import get
 
         size = get(self.conventions).image_size or DEFAULT_IMAGE_SIZE  # unknown: one line
         if self.image_size is None:

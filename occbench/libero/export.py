@@ -4,7 +4,7 @@
 
 With the ``libero`` conventions the result is laid out as LeRobot's LIBERO datasets:
 ``observation.images.image`` (agent view) and ``observation.images.image2`` (wrist), in
-their orientation (:mod:`occbench.libero.conventions`), ``observation.state`` (the same 8
+their orientation (:mod:`occbench.dataset.conventions`), ``observation.state`` (the same 8
 numbers) and ``action``; other cameras (ring views) keep their occbench names, oriented the
 same way. ``sim_state`` (the exact simulator state) is dropped unless asked for. Images keep
 their size; they are decoded and re-encoded (mp4 is lossy, so a frame moves by a few grey
@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from occbench.collect.dataset import SIM_STATE_KEY
+from occbench.dataset.conventions import IMAGE_PREFIX, OCCBENCH, Conventions, get
+from occbench.dataset.format import SIM_STATE_KEY
 from occbench.errors import OccbenchError
-from occbench.libero.conventions import IMAGE_PREFIX, OCCBENCH, Conventions, get
 
 
 class ExportError(OccbenchError, ValueError):
@@ -48,7 +48,7 @@ def _key_map(
 
 def _source_conventions(src: Path) -> Conventions:
     """The conventions the source dataset was written in (occbench's when it does not say)."""
-    from occbench.collect import sidecar
+    from occbench.dataset import sidecar
 
     try:
         return get(sidecar.read_spec(src).conventions)
@@ -72,7 +72,7 @@ def export(
     """Write the dataset at ``src`` to ``dst`` in ``conventions``' keys and orientation."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from occbench.collect.dataset import ROBOT_TYPE, open_lerobot, rgb_encoder
+    from occbench.dataset.format import ROBOT_TYPE, open_lerobot, rgb_encoder
     from occbench.progress import tqdm
 
     src, dst = Path(src), Path(dst)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from occbench.atomic import write_atomic
-from occbench.collect.dataset import ROBOT_TYPE, rgb_encoder
+from occbench.dataset.format import ROBOT_TYPE, rgb_encoder
 from occbench.replay.render import RenderedEpisode
 from occbench.replay.source import LEROBOT_INDEX_KEYS, SourceEpisode
 
@@ -44,7 +44,7 @@ def output_features(
     Every rendered camera is keyed as ``conventions`` names it; a source video of a
     rendered camera (keyed as ``source_conventions`` names it) is replaced by it.
     """
-    from occbench.libero.conventions import get
+    from occbench.dataset.conventions import get
 
     before, after = get(source_conventions), get(conventions)
     rendered = {before.dataset_key(cam) for cam in sizes}
@@ -94,7 +94,7 @@ def write_fragment(
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from occbench.libero.conventions import get
+    from occbench.dataset.conventions import get
 
     conv = get(conventions)
     keys = {cam: conv.dataset_key(cam) for cam in rendered.images}

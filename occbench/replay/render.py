@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from occbench.collect.sidecar import image_sha256
+from occbench.dataset.sidecar import image_sha256
 from occbench.env import CAMERA_ALIASES, OccEnv
 from occbench.scene.visibility import Target, visible_fraction
 

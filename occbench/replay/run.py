@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Any
 
 from occbench.atomic import write_atomic
-from occbench.collect import sidecar
-from occbench.collect.dataset import repo_id
+from occbench.dataset import sidecar
+from occbench.dataset.format import repo_id
 from occbench.options import check_out, check_range
 from occbench.progress import tqdm
 from occbench.replay.errors import ReplayError
@@ -87,7 +87,7 @@ class ReplayConfig:
     conventions: str | None = None
 
     def __post_init__(self) -> None:
-        from occbench.libero.conventions import get
+        from occbench.dataset.conventions import get
 
         if self.conventions is not None:
             get(self.conventions)  # an unknown name: one line

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from occbench.collect import sidecar
-from occbench.collect.dataset import SIM_STATE_KEY as STATE_KEY
-from occbench.collect.dataset import episode_columns, episode_video, open_lerobot
-from occbench.collect.errors import DatasetRefused
+from occbench.dataset import sidecar
+from occbench.dataset.errors import DatasetRefused
+from occbench.dataset.format import SIM_STATE_KEY as STATE_KEY
+from occbench.dataset.format import episode_columns, episode_video, open_lerobot
 from occbench.replay.errors import EpisodeError, ReplayError
 
 LEROBOT_INDEX_KEYS = frozenset({"timestamp", "frame_index", "episode_index", "index", "task_index"})

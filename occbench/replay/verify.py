@@ -14,9 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from occbench.collect import sidecar
-from occbench.collect.dataset import episode_states, open_lerobot
-from occbench.collect.errors import DatasetRefused
+from occbench.dataset import sidecar
+from occbench.dataset.errors import DatasetRefused
+from occbench.dataset.format import episode_states, open_lerobot
 from occbench.env import OccEnv
 from occbench.scene.cameras import CameraSpec
 

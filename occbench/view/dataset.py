@@ -16,7 +16,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from occbench.collect.dataset import conventions_of, episode_video
+from occbench.dataset.format import conventions_of, episode_video
 from occbench.protocol import CONTROL_HZ, subgoals
 from occbench.view.page import ScenePage, ViewError, as_uint8, scene_cameras
 from occbench.view.task import goal_markdown

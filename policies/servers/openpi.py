@@ -110,7 +110,7 @@ class OpenpiPolicy(ServedPolicy):
     Config = OpenpiConfig
 
     def __init__(self, config: OpenpiConfig | None = None) -> None:
-        from occbench.libero import conventions
+        from occbench.dataset import conventions
 
         self.config = config = config or OpenpiConfig()
         if config.replan < 1:

@@ -66,7 +66,7 @@ def load_episodes(
     """Every episode of ``roots`` with the frames of ``cameras`` (each dataset must hold
     them), decoded from the videos (``frames="video"``) or re-rendered from the states
     (``"render"``)."""
-    from occbench.collect.dataset import episode_columns, episode_video, open_lerobot
+    from occbench.dataset.format import episode_columns, episode_video, open_lerobot
 
     if frames not in ("video", "render"):
         raise UniviewVLAError(f"frames must be video or render, got {frames!r}")
@@ -112,7 +112,7 @@ class _Renderer:
     """Re-renders a dataset's episodes from their stored states, checked against the record."""
 
     def __init__(self, root: Path, cameras: Sequence[str]) -> None:
-        from occbench.collect import sidecar
+        from occbench.dataset import sidecar
         from occbench.replay.verify import env_for, extra_cameras
 
         spec = sidecar.read_spec(root)
@@ -124,7 +124,7 @@ class _Renderer:
 
     def episode(self, dataset: object, index: int) -> dict[str, np.ndarray]:
         """Camera -> ``(T, H, W, 3)`` frames of episode ``index``, as first rendered."""
-        from occbench.collect.dataset import episode_states
+        from occbench.dataset.format import episode_states
         from occbench.replay.render import RenderPlan, render_episode
 
         record = self.records.get(index)

@@ -245,7 +245,7 @@ def side_plan(config: TrainConfig) -> tuple[dict[str, str], dict[str, str]]:
     if config.policy != "three_camera" or config.side_view != MANUAL:
         return {}, {}
     from occbench import catalog
-    from occbench.collect import sidecar
+    from occbench.dataset import sidecar
     from occbench.suite.views import BestViewError, best_view
 
     by_task: dict[str, str] = {}

@@ -135,7 +135,7 @@ def test_viewer_page_draws_the_scene_with_the_cue_and_lists_objects(browser):
 @pytest.mark.slow  # about 45 s: a live session at 20 Hz and WebGL in software
 def test_teleop_page_shows_the_scene_and_a_click_reaches_the_recorder(browser, tmp_path):
     from occbench.collect.session import CollectConfig, collect
-    from occbench.collect.sidecar import read_episodes
+    from occbench.dataset.sidecar import read_episodes
     from occbench.replay.source import Source
 
     config = CollectConfig(

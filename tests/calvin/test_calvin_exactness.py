@@ -119,7 +119,7 @@ def test_egl_renders_reproduce_calvins_egl_frames_above_35_db(split_of, checkout
     loaded, EGL renders everything in its process, so not in this one) under --verify."""
     from occbench.calvin import CalvinReplayConfig, replay_calvin
     from occbench.calvin.scene import egl_plugin
-    from occbench.collect import sidecar
+    from occbench.dataset import sidecar
 
     if egl_plugin() is None:
         pytest.skip("this pybullet has no EGL plugin")

@@ -16,8 +16,8 @@ from occbench.calvin import CalvinError, CalvinReplayConfig, replay_calvin  # no
 from occbench.calvin import run as calvin_run  # noqa: E402
 from occbench.calvin.cameras import RING_CONVENTION  # noqa: E402
 from occbench.calvin.source import CalvinSplit, frame_file  # noqa: E402
-from occbench.collect import sidecar  # noqa: E402
-from occbench.collect.dataset import episode_columns, image_key, open_lerobot  # noqa: E402
+from occbench.dataset import sidecar  # noqa: E402
+from occbench.dataset.format import episode_columns, image_key, open_lerobot  # noqa: E402
 from occbench.replay.fragment import RECORD_FILE, fragment_dir  # noqa: E402
 
 RING = ["ring_030", "ring_216", "ring_288", "overhead"]

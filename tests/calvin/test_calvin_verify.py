@@ -20,8 +20,8 @@ from occbench.calvin.recorded import FIRST_EGL_FRAME, recorded_rendering  # noqa
 from occbench.calvin.reference import run_child  # noqa: E402
 from occbench.calvin.render import MIN_PSNR, psnr  # noqa: E402
 from occbench.calvin.source import CalvinSplit  # noqa: E402
-from occbench.collect import sidecar  # noqa: E402
-from occbench.collect.dataset import image_key, open_lerobot  # noqa: E402
+from occbench.dataset import sidecar  # noqa: E402
+from occbench.dataset.format import image_key, open_lerobot  # noqa: E402
 
 
 def calvins_own_restore(calvin_git, split, frames, renderer, out):

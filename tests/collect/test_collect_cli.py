@@ -4,8 +4,8 @@ import datasets  # noqa: F401  (imported first: the CLI's no-progress-bar settin
 import pytest
 
 from occbench.cli import EXIT_BAD_INPUT, main
-from occbench.collect import sidecar
-from occbench.collect.dataset import open_lerobot
+from occbench.dataset import sidecar
+from occbench.dataset.format import open_lerobot
 
 
 @pytest.fixture(autouse=True)

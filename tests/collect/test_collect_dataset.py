@@ -12,14 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occbench.collect import CollectConfig, CollectError, DatasetRefused, collect, journal, sidecar
-from occbench.collect.dataset import DemoDataset, episode_states, held_interrupts, open_lerobot
+from occbench.collect import CollectConfig, CollectError, collect
 from occbench.collect.recorder import EpisodeStart, RecorderConfig, record_episode
 from occbench.collect.session import spec_for
 from occbench.collectors.base import DeviceInput
 from occbench.collectors.fake_hid import FakeHID
 from occbench.collectors.scripted import ScriptedDevice
 from occbench.collectors.spacemouse import SpaceMouse
+from occbench.dataset import journal, sidecar
+from occbench.dataset.errors import DatasetRefused
+from occbench.dataset.format import DemoDataset, episode_states, held_interrupts, open_lerobot
 from occbench.env import OccEnv
 
 TASK = "scene2_bowl"

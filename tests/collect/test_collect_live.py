@@ -6,12 +6,13 @@ import os
 import numpy as np
 import pytest
 
-from occbench.collect import CollectConfig, collect, sidecar
+from occbench.collect import CollectConfig, collect
 from occbench.collect.live import NoView, StatusLine, ViserView, open_view
 from occbench.collect.recorder import StepInfo
 from occbench.collectors.base import DeviceInput
 from occbench.collectors.keyboard import KEY_MAP, Keyboard
 from occbench.collectors.web import WebDevice
+from occbench.dataset import sidecar
 from occbench.env import OccEnv
 from occbench.protocol import WARMUP_ACTION
 

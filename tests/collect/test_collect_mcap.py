@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 from mcap.reader import make_reader
 
-from occbench.collect import CollectConfig, collect, sidecar
+from occbench.collect import CollectConfig, collect
+from occbench.dataset import sidecar
 from occbench.env import OccEnv
 
 TASK = "scene2_bowl"

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occbench.collect.dataset import episode_states, open_lerobot
-from occbench.collect.journal import JOURNAL
-from occbench.collect.sidecar import read_episodes
+from occbench.dataset.format import episode_states, open_lerobot
+from occbench.dataset.journal import JOURNAL
+from occbench.dataset.sidecar import read_episodes
 
 TASK = "scene2_bowl"
 REPO = Path(__file__).resolve().parents[2]

@@ -17,8 +17,8 @@ import pytest
 
 from occbench.cli import main
 from occbench.collect import scripted_demos
-from occbench.collect.dataset import episode_states, open_lerobot
-from occbench.collect.sidecar import image_sha256, read_episodes, read_model_xml
+from occbench.dataset.format import episode_states, open_lerobot
+from occbench.dataset.sidecar import image_sha256, read_episodes, read_model_xml
 from occbench.scene.render import CameraRenderer
 
 TASK = "scene2_bowl"

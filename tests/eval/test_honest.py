@@ -214,7 +214,7 @@ def test_datasets_keep_the_sim_state_out_of_lerobots_policy_inputs(tmp_path):
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
     from occbench.collect import scripted_demos
-    from occbench.collect.dataset import SIM_STATE_KEY, episode_states, open_lerobot
+    from occbench.dataset.format import SIM_STATE_KEY, episode_states, open_lerobot
     from occbench.env import OccEnv
 
     root = tmp_path / "ds"

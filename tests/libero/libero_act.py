@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from occbench.libero.conventions import LIBERO
+from occbench.dataset.conventions import LIBERO
 
 SIZE = LIBERO.image_size
 CHUNK = 10

@@ -7,10 +7,10 @@ import pytest
 import torch
 from libero_act import SIZE, train_act, write_dataset
 
+from occbench.dataset.conventions import LIBERO
 from occbench.eval.runner import read_records
 from occbench.eval.score import score
 from occbench.libero import assets, data
-from occbench.libero.conventions import LIBERO
 from occbench.policies.lerobot_adapter import LeRobotPolicy
 
 torch.set_num_threads(1)

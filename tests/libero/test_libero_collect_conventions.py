@@ -11,10 +11,11 @@ occbench dataset into this layout.
 import numpy as np
 import pytest
 
-from occbench.collect import scripted_demos, sidecar
-from occbench.collect.dataset import episode_states, episode_video, open_lerobot
+from occbench.collect import scripted_demos
 from occbench.collect.session import CollectConfig
-from occbench.libero.conventions import LIBERO, ConventionsError
+from occbench.dataset import sidecar
+from occbench.dataset.conventions import LIBERO, ConventionsError
+from occbench.dataset.format import episode_states, episode_video, open_lerobot
 from occbench.replay.run import ReplayConfig, replay
 from occbench.replay.verify import env_for
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from occbench.libero import conventions
-from occbench.libero.conventions import LIBERO, OCCBENCH, ConventionsError
+from occbench.dataset import conventions
+from occbench.dataset.conventions import LIBERO, OCCBENCH, ConventionsError
 
 
 def _upright(h=4, w=5):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from lerobot_tiny import collect_dataset
 
-from occbench.collect.dataset import open_lerobot
+from occbench.dataset.format import open_lerobot
 from occbench.libero.export import ExportError, export
 
 

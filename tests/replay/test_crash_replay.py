@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occbench.collect import scripted_demos, sidecar
-from occbench.collect.dataset import episode_columns, open_lerobot
+from occbench.collect import scripted_demos
+from occbench.dataset import sidecar
+from occbench.dataset.format import episode_columns, open_lerobot
 from occbench.replay.fragment import RECORD_FILE, fragment_dir
 from occbench.replay.run import parts_dir
 from occbench.replay.verify import verify_dataset

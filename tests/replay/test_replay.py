@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from occbench import catalog
-from occbench.collect import scripted_demos, sidecar
-from occbench.collect.dataset import episode_columns, image_key, open_lerobot
+from occbench.collect import scripted_demos
+from occbench.dataset import sidecar
+from occbench.dataset.format import episode_columns, image_key, open_lerobot
 from occbench.replay import ReplayConfig, ReplayError, replay
 from occbench.replay import run as replay_run
 from occbench.replay.fragment import RECORD_FILE, fragment_dir, visibility_key

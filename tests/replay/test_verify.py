@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from occbench import catalog
-from occbench.collect import CollectConfig, collect, sidecar
-from occbench.collect.dataset import open_lerobot
+from occbench.collect import CollectConfig, collect
+from occbench.dataset import sidecar
+from occbench.dataset.format import open_lerobot
 from occbench.env import OccEnv
 from occbench.replay.verify import verify_dataset, verify_episode
 

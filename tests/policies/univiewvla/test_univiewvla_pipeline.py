@@ -350,8 +350,8 @@ def test_examples_look_interval_steps_ahead_and_count_clips(checkpoints):
 
 
 def test_frames_render_are_the_recorded_images(ring_data):
-    from occbench.collect import sidecar
-    from occbench.collect.sidecar import image_sha256
+    from occbench.dataset import sidecar
+    from occbench.dataset.sidecar import image_sha256
     from occbench.policies.univiewvla.data import load_episodes
 
     cams = ["agentview", "ring_120"]

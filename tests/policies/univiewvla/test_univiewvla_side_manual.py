@@ -21,7 +21,7 @@ TASKS = ("scene2_bowl", "scene8_moka")
 
 def _fake_datasets(tmp_path, monkeypatch, tasks):
     """Dataset folders that pass TrainConfig's check, their recorded task ids patched in."""
-    from occbench.collect import sidecar
+    from occbench.dataset import sidecar
 
     roots = []
     for task in tasks:

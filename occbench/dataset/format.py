@@ -10,11 +10,11 @@ LeRobot keeps float64 features as parquet doubles, so the states are stored
 exactly; its ``__getitem__`` turns them into float32 tensors, so the exact read path
 is ``episode_states`` (the dataset's arrow view), never ``dataset[i]``.
 mp4 is lossy: the images a state must reproduce are identified by the sha256 of
-each frame as rendered during collection, kept in the sidecar (``sidecar.py``).
+each frame as rendered during collection, kept in the sidecar (``occbench.dataset.sidecar``).
 
 Episodes are saved one at a time and whole: each save resumes the dataset, adds
 the buffered frames, saves the episode and finalizes, inside a journal
-(``journal.py``); Ctrl-C during a save is held until the save is done. Between
+(``occbench.dataset.journal``); Ctrl-C during a save is held until the save is done. Between
 saves nothing is open, so a crash while recording loses only that episode.
 """
 
@@ -28,16 +28,15 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pyarrow as pa
 
 from occbench.atomic import write_atomic
-from occbench.collect import journal, sidecar
-from occbench.collect.errors import DatasetRefused
-from occbench.collect.recorder import RecordedEpisode
-from occbench.collect.sidecar import DatasetSpec
+from occbench.dataset import conventions, journal, sidecar
+from occbench.dataset.errors import DatasetRefused
+from occbench.dataset.sidecar import DatasetSpec
 
 VIDEO_CODEC = "h264"
 ROBOT_TYPE = "panda"
@@ -55,11 +54,37 @@ def image_key(camera: str) -> str:
     return f"observation.images.{camera}"
 
 
-def conventions_of(spec: DatasetSpec) -> Any:
-    """The dataset's image conventions (``occbench.libero.conventions.Conventions``)."""
-    from occbench.libero.conventions import get
+class EpisodeStart(Protocol):
+    """Where an episode started: what its record names."""
 
-    return get(spec.conventions)
+    init_index: int
+    seed: int
+
+
+class Episode(Protocol):
+    """An episode in memory, ``T`` frames, as ``DemoDataset.save`` stores it.
+
+    The recorder's ``occbench.collect.recorder.RecordedEpisode`` is one; the format
+    does not import the recorder (the recorder writes datasets, not the reverse).
+    """
+
+    start: EpisodeStart
+    outcome: str
+    images: dict[str, np.ndarray]
+    state: np.ndarray
+    sim_state: np.ndarray
+    action: np.ndarray
+    frame_success: np.ndarray
+    final_state: np.ndarray
+    success: bool
+    subgoals: dict[str, bool]
+
+    def __len__(self) -> int: ...
+
+
+def conventions_of(spec: DatasetSpec) -> conventions.Conventions:
+    """The dataset's image conventions (``occbench.dataset.conventions``)."""
+    return conventions.get(spec.conventions)
 
 
 def camera_keys(spec: DatasetSpec) -> dict[str, str]:
@@ -192,7 +217,7 @@ class DemoDataset:
         """Episodes saved so far."""
         return sidecar.count_episodes(self.root)
 
-    def _record(self, ep: RecordedEpisode, index: int, device: str) -> dict[str, Any]:
+    def _record(self, ep: Episode, index: int, device: str) -> dict[str, Any]:
         from occbench import versions
 
         if self._versions is None:
@@ -218,7 +243,7 @@ class DemoDataset:
             "versions": self._versions,
         }
 
-    def save(self, ep: RecordedEpisode, device: str = "") -> int:
+    def save(self, ep: Episode, device: str = "") -> int:
         """Append one kept episode, all or nothing; its episode index."""
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -266,9 +291,7 @@ class DemoDataset:
                     f"{key}: the video of episode {index} has {frames} frames, the episode {length}"
                 )
 
-    def _frame(
-        self, ep: RecordedEpisode, t: int, conv: Any, keys: dict[str, str]
-    ) -> dict[str, Any]:
+    def _frame(self, ep: Episode, t: int, conv: Any, keys: dict[str, str]) -> dict[str, Any]:
         frame: dict[str, Any] = {key: conv.present(ep.images[c][t]) for c, key in keys.items()}
         frame["observation.state"] = ep.state[t].astype(np.float32)
         frame[SIM_STATE_KEY] = ep.sim_state[t].astype(np.float64)

@@ -19,7 +19,7 @@ import shutil
 from pathlib import Path
 
 from occbench.atomic import write_atomic
-from occbench.collect.sidecar import SIDECAR, episode_path
+from occbench.dataset.sidecar import SIDECAR, episode_path
 
 JOURNAL = SIDECAR / "journal"
 REWRITTEN = ("meta/info.json", "meta/stats.json", "meta/tasks.parquet")

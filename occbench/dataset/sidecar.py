@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from occbench.atomic import write_atomic
-from occbench.collect.errors import DatasetRefused
+from occbench.dataset.errors import DatasetRefused
 
 SIDECAR = Path("meta") / "occbench"
 SPEC_FILE = "dataset.json"
@@ -48,7 +48,7 @@ class DatasetSpec:
         instruction: the task's language instruction (LeRobot's per-frame ``task``).
         conventions: how the images are keyed and oriented (``occbench``: upright,
             ``observation.images.<camera>``; ``libero``: LeRobot's LIBERO layout, see
-            ``occbench.libero.conventions``). ``cameras`` are occbench's names either way,
+            ``occbench.dataset.conventions``). ``cameras`` are occbench's names either way,
             and frame hashes are of the upright images as rendered.
     """
 
