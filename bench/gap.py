@@ -6,7 +6,7 @@ Input sets (``occbench.eval.gap``'s arms):
 
 - ``two``: agent view + wrist, on the task;
 - ``three``: agent view + wrist + the task's best fixed ring view (``suite.json``'s
-  ``best_view`` of the look, ``occbench.suite.views.best_view``), trained and scored with it;
+  ``best_view`` of the look, ``occbench.best_view.best_view``), trained and scored with it;
 - ``twin``: agent view + wrist, on the task's unoccluded twin (``twin-lite/<stem>`` or
   ``twin/<stem>``, ``tasks/twins/``).
 
@@ -127,7 +127,7 @@ def arm_task(stem: str, look_suite: str, arm: str) -> tuple[str, str]:
 def arm_cameras(task: str, arm: str) -> tuple[str, ...]:
     """The arm's cameras, in the policy's input order."""
     if arm == "three":
-        from occbench.suite.views import BestViewError, best_view
+        from occbench.best_view import BestViewError, best_view
 
         try:
             return (*BASE_CAMERAS, best_view(task))

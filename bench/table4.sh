@@ -84,7 +84,7 @@ common=(--config "$CONFIG" --device "$DEVICE" --threads "$THREADS" --frames "$FR
         --codes-cache "$OUT/codes")
 
 # the per-task best fixed view, where the suite records one
-if $PY -c 'import sys; from occbench.suite.views import best_views; sys.exit(0 if best_views() else 1)' 2>/dev/null; then
+if $PY -c 'import sys; from occbench.best_view import best_views; sys.exit(0 if best_views() else 1)' 2>/dev/null; then
   TRAIN_SIDE=(--side-view manual); SIDE=(--policy-arg side_view=manual)
   MANUAL=(--policy-arg views=manual)
   stamp "best fixed views from tasks/occlusion/suite.json"

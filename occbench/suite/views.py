@@ -1,66 +1,16 @@
-"""A task's best fixed view: the ring camera that sees its critical cue best over the expert.
+"""Recording a task's best fixed view: the ring camera that sees its critical cue best.
 
 ``occbench certify --record`` measures it (``TaskCertificate.best_view``: the highest
-mean cue visibility over the scripted expert's episodes) and writes it into the
-task's ``suite.json`` entry as ``best_view``. The Three-Camera baseline
-(``side_view=manual``) and UniviewVLA's ``views=manual`` (the paper's Manual row) read
-it here. Reading needs neither the simulator nor torch.
+mean cue visibility over the scripted expert's episodes) and writes it here into the
+task's ``suite.json`` entry as ``best_view``. Policies read it through
+``occbench.best_view`` (the catalog's side), which imports nothing of the suite.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from occbench.errors import OccbenchError
-
-
-class BestViewError(OccbenchError, LookupError):
-    """A task whose suite records no best fixed view."""
-
-
-def _entry(task: str) -> tuple[dict[str, Any], str]:
-    """The task's ``suite.json`` entry (of its look) and its id."""
-    from occbench import catalog
-
-    found = catalog.find_task(task)
-    if found is None:
-        return {}, task
-    suite, task_id = found
-    entry = getattr(suite, "entry", None)
-    return (entry(task_id) if callable(entry) else {}), task_id
-
-
-def best_view(task: str) -> str:
-    """The ring camera ``suite.json`` records as ``task``'s best fixed view (per look)."""
-    entry, task_id = _entry(task)
-    best = entry.get("best_view")
-    if not best:
-        raise BestViewError(
-            f"{task}: its suite records no best fixed view; measure it with "
-            f"`occbench certify {task_id} --record`"
-        )
-    return str(best["camera"])
-
-
-def best_views(suite: str = "occlusion-lite") -> dict[str, str]:
-    """Task id -> best fixed view, for every task of a shipped suite (look) that records one."""
-    from occbench import catalog
-
-    found = catalog.suite(suite)
-    out = {}
-    for task_id in found.task_files():
-        entry = found.entry(task_id) if isinstance(found, catalog.FolderSuite) else {}
-        if entry.get("best_view"):
-            out[task_id] = str(entry["best_view"]["camera"])
-    return out
-
-
-def every_best_view() -> set[str]:
-    """The cameras any shipped suite (look) records as a task's best fixed view."""
-    from occbench import catalog
-
-    return {cam for name in catalog.shipped_suites() for cam in best_views(name).values()}
-
+from occbench.best_view import BestViewError
 
 RULE = "ring camera with the highest mean cue visibility over the expert's episodes"
 

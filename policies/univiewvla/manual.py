@@ -1,7 +1,7 @@
 """The paper's manually selected best fixed view, per task, for the UniviewVLA family.
 
 A task's best fixed view is the ring camera its ``suite.json`` records
-(``occbench.suite.views.best_view``: the highest mean visibility of the critical cue
+(``occbench.best_view.best_view``: the highest mean visibility of the critical cue
 over the scripted expert's episodes, measured by ``occbench certify --record``).
 
 * ``ManualSideView`` (Three-Camera): a checkpoint is scored with the side view it was
@@ -31,7 +31,7 @@ from occbench.protocol import EpisodeContext
 
 def task_view(task_id: str) -> str:
     """The task's best fixed view, or PolicyError naming the command that records it."""
-    from occbench.suite.views import BestViewError, best_view
+    from occbench.best_view import BestViewError, best_view
 
     try:
         return best_view(task_id)
@@ -64,7 +64,7 @@ class ManualSideView:
             )
         self.manual = choice == "manual"
         if self.manual:
-            from occbench.suite.views import every_best_view
+            from occbench.best_view import every_best_view
 
             rendered = sorted(set(self.trained_views.values()) | every_best_view())
             if not rendered:

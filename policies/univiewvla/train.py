@@ -245,8 +245,8 @@ def side_plan(config: TrainConfig) -> tuple[dict[str, str], dict[str, str]]:
     if config.policy != "three_camera" or config.side_view != MANUAL:
         return {}, {}
     from occbench import catalog
+    from occbench.best_view import BestViewError, best_view
     from occbench.dataset import sidecar
-    from occbench.suite.views import BestViewError, best_view
 
     by_task: dict[str, str] = {}
     by_root: dict[str, str] = {}

@@ -80,7 +80,7 @@ def _flag(call: list[str], name: str) -> str | None:
 
 
 def test_three_camera_is_trained_with_the_side_view_it_is_scored_with(run):
-    from occbench.suite.views import best_views
+    from occbench.best_view import best_views
 
     _, calls = run
     manual = bool(best_views())  # today's suite.json records the six best views

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from occbench import best_view as bv
 from occbench import catalog
 from occbench.suite import views
 
@@ -22,10 +23,10 @@ def test_each_look_records_and_reads_its_own_best_view(scratch_suite):
     full = after["looks"]["occlusion"]["tasks"]["scene2_bowl"]["best_view"]
     assert full == {"camera": "ring_240", "episode_mean": 0.9123, "episodes": 50, "every": 4,
                     "size": 128, "rule": views.RULE}  # fmt: skip
-    assert views.best_view("occlusion/scene2_bowl") == "ring_240"
+    assert bv.best_view("occlusion/scene2_bowl") == "ring_240"
     lite_before = before["looks"]["occlusion-lite"]["tasks"]
-    assert views.best_view("scene2_bowl") == lite_before["scene2_bowl"]["best_view"]["camera"]
-    assert views.best_view("scene7_mug") == "ring_120"  # occlusion-lite/<stem> is <stem>
+    assert bv.best_view("scene2_bowl") == lite_before["scene2_bowl"]["best_view"]["camera"]
+    assert bv.best_view("scene7_mug") == "ring_120"  # occlusion-lite/<stem> is <stem>
     lite = after["looks"]["occlusion-lite"]["tasks"]
     assert {t: v for t, v in lite.items() if t != "scene7_mug"} == {
         t: v for t, v in before["looks"]["occlusion-lite"]["tasks"].items() if t != "scene7_mug"
@@ -35,8 +36,8 @@ def test_each_look_records_and_reads_its_own_best_view(scratch_suite):
         for t, v in before["looks"]["occlusion"]["tasks"].items()
         if "best_view" in v
     }
-    assert views.best_views("occlusion") == {**recorded, "occlusion/scene2_bowl": "ring_240"}
-    assert "ring_240" in views.every_best_view()
+    assert bv.best_views("occlusion") == {**recorded, "occlusion/scene2_bowl": "ring_240"}
+    assert "ring_240" in bv.every_best_view()
 
 
 def test_a_look_without_a_best_view_names_the_command(scratch_suite):
@@ -44,5 +45,5 @@ def test_a_look_without_a_best_view_names_the_command(scratch_suite):
     meta["looks"]["occlusion"]["tasks"].get("scene4_wine", {}).pop("best_view", None)
     (scratch_suite / "suite.json").write_text(json.dumps(meta))
     catalog.suite.cache_clear()
-    with pytest.raises(views.BestViewError, match="certify occlusion/scene4_wine --record"):
-        views.best_view("occlusion/scene4_wine")
+    with pytest.raises(bv.BestViewError, match="certify occlusion/scene4_wine --record"):
+        bv.best_view("occlusion/scene4_wine")

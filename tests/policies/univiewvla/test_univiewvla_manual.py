@@ -24,7 +24,7 @@ BEST = {"scene2_bowl": "ring_240", "scene8_moka": "ring_120"}
 
 @pytest.fixture
 def best(monkeypatch):
-    import occbench.suite.views as views
+    import occbench.best_view as views
 
     monkeypatch.setattr(views, "best_views", lambda suite="occlusion-lite": dict(BEST))
     monkeypatch.setattr(views, "best_view", lambda task: BEST[task])
@@ -128,7 +128,7 @@ def test_univiewvla_manual_fixes_each_tasks_best_view(tmp_path, best):
 
 
 def test_manual_without_a_recorded_view_says_which_command(tmp_path, monkeypatch):
-    import occbench.suite.views as views
+    import occbench.best_view as views
 
     monkeypatch.setattr(views, "best_views", lambda suite="occlusion-lite": {})
     ckpt = _checkpoint(tmp_path, "three_camera", "manual")

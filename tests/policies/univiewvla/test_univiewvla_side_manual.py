@@ -9,11 +9,11 @@ import pytest
 import torch
 
 from occbench import catalog
+from occbench.best_view import best_view
 from occbench.policies.univiewvla import train as train_mod
 from occbench.policies.univiewvla.config import TrainConfig
 from occbench.policies.univiewvla.data import Episode
 from occbench.policies.univiewvla.errors import UniviewVLAError
-from occbench.suite.views import best_view
 
 torch.set_num_threads(1)
 TASKS = ("scene2_bowl", "scene8_moka")
@@ -61,7 +61,7 @@ def test_side_plan_takes_each_datasets_task_best_view_of_its_look(tmp_path, monk
 
 
 def test_side_plan_without_a_recorded_best_view_is_one_line(tmp_path, monkeypatch):
-    import occbench.suite.views as views
+    import occbench.best_view as views
 
     roots = _fake_datasets(tmp_path, monkeypatch, ("occlusion/scene2_bowl",))
     cfg = TrainConfig(policy="three_camera", datasets=tuple(roots), stage="world",
