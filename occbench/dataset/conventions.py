@@ -137,7 +137,13 @@ def get(name: str | Conventions) -> Conventions:
     if name not in eps:
         known = ", ".join(sorted(eps)) or "(none registered)"
         raise ConventionsError(f"unknown conventions {name!r}; known: {known}")
-    found = eps[name].load()
+    try:
+        found = eps[name].load()
+    except (ImportError, AttributeError) as exc:  # metadata of an older install (a moved module)
+        raise ConventionsError(
+            f"conventions {name!r} ({eps[name].value}) does not load ({exc}); "
+            "reinstall the package that registers it (pip install -e .)"
+        ) from None
     found = found() if callable(found) else found
     if not isinstance(found, Conventions):
         raise ConventionsError(f"conventions {name!r} ({eps[name].value}) is not a Conventions")

@@ -52,3 +52,14 @@ def test_registered_by_name_and_detected_from_keys():
     assert conventions.detect(libero_keys, cams) is LIBERO
     assert conventions.detect(["observation.images.wrist"], cams) is OCCBENCH
     assert conventions.detect(["observation.state"], cams) is OCCBENCH
+
+
+def test_a_registration_that_does_not_load_names_it_and_the_fix(monkeypatch):
+    from importlib import metadata
+
+    stale = metadata.EntryPoint("libero", "occbench.libero.conventions:LIBERO", conventions.GROUP)
+    monkeypatch.setattr(conventions.metadata, "entry_points", lambda group: [stale])
+    with pytest.raises(ConventionsError, match=r"'libero' \(occbench.libero.conventions:LIBERO\) "
+                       r"does not load \(No module named 'occbench.libero.conventions'\); "
+                       r"reinstall"):  # fmt: skip
+        conventions.get("libero")
