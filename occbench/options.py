@@ -74,6 +74,12 @@ def check_out(flag: str, out: Path, *, resume: bool, marker: str | None = None) 
     import os
 
     out = Path(out)
+    system = next((d for d in SYSTEM_FOLDERS if out.absolute().is_relative_to(d)), None)
+    if system is not None:
+        raise OptionError(f"{flag} {out} is under {system}, a system folder, not a place for files")
+    long = next((part for part in out.parts if len(os.fsencode(part)) > MAX_NAME), None)
+    if long is not None:
+        raise OptionError(f"{flag}: a name in it is {len(long)} characters; at most {MAX_NAME}")
     if out.exists() and not out.is_dir():
         raise OptionError(f"{flag} {out} is a file, not a folder")
     if resume and (not out.is_dir() or (marker is not None and not (out / marker).exists())):
@@ -83,6 +89,19 @@ def check_out(flag: str, out: Path, *, resume: bool, marker: str | None = None) 
         probe = probe.parent
     if not os.access(probe, os.W_OK | os.X_OK):
         raise OptionError(f"{flag} {out}: {probe} is not writable")
+
+
+SYSTEM_FOLDERS = (Path("/proc"), Path("/sys"), Path("/dev"))
+"""Folders of the kernel's, where no output of occbench belongs."""
+MAX_NAME = 255
+"""The longest file or folder name (in bytes) a Linux file system takes."""
+
+
+def path_option(text: str) -> Path:
+    """Option text as a ``Path``, refusing the empty string (``Path("")`` is ``.``)."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path; name a folder")
+    return Path(text)
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -165,7 +184,7 @@ def add_options(parser: argparse.ArgumentParser, cls: type, exclude: Sequence[st
         elif "parse" in f.metadata or "const" in f.metadata or origin is tuple:
             kw["type"] = str
         else:
-            kw["type"] = tp
+            kw["type"] = path_option if tp is Path else tp
         if f.metadata.get("positional"):
             if not required:
                 kw["nargs"] = "?"

@@ -77,7 +77,27 @@ def build(name: str, options: dict[str, str] | None = None) -> tuple[Any, Any]:
         ) from None
     if getattr(policy, "needs", None) is None:
         policy.needs = Needs(cameras=("agentview", "wrist"))
+    check_needs(name, policy.needs)
     return policy, config
+
+
+def check_needs(name: str, needs: Any) -> None:
+    """Refuse ``needs`` that is not a ``Needs`` or whose cameras are not a tuple of names."""
+    from occbench.policies.base import Needs
+
+    if not isinstance(needs, Needs):
+        raise PolicyError(
+            f"policy {name!r}: its needs is a {type(needs).__name__}, not a "
+            "occbench.policies.base.Needs"
+        )
+    cameras = needs.cameras
+    if isinstance(cameras, str):
+        raise PolicyError(
+            f"policy {name!r}: Needs(cameras={cameras!r}) is one string; cameras are a tuple "
+            f"of names: Needs(cameras=({cameras!r},))"
+        )
+    if not isinstance(cameras, (tuple, list)) or not all(isinstance(c, str) for c in cameras):
+        raise PolicyError(f"policy {name!r}: Needs(cameras={cameras!r}) is not a tuple of names")
 
 
 def describe(name: str) -> dict[str, Any]:

@@ -130,4 +130,32 @@ class NeedsMissingCamera(_Base):
         return OPEN
 
 
+class NeedsADict(_Base):
+    """Declares its needs as a dict instead of a Needs."""
+
+    needs = {"cameras": ("agentview",)}
+
+    def act(self, observation):
+        return OPEN
+
+
+class NeedsOneString(_Base):
+    """Names its camera as a string, not a tuple of names."""
+
+    needs = Needs(cameras="agentview")
+
+    def act(self, observation):
+        return OPEN
+
+
+class UnsupportedRaises(_Base):
+    """Its ``unsupported()`` raises instead of answering."""
+
+    def unsupported(self, task):
+        raise RuntimeError("cannot tell")
+
+    def act(self, observation):
+        return OPEN
+
+
 not_a_class = print

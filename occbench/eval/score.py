@@ -184,6 +184,22 @@ def score(policy: str, *, progress: bool = True, **options: Any) -> dict[str, An
     return run_score(ScoreConfig(policy, **options), progress=progress)
 
 
+def _unsupported(name: str, unsupported: Any, task: str) -> Any:
+    """The policy's ``unsupported(task)``; a failure of it is a refusal naming the policy."""
+    from occbench.errors import OccbenchError
+
+    try:
+        return unsupported(task)
+    except OccbenchError:
+        raise
+    except Exception as exc:
+        failed = isinstance(exc, isolation.PolicyFailed)  # its reason has the type already
+        reason = str(exc) if failed else f"{type(exc).__name__}: {exc}"
+        raise runner.RunError(
+            f"--policy {name}: its unsupported({task!r}) failed: {reason}"
+        ) from None
+
+
 def _run_info(policy: Any) -> dict[str, Any] | None:
     """The policy's ``run_info()`` (a policy in its own process has it as ``info``)."""
     if isinstance(policy, isolation.PolicyProcess):
@@ -207,7 +223,7 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
         check_needs(getattr(policy, "needs", None))
         unsupported = getattr(policy, "unsupported", None)
         for t in task_ids if callable(unsupported) else ():
-            why = unsupported(t)
+            why = _unsupported(config.policy, unsupported, t)
             if why:
                 raise runner.RunError(f"--policy {config.policy}: {why}")
         needs = getattr(policy, "needs", None)

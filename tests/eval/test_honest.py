@@ -370,6 +370,28 @@ def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("/proc/occbench_run", "--out /proc/occbench_run is under /proc, a system folder"),
+        ("/sys/occbench_run", "--out /sys/occbench_run is under /sys, a system folder"),
+        ("x" * 300, "--out: a name in it is 300 characters; at most 255"),
+        ("", "argument --out: an empty path; name a folder"),
+    ],
+)
+def test_an_out_of_the_kernels_empty_or_too_long_is_refused(tmp_path, capsys, monkeypatch, out,
+                                                            message):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(["score", "--policy", "noop", "--tasks", TASK, "--out", out])
+    except SystemExit as exc:  # argparse's own refusal (--out "") exits by itself
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # nothing written here (--out "" would be here)
+
+
+@pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["collect", "--task", TASK, "--device", "scripted", "--image-size", "0"], "--image-size"),
@@ -435,6 +457,12 @@ def test_an_absurd_yaw_and_a_huge_file_are_refused_fast(tmp_path, capsys):
         ("fake_policies:FailsToStart", "failed to start: RuntimeError: no weights here"),
         ("fake_policies:NeedsMissingCamera", "cameras ['the_moon'] that no occbench scene has"),
         ("no.such.module:X", "cannot import policy"),
+        ("fake_policies:NeedsADict", "its needs is a dict, not a occbench.policies.base.Needs"),
+        ("fake_policies:NeedsOneString", "Needs(cameras='agentview') is one string"),
+        (
+            "fake_policies:UnsupportedRaises",
+            "its unsupported('scene2_bowl') failed: RuntimeError: cannot tell",
+        ),
     ],
 )
 def test_bad_policies_are_refused_before_any_episode(tmp_path, capsys, policy, message):
