@@ -81,6 +81,8 @@ def _init_states(args: argparse.Namespace) -> int:
     for task in tasks:  # every task known before the first file is written
         catalog.resolve(task)
     check_unique("--tasks", [catalog.canonical_id(t) for t in tasks])
+    for task in tasks if args.calibrate else ():
+        calibrate.check_calibratable(task)
     for task in tasks:
         print(f"{task}: wrote {calibrate.make_init_states(task, args.count)}")
     if args.calibrate:
@@ -94,10 +96,15 @@ def _init_states(args: argparse.Namespace) -> int:
 
 
 def _certify(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from occbench import catalog
+    from occbench.options import check_out
     from occbench.suite import certify as cf
     from occbench.suite.certify import certify, format_table
 
+    if args.png is not None:  # refused before the minutes of rendering, not after
+        check_out("--png", Path(args.png), resume=False)
     tasks = args.tasks or list(catalog.task_files(args.suite))
     if args.visible:
         return _certify_visible(tasks, args)

@@ -33,6 +33,14 @@ CAMERA_ALIASES = {"wrist": WRIST_CAMERA}
 DEFAULT_CAMERAS = ("agentview", "wrist")
 
 
+def real_numbers(values: Any, what: str) -> np.ndarray:
+    """``values`` as float64, refusing complex (its imaginary part would be dropped) or text."""
+    a = np.asarray(values)
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{what} must be real numbers, got dtype {a.dtype}")
+    return a.astype(np.float64)
+
+
 class OccEnv(gymnasium.Env):
     """One occbench task as a gymnasium environment.
 
@@ -179,9 +187,11 @@ class OccEnv(gymnasium.Env):
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """One 20 Hz control step; ``terminated`` when the goal holds."""
-        a = np.asarray(action, dtype=np.float64)
+        a = real_numbers(action, "the action")
         if a.shape != (7,):
             raise ValueError(f"action must have shape (7,), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite numbers, got {a.tolist()}")
         self.scene.step(a)
         # robosuite's split step leaves positions one physics substep behind the state:
         # bring position-dependent quantities (poses, contacts) up to date, so images,

@@ -87,6 +87,8 @@ def check_out(flag: str, out: Path, *, resume: bool, marker: str | None = None) 
     probe = out
     while not probe.exists():
         probe = probe.parent
+    if not probe.is_dir():
+        raise OptionError(f"{flag} {out}: {probe} is a file, not a folder")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise OptionError(f"{flag} {out}: {probe} is not writable")
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from occbench.options import check_range
 from occbench.policies.base import Needs
 from occbench.protocol import EpisodeContext
 
@@ -40,10 +41,13 @@ class RandomPolicy:
         """Options of the random policy.
 
         Attributes:
-            scale: actions are drawn from [-scale, scale] (the gripper from {-1, 1}).
+            scale: actions are drawn from [-scale, scale], scale in [0, 1] (the gripper: +-1).
         """
 
         scale: float = 1.0
+
+        def __post_init__(self) -> None:
+            check_range("--policy-arg scale", self.scale, 0.0, 1.0)  # the env clips beyond 1
 
     needs = Needs(cameras=(), state=False)
 

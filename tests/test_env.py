@@ -1,5 +1,6 @@
 """The env on every shipped task, determinism, state round trips, cameras, gymnasium."""
 
+import re
 from pathlib import Path
 
 import gymnasium
@@ -159,4 +160,22 @@ def test_a_restored_state_renders_the_image_the_step_returned():
     assert np.array_equal(again["wrist"], obs["wrist"])
     assert env.evaluate() == info
     np.testing.assert_array_equal(env.proprio(), obs["state"])
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (HOLD + 1j, "the action must be real numbers, got dtype complex128"),
+        (np.full(7, np.nan), "the action must be finite numbers, got [nan, nan"),
+        (np.array([0, 0, 0, np.inf, 0, 0, -1.0]), "got [0.0, 0.0, 0.0, inf"),
+    ],
+)
+def test_a_complex_or_nan_action_is_refused_not_dropped_or_zeroed(action, message):
+    env = OccEnv(SCENE, cameras=())
+    env.reset(seed=0)
+    before = env.get_state().copy()
+    with pytest.raises(ValueError, match=re.escape(message)):
+        env.step(action)
+    assert np.array_equal(env.get_state(), before)  # refused before the physics moved
     env.close()

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from occbench import protocol
-from occbench.env import OccEnv
+from occbench.env import OccEnv, real_numbers
 from occbench.eval.isolation import PolicyFailed
 from occbench.eval.video import VideoFrame, capture
 from occbench.protocol import EpisodeContext, PolicyUnavailable
@@ -99,7 +99,7 @@ def call_with_timeout(fn: Callable[[], Any], seconds: float) -> Any:
 
 def check_action(out: Any) -> list[np.ndarray]:
     """The policy's output as a list of (7,) actions, or ValueError saying what is wrong."""
-    a = np.asarray(out, dtype=np.float64)
+    a = real_numbers(out, "the policy's action")
     if a.shape == (7,):
         chunk = [a]
     elif a.ndim == 2 and a.shape[1] == 7 and len(a) > 0:

@@ -97,8 +97,11 @@ def parse_ring(text: str) -> str | tuple[float, ...]:
     if text in PRESETS:
         return text
     try:
-        return tuple(float(t) for t in text.split(",") if t.strip())
+        degrees = tuple(float(t) for t in text.split(",") if t.strip())
     except ValueError:
+        degrees = (math.nan,)
+    if not all(math.isfinite(d) for d in degrees):
         raise CameraError(
             f"--ring must be {' or '.join(PRESETS)} or degrees like 60,120; got {text!r}"
-        ) from None
+        )
+    return degrees

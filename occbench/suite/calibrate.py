@@ -104,6 +104,20 @@ def run_expert(task_id: str, limit: int = CALIBRATION_LIMIT) -> ExpertRun:
     return ExpertRun(task_id, wins, len(steps), longest, tuple(steps))
 
 
+def check_calibratable(task_id: str) -> None:
+    """Refuse, before any work, a task whose max steps have no suite.json to go into."""
+    found = catalog.find_task(task_id)
+    try:
+        shipped = catalog.suite(found[0].name) if found is not None else None
+    except catalog.TaskNotFoundError:
+        shipped = None
+    if not isinstance(shipped, catalog.FolderSuite):
+        raise CalibrationError(
+            f"{task_id}: --calibrate writes max steps into a suite's suite.json, and this task "
+            "is in no shipped suite; make its init states without --calibrate"
+        )
+
+
 def calibrate_task(task_id: str) -> ExpertRun:
     """Run the expert on a task's init states and write its max steps into the suite metadata.
 

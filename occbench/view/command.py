@@ -56,9 +56,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Serve the page until Ctrl-C (or ``--seconds``)."""
+    from occbench.options import check_range
     from occbench.scene.ring import parse_ring
 
     try:
+        check_range("--port", args.port, 1, 65535)  # viser raises out of range in its thread
         viewer = open_viewer(
             args.target,
             ring=parse_ring(args.ring),

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from occbench import catalog
@@ -33,6 +34,7 @@ from occbench.eval.summary import write_outputs
 TASKS = tuple(catalog.task_files("occlusion-lite"))
 TASK = "scene2_bowl"
 REPO = Path(__file__).resolve().parents[2]
+OPEN_ACTION = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
 
 def fake_run(path, *, wins=25, episodes=50, tamper=None, privileged=False):
@@ -357,6 +359,20 @@ def test_bad_init_states_flags_are_refused_before_any_file(capsys, monkeypatch, 
     assert made == []  # nothing generated, no folder made
 
 
+def test_calibrate_of_a_loose_task_file_is_refused_before_any_file(tmp_path, capsys, monkeypatch):
+    from occbench.suite import calibrate
+
+    loose = tmp_path / "loose.bddl"
+    shutil.copy(catalog.resolve(TASK), loose)
+    made = []
+    monkeypatch.setattr(calibrate, "make_init_states", lambda *a, **k: made.append(a))
+    assert main(["init-states", "--tasks", str(loose), "--calibrate"]) == 2
+    err = one_line(capsys.readouterr().err)
+    assert f"{loose}: --calibrate writes max steps into a suite's suite.json" in err
+    assert made == [] and list(tmp_path.iterdir()) == [loose]
+    calibrate.check_calibratable(TASK)  # a shipped task has its suite.json
+
+
 def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
     afile = tmp_path / "file"
     afile.write_text("x")
@@ -399,6 +415,8 @@ def test_an_out_of_the_kernels_empty_or_too_long_is_refused(tmp_path, capsys, mo
         (["collect", "--task", TASK, "--device", "scripted", "--resume"], "nothing to resume"),
         (["replay", "SRC", "--size", "100000"], "--size must be between 16 and 2048"),
         (["replay", "SRC", "--workers", "-1"], "--workers must be between 1 and 256"),
+        (["replay", "SRC", "--ring", "nan"], "--ring must be libero or calvin or degrees"),
+        (["replay", "SRC", "--ring", "30,inf"], "got '30,inf'"),
     ],
 )
 def test_bad_collect_and_replay_flags(tmp_path, capsys, argv, message):
@@ -457,6 +475,7 @@ def test_an_absurd_yaw_and_a_huge_file_are_refused_fast(tmp_path, capsys):
         ("fake_policies:FailsToStart", "failed to start: RuntimeError: no weights here"),
         ("fake_policies:NeedsMissingCamera", "cameras ['the_moon'] that no occbench scene has"),
         ("no.such.module:X", "cannot import policy"),
+        ("random --policy-arg scale=-1e300", "scale must be between 0 and 1, got -1e+300"),
         ("fake_policies:NeedsADict", "its needs is a dict, not a occbench.policies.base.Needs"),
         ("fake_policies:NeedsOneString", "Needs(cameras='agentview') is one string"),
         (
@@ -467,7 +486,7 @@ def test_an_absurd_yaw_and_a_huge_file_are_refused_fast(tmp_path, capsys):
 )
 def test_bad_policies_are_refused_before_any_episode(tmp_path, capsys, policy, message):
     out = tmp_path / "run"
-    assert main(["score", "--policy", policy, "--tasks", TASK, "--out", str(out)]) == 2
+    assert main(["score", "--policy", *policy.split(), "--tasks", TASK, "--out", str(out)]) == 2
     assert message in one_line(capsys.readouterr().err)
     assert not out.exists()
 
@@ -482,6 +501,22 @@ def test_a_minimal_policy_runs_with_the_documented_defaults(tmp_path):
 
 
 # -- 7. errors are never hidden behind a number ------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        (OPEN_ACTION + 1j, "the policy's action must be real numbers, got dtype complex128"),
+        (["0"] * 7, "got dtype <U1"),
+        (np.full(7, np.nan), "NaN or infinite"),
+    ],
+)
+def test_a_complex_text_or_nan_action_costs_its_episode_not_its_imaginary_part(out, message):
+    from occbench.eval.episode import check_action
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        check_action(out)
+    assert check_action(OPEN_ACTION)[0].tolist() == OPEN_ACTION.tolist()
 
 
 def test_episode_errors_are_counted_and_named(tmp_path, capsys):

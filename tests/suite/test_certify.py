@@ -111,6 +111,23 @@ def test_bad_counts_are_one_line(capsys):
         certify_task("scene2_bowl", states=0)
 
 
+@pytest.mark.parametrize("where", ["FILE/png", "/proc/occbench_png"])
+def test_a_png_folder_that_cannot_be_written_is_refused_before_any_render(
+    tmp_path, capsys, monkeypatch, where
+):
+    from occbench.suite import certify as cf
+
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    png = where.replace("FILE", str(afile))
+    monkeypatch.setattr(cf, "certify", lambda *a, **k: pytest.fail("rendered before refusing"))
+    monkeypatch.setattr(cf, "has_cue", lambda *a, **k: pytest.fail("read a task before refusing"))
+    assert main(["certify", "scene2_bowl", "--png", png]) == 2
+    err = capsys.readouterr().err
+    assert f"--png {png}:" in err or f"--png {png} is under /proc" in err
+    assert "Traceback" not in err and afile.read_text() == "x"
+
+
 def test_a_scene_whose_cue_is_in_plain_view_fails(tmp_path):
     """scene2_bowl without the cabinet (and the box on it): the agent view sees the plate."""
     text = catalog.resolve("scene2_bowl").read_text()

@@ -105,3 +105,16 @@ def test_view_command_refuses_an_init_state_the_task_lacks(capsys):
 
     assert main(["view", "scene2_bowl", "--init", "77", "--port", "8630"]) == 2
     assert "--init 77: scene2_bowl has init states 0..49" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("port", ["99999", "-1", "0"])
+def test_view_command_refuses_a_port_out_of_range_before_any_work(capsys, monkeypatch, port):
+    from occbench.cli import main
+    from occbench.view import command
+
+    opened = []
+    monkeypatch.setattr(command, "open_viewer", lambda *a, **k: opened.append(a))
+    assert main(["view", "scene2_bowl", "--port", port]) == 2
+    err = capsys.readouterr().err
+    assert f"--port must be between 1 and 65535, got {port}" in err and "Traceback" not in err
+    assert opened == []  # refused before the task was built or a server started
