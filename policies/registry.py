@@ -71,7 +71,7 @@ def build(name: str, options: dict[str, str] | None = None) -> tuple[Any, Any]:
         policy = cls(config) if getattr(cls, "Config", None) is not None else cls()
     except OccbenchError:
         raise
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # sys.exit() in a constructor is a failure too
         raise PolicyError(
             f"policy {name!r} failed to start: {type(exc).__name__}: {exc}"
         ) from None

@@ -4,6 +4,7 @@ Loaded by import path (``fake_policies:Raising``) in spawned worker processes.
 """
 
 import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -119,6 +120,13 @@ class FailsToStart:
 
     def act(self, observation):
         return OPEN
+
+
+class ExitsInInit(FailsToStart):
+    """A constructor that calls ``sys.exit(0)``."""
+
+    def __init__(self):
+        sys.exit(0)
 
 
 class NeedsMissingCamera(_Base):

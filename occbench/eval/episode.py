@@ -10,6 +10,7 @@ unstable simulation is recorded as such.
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 from collections.abc import Callable
@@ -97,6 +98,20 @@ def call_with_timeout(fn: Callable[[], Any], seconds: float) -> Any:
         signal.signal(signal.SIGALRM, previous)
 
 
+def plain_extra(extra: Any) -> dict[str, Any]:
+    """A policy's ``episode_extra()`` as JSON data (numpy scalars and arrays as numbers and
+    lists), or TypeError naming what is not, so its episode is lost with that reason."""
+
+    def plain(value: Any) -> Any:
+        if isinstance(value, (np.generic, np.ndarray)):
+            return value.tolist()
+        raise TypeError(f"episode_extra() returned a {type(value).__name__}, not JSON data")
+
+    if not isinstance(extra, dict):
+        raise TypeError(f"episode_extra() returned a {type(extra).__name__}, not a dict")
+    return json.loads(json.dumps({str(k): v for k, v in extra.items()}, default=plain))
+
+
 def check_action(out: Any) -> list[np.ndarray]:
     """The policy's output as a list of (7,) actions, or ValueError saying what is wrong."""
     a = real_numbers(out, "the policy's action")
@@ -165,7 +180,7 @@ def run_episode(
             if why:
                 raise RuntimeError(why)
         get_extra = getattr(policy, "episode_extra", None)
-        extra = dict(get_extra()) if callable(get_extra) else {}
+        extra = plain_extra(get_extra()) if callable(get_extra) else {}
     except PolicyUnavailable:  # the run stops; this episode stays unplayed
         raise
     except StepTimeout:

@@ -315,7 +315,14 @@ def _local_worker(
     from occbench.parallel import die_with_parent
 
     die_with_parent()
-    worker = EpisodeWorker(settings, video_dir)
+    try:
+        worker = EpisodeWorker(settings, video_dir)
+    except (Exception, SystemExit) as exc:  # it started in the parent, not here: say why
+        spec = tasks_q.get()
+        reason = str(exc) if isinstance(exc, OccbenchError) else f"{type(exc).__name__}: {exc}"
+        if spec is not None:
+            results_q.put(RunStop(spec, f"the policy failed to start in a worker: {reason}"))
+        return
 
     def tick() -> None:
         beat.value = time.time()

@@ -68,6 +68,17 @@ def check_needs(needs: Any) -> None:
         )
 
 
+def check_init_states(task: str) -> None:
+    """Refuse, before any episode, a task whose suite keeps init states and has none for it."""
+    from occbench.init_states import InitStateError
+
+    path = catalog.init_state_file(task)
+    if path is not None and not path.is_file():
+        raise InitStateError(
+            f"{task}: no init states ({path}); make them with `occbench init-states --tasks {task}`"
+        )
+
+
 def _warn_workers(workers: int, episodes: int) -> None:
     import os
     import sys
@@ -230,6 +241,8 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
         run_info = _run_info(policy)
     finally:
         isolation.close(policy)
+    for t in task_ids:
+        check_init_states(t)
     _warn_workers(config.workers, config.episodes * len(task_ids))
     settings = runner.RunSettings(
         policy=config.policy,

@@ -373,6 +373,17 @@ def test_calibrate_of_a_loose_task_file_is_refused_before_any_file(tmp_path, cap
     calibrate.check_calibratable(TASK)  # a shipped task has its suite.json
 
 
+def test_a_task_without_init_states_is_refused_before_any_episode(tmp_path, capsys):
+    loose = tmp_path / "loose.bddl"
+    shutil.copy(catalog.resolve(TASK), loose)
+    out = tmp_path / "run"
+    argv = ["score", "--policy", "noop", "--tasks", str(loose), "--max-steps", "3", "--out",
+            str(out)]  # fmt: skip
+    assert main(argv) == 2
+    assert f"{loose}: no init states" in one_line(capsys.readouterr().err)
+    assert not out.exists() and list(tmp_path.iterdir()) == [loose]
+
+
 def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
     afile = tmp_path / "file"
     afile.write_text("x")
@@ -476,6 +487,8 @@ def test_an_absurd_yaw_and_a_huge_file_are_refused_fast(tmp_path, capsys):
         ("fake_policies:NeedsMissingCamera", "cameras ['the_moon'] that no occbench scene has"),
         ("no.such.module:X", "cannot import policy"),
         ("random --policy-arg scale=-1e300", "scale must be between 0 and 1, got -1e+300"),
+        ("fake_policies:ExitsInInit", "failed to start: SystemExit: 0"),
+        ("fake_policies:ExitsInInit --isolation none", "failed to start: SystemExit: 0"),
         ("fake_policies:NeedsADict", "its needs is a dict, not a occbench.policies.base.Needs"),
         ("fake_policies:NeedsOneString", "Needs(cameras='agentview') is one string"),
         (
@@ -517,6 +530,20 @@ def test_a_complex_text_or_nan_action_costs_its_episode_not_its_imaginary_part(o
     with pytest.raises(ValueError, match=re.escape(message)):
         check_action(out)
     assert check_action(OPEN_ACTION)[0].tolist() == OPEN_ACTION.tolist()
+
+
+def test_episode_extras_of_numpy_values_are_written_as_numbers_or_cost_the_episode():
+    from occbench.eval.episode import plain_extra
+
+    extra = {"x": np.float32(1.5), "n": np.int64(3), "b": np.bool_(True), "a": np.arange(2)}
+    plain = plain_extra(extra)
+    assert plain == {"x": 1.5, "n": 3, "b": True, "a": [0, 1]} and type(plain["n"]) is int
+    record = EpisodeRecord(TASK, 0, 0, 0, False, 3, 0.1, {}, None, extra=plain)
+    assert json.loads(json.dumps(record.as_json()))["x"] == 1.5  # the parent writes it
+    with pytest.raises(TypeError, match="episode_extra.. returned a object, not JSON data"):
+        plain_extra({"o": object()})
+    with pytest.raises(TypeError, match="returned a list, not a dict"):
+        plain_extra([("x", 1)])
 
 
 def test_episode_errors_are_counted_and_named(tmp_path, capsys):

@@ -68,6 +68,22 @@ class RaisesInAct:
         return OPEN
 
 
+class FailsInWorker:
+    """Starts in the scoring process, fails in a worker (a GPU or a file only the parent has)."""
+
+    def __init__(self):
+        import multiprocessing
+
+        if multiprocessing.parent_process() is not None:
+            raise RuntimeError("no GPU in this worker")
+
+    def reset(self, task):
+        pass
+
+    def act(self, observation):
+        return OPEN
+
+
 class InterruptsInAct(RaisesInAct):
     def act(self, observation):
         raise KeyboardInterrupt("pressed inside act")
@@ -135,6 +151,18 @@ def test_a_policy_that_fails_to_start_in_its_own_process_is_one_line(tmp_path, c
     assert code == 2 and len(err.splitlines()) == 1
     assert "fake_policies:FailsToStart" in err and "RuntimeError: no weights here" in err
     assert not (tmp_path / "r" / "run.json").exists()
+
+
+def test_a_policy_that_fails_only_in_the_worker_stops_the_run_with_its_reason(tmp_path, capsys):
+    out = tmp_path / "r"
+    code = main(["score", "--policy", "test_isolation:FailsInWorker", "--tasks", TASK,
+                 "--episodes", "1", "--max-steps", "2", "--isolation", "none",
+                 "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "Traceback" not in "\n".join(err)
+    assert "the policy failed to start in a worker: policy 'test_isolation:FailsInWorker' " \
+        "failed to start: RuntimeError: no GPU in this worker" in err[-1]  # fmt: skip
+    assert "worker died" not in err[-1] and read_records(out) == []
 
 
 # -- the wire format: numbers in, numbers out, never code --------------------------------
