@@ -22,7 +22,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import MujocoObject
 from robosuite.models.tasks import ManipulationTask
 
-from occbench.bddl import BDDLError, Predicate, Problem, Region
+from occbench.bddl import BDDLError, BDDLReferenceError, Predicate, Problem, Region
 from occbench.objects import registry
 from occbench.objects.base import ObjectProvider
 from occbench.protocol import CONTROL_HZ
@@ -310,7 +310,7 @@ class TabletopScene(ManipulationEnv):
         pred = self._init_predicate(name, ("On",))
         if pred is None:
             raise SceneError(f"fixture {name!r} has no (On {name} <table region>) in :init")
-        region = self._table_region(pred.args[1], name)
+        region = self._table_region(pred, name)
         info = provider.info(category)
         if drawn_region(region):
             obj.get_obj().set("mocap", "true")
@@ -383,12 +383,17 @@ class TabletopScene(ManipulationEnv):
         names = self.arena_spec.workspace_names
         return name in names or category in names
 
-    def _table_region(self, key: str, instance: str) -> Region:
+    def _table_region(self, pred: Predicate, instance: str) -> Region:
+        key = pred.args[1]
         try:
             region = self.problem.region(key)
         except BDDLError:
-            raise SceneError(
-                f"{instance!r} is placed on {key!r}, which is not a declared region"
+            line, col = (pred.span.line, pred.span.col) if pred.span else (0, 0)
+            raise BDDLReferenceError(
+                f"{instance!r} is placed on {key!r}, which is not a declared region",
+                self.problem.path or "<string>",
+                line,
+                col,
             ) from None
         if region.is_site or not self._is_workspace(region.target, region.target):
             raise SceneError(f"{instance!r}: region {key!r} is not a table region")

@@ -111,7 +111,9 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
         report.errors.append(f"{where}: {exc}")
     except PlacementError as exc:
         report.errors.append(f"{_where(where, _span_of(problem, exc.instance))}: {exc}")
-    except (SceneError, BDDLError) as exc:
+    except BDDLError as exc:  # located (path:line:col) when the scene knows the predicate
+        report.errors.append(str(exc) if exc.line else f"{where}: {exc.message}")
+    except SceneError as exc:
         report.errors.append(f"{where}: {exc}")
     except (GymnasiumCheckError, OccbenchError) as exc:
         report.errors.append(f"{where}: {exc}")

@@ -88,3 +88,16 @@ def test_unknown_task_id_lists_known_tasks(capsys):
 def test_every_bad_file_exits_2_without_traceback(capsys, bad):
     code, _, err = run(capsys, "check", str(DATA / bad))
     assert code == 2 and err.startswith(str(DATA / bad)) and "Traceback" not in err
+
+
+def test_a_fixture_on_an_unknown_region_gives_its_line_and_column(tmp_path, capsys):
+    text = catalog.resolve("scene2_bowl").read_text()
+    old = "(On wooden_cabinet_1 kitchen_table_cabinet_region)"
+    line = text[: text.index(old)].count("\n") + 1
+    col = text.splitlines()[line - 1].index(old) + 1
+    bad = tmp_path / "moon.bddl"
+    bad.write_text(text.replace(old, "(On wooden_cabinet_1 kitchen_table_moon_region)"))
+    code, _, err = run(capsys, "check", str(bad))
+    (message,) = err.strip().splitlines()
+    assert code == 2 and message.startswith(f"{bad}:{line}:{col}:")
+    assert "'kitchen_table_moon_region', which is not a declared region" in message
