@@ -191,7 +191,7 @@ class OccEnv(gymnasium.Env):
         if a.shape != (7,):
             raise ValueError(f"action must have shape (7,), got {a.shape}")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite numbers, got {a.tolist()}")
+            raise ValueError(f"the action must be finite numbers, got {a.tolist()}")
         self.scene.step(a)
         # robosuite's split step leaves positions one physics substep behind the state:
         # bring position-dependent quantities (poses, contacts) up to date, so images,
