@@ -545,7 +545,7 @@ class TabletopScene(ManipulationEnv):
             if p.name in ("On", "In") and not self.index.instance(p.args[0]).fixture
         ]
         while pending:
-            ready = [p for p in pending if self._support_ready(p.args[1], placed)]
+            ready = [p for p in pending if self._support_ready(p, placed)]
             if not ready:
                 raise SceneError(
                     "circular placement in :init: " + ", ".join(str(p) for p in pending)
@@ -559,13 +559,28 @@ class TabletopScene(ManipulationEnv):
                 pending.remove(p)
                 mujoco.mj_forward(m, d)
 
-    def _support_ready(self, support: str, placed: set[str]) -> bool:
+    def _support_ready(self, p: Predicate, placed: set[str]) -> bool:
         assert self.index is not None
+        support = p.args[1]
         if support in self.index.table_regions:
             return True
         owner = self.index.sites[support].owner if support in self.index.sites else support
+        if self.index.aliases.get(owner, owner) not in self.index.instances:
+            raise self._unknown_support(p)
         inst = self.index.instance(owner)
         return inst.fixture or inst.name in placed
+
+    def _unknown_support(self, p: Predicate) -> BDDLReferenceError:
+        """``p``'s support is no table region, site or instance: say so at ``p``'s place,
+        naming a region's target that is not in the scene when the name is such a region's."""
+        name, support = p.args
+        message = f"{name!r} is placed on {support!r}, which is no region, site or object"
+        for region in self.problem.regions:
+            target = self.index.aliases.get(region.target, region.target)
+            if support.endswith(f"_{region.name}") and target not in self.index.instances:
+                message += f" (region {region.name!r} is on {region.target!r}, not in the scene)"
+        line, col = (p.span.line, p.span.col) if p.span else (0, 0)
+        return BDDLReferenceError(message, self.problem.path or "<string>", line, col)
 
     def _place_movable(
         self,

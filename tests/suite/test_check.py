@@ -101,3 +101,26 @@ def test_a_fixture_on_an_unknown_region_gives_its_line_and_column(tmp_path, caps
     (message,) = err.strip().splitlines()
     assert code == 2 and message.startswith(f"{bad}:{line}:{col}:")
     assert "'kitchen_table_moon_region', which is not a declared region" in message
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("(On akita_black_bowl_1 kitchen_table_bowl_region)",
+         "(On akita_black_bowl_1 kitchen_table_moon_region)",
+         "'akita_black_bowl_1' is placed on 'kitchen_table_moon_region', which is no region, "
+         "site or object"),
+        ("(bowl_region (:target kitchen_table)", "(bowl_region (:target moon_table)",
+         "(region 'bowl_region' is on 'moon_table', not in the scene)"),
+    ],
+)  # fmt: skip
+def test_an_object_on_an_unknown_region_or_target_is_located_and_named(tmp_path, capsys, old,
+                                                                        new, message):  # fmt: skip
+    text = catalog.resolve("scene2_bowl").read_text()
+    pred = "(On akita_black_bowl_1 kitchen_table_bowl_region)"
+    line = text[: text.index(pred)].count("\n") + 1
+    bad = tmp_path / "moon.bddl"
+    bad.write_text(text.replace(old, new))
+    code, _, err = run(capsys, "check", str(bad))
+    (found,) = err.strip().splitlines()
+    assert code == 2 and found.startswith(f"{bad}:{line}:") and message in found
