@@ -93,8 +93,8 @@ def check_out(flag: str, out: Path, *, resume: bool, marker: str | None = None) 
         raise OptionError(f"{flag} {out}: {probe} is not writable")
 
 
-SYSTEM_FOLDERS = (Path("/proc"), Path("/sys"), Path("/dev"))
-"""Folders of the kernel's, where no output of occbench belongs."""
+SYSTEM_FOLDERS = (Path("/proc"), Path("/sys"))
+"""The kernel's pseudo-file systems, where no output of occbench belongs (/dev/shm is fine)."""
 MAX_NAME = 255
 """The longest file or folder name (in bytes) a Linux file system takes."""
 
