@@ -4,6 +4,7 @@ Loaded by import path (``fake_policies:Raising``) in spawned worker processes.
 """
 
 import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -121,10 +122,45 @@ class FailsToStart:
         return OPEN
 
 
+class ExitsInInit(FailsToStart):
+    """A constructor that calls ``sys.exit(0)``."""
+
+    def __init__(self):
+        sys.exit(0)
+
+
 class NeedsMissingCamera(_Base):
     """Asks for a camera no scene has."""
 
     needs = Needs(cameras=("agentview", "the_moon"))
+
+    def act(self, observation):
+        return OPEN
+
+
+class NeedsADict(_Base):
+    """Declares its needs as a dict instead of a Needs."""
+
+    needs = {"cameras": ("agentview",)}
+
+    def act(self, observation):
+        return OPEN
+
+
+class NeedsOneString(_Base):
+    """Names its camera as a string, not a tuple of names."""
+
+    needs = Needs(cameras="agentview")
+
+    def act(self, observation):
+        return OPEN
+
+
+class UnsupportedRaises(_Base):
+    """Its ``unsupported()`` raises instead of answering."""
+
+    def unsupported(self, task):
+        raise RuntimeError("cannot tell")
 
     def act(self, observation):
         return OPEN

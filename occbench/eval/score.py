@@ -68,6 +68,17 @@ def check_needs(needs: Any) -> None:
         )
 
 
+def check_init_states(task: str) -> None:
+    """Refuse, before any episode, a task whose suite keeps init states and has none for it."""
+    from occbench.init_states import InitStateError
+
+    path = catalog.init_state_file(task)
+    if path is not None and not path.is_file():
+        raise InitStateError(
+            f"{task}: no init states ({path}); make them with `occbench init-states --tasks {task}`"
+        )
+
+
 def _warn_workers(workers: int, episodes: int) -> None:
     import os
     import sys
@@ -184,6 +195,22 @@ def score(policy: str, *, progress: bool = True, **options: Any) -> dict[str, An
     return run_score(ScoreConfig(policy, **options), progress=progress)
 
 
+def _unsupported(name: str, unsupported: Any, task: str) -> Any:
+    """The policy's ``unsupported(task)``; a failure of it is a refusal naming the policy."""
+    from occbench.errors import OccbenchError
+
+    try:
+        return unsupported(task)
+    except OccbenchError:
+        raise
+    except Exception as exc:
+        failed = isinstance(exc, isolation.PolicyFailed)  # its reason has the type already
+        reason = str(exc) if failed else f"{type(exc).__name__}: {exc}"
+        raise runner.RunError(
+            f"--policy {name}: its unsupported({task!r}) failed: {reason}"
+        ) from None
+
+
 def _run_info(policy: Any) -> dict[str, Any] | None:
     """The policy's ``run_info()`` (a policy in its own process has it as ``info``)."""
     if isinstance(policy, isolation.PolicyProcess):
@@ -207,13 +234,15 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
         check_needs(getattr(policy, "needs", None))
         unsupported = getattr(policy, "unsupported", None)
         for t in task_ids if callable(unsupported) else ():
-            why = unsupported(t)
+            why = _unsupported(config.policy, unsupported, t)
             if why:
                 raise runner.RunError(f"--policy {config.policy}: {why}")
         needs = getattr(policy, "needs", None)
         run_info = _run_info(policy)
     finally:
         isolation.close(policy)
+    for t in task_ids:
+        check_init_states(t)
     _warn_workers(config.workers, config.episodes * len(task_ids))
     settings = runner.RunSettings(
         policy=config.policy,

@@ -22,7 +22,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.objects import MujocoObject
 from robosuite.models.tasks import ManipulationTask
 
-from occbench.bddl import BDDLError, Predicate, Problem, Region
+from occbench.bddl import BDDLError, BDDLReferenceError, Predicate, Problem, Region
 from occbench.objects import registry
 from occbench.objects.base import ObjectProvider
 from occbench.protocol import CONTROL_HZ
@@ -310,7 +310,7 @@ class TabletopScene(ManipulationEnv):
         pred = self._init_predicate(name, ("On",))
         if pred is None:
             raise SceneError(f"fixture {name!r} has no (On {name} <table region>) in :init")
-        region = self._table_region(pred.args[1], name)
+        region = self._table_region(pred, name)
         info = provider.info(category)
         if drawn_region(region):
             obj.get_obj().set("mocap", "true")
@@ -383,12 +383,17 @@ class TabletopScene(ManipulationEnv):
         names = self.arena_spec.workspace_names
         return name in names or category in names
 
-    def _table_region(self, key: str, instance: str) -> Region:
+    def _table_region(self, pred: Predicate, instance: str) -> Region:
+        key = pred.args[1]
         try:
             region = self.problem.region(key)
         except BDDLError:
-            raise SceneError(
-                f"{instance!r} is placed on {key!r}, which is not a declared region"
+            line, col = (pred.span.line, pred.span.col) if pred.span else (0, 0)
+            raise BDDLReferenceError(
+                f"{instance!r} is placed on {key!r}, which is not a declared region",
+                self.problem.path or "<string>",
+                line,
+                col,
             ) from None
         if region.is_site or not self._is_workspace(region.target, region.target):
             raise SceneError(f"{instance!r}: region {key!r} is not a table region")
@@ -540,7 +545,7 @@ class TabletopScene(ManipulationEnv):
             if p.name in ("On", "In") and not self.index.instance(p.args[0]).fixture
         ]
         while pending:
-            ready = [p for p in pending if self._support_ready(p.args[1], placed)]
+            ready = [p for p in pending if self._support_ready(p, placed)]
             if not ready:
                 raise SceneError(
                     "circular placement in :init: " + ", ".join(str(p) for p in pending)
@@ -554,13 +559,28 @@ class TabletopScene(ManipulationEnv):
                 pending.remove(p)
                 mujoco.mj_forward(m, d)
 
-    def _support_ready(self, support: str, placed: set[str]) -> bool:
+    def _support_ready(self, p: Predicate, placed: set[str]) -> bool:
         assert self.index is not None
+        support = p.args[1]
         if support in self.index.table_regions:
             return True
         owner = self.index.sites[support].owner if support in self.index.sites else support
+        if self.index.aliases.get(owner, owner) not in self.index.instances:
+            raise self._unknown_support(p)
         inst = self.index.instance(owner)
         return inst.fixture or inst.name in placed
+
+    def _unknown_support(self, p: Predicate) -> BDDLReferenceError:
+        """``p``'s support is no table region, site or instance: say so at ``p``'s place,
+        naming a region's target that is not in the scene when the name is such a region's."""
+        name, support = p.args
+        message = f"{name!r} is placed on {support!r}, which is no region, site or object"
+        for region in self.problem.regions:
+            target = self.index.aliases.get(region.target, region.target)
+            if support.endswith(f"_{region.name}") and target not in self.index.instances:
+                message += f" (region {region.name!r} is on {region.target!r}, not in the scene)"
+        line, col = (p.span.line, p.span.col) if p.span else (0, 0)
+        return BDDLReferenceError(message, self.problem.path or "<string>", line, col)
 
     def _place_movable(
         self,

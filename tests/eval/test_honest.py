@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from occbench import catalog
@@ -33,6 +34,7 @@ from occbench.eval.summary import write_outputs
 TASKS = tuple(catalog.task_files("occlusion-lite"))
 TASK = "scene2_bowl"
 REPO = Path(__file__).resolve().parents[2]
+OPEN_ACTION = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
 
 def fake_run(path, *, wins=25, episodes=50, tamper=None, privileged=False):
@@ -357,6 +359,31 @@ def test_bad_init_states_flags_are_refused_before_any_file(capsys, monkeypatch, 
     assert made == []  # nothing generated, no folder made
 
 
+def test_calibrate_of_a_loose_task_file_is_refused_before_any_file(tmp_path, capsys, monkeypatch):
+    from occbench.suite import calibrate
+
+    loose = tmp_path / "loose.bddl"
+    shutil.copy(catalog.resolve(TASK), loose)
+    made = []
+    monkeypatch.setattr(calibrate, "make_init_states", lambda *a, **k: made.append(a))
+    assert main(["init-states", "--tasks", str(loose), "--calibrate"]) == 2
+    err = one_line(capsys.readouterr().err)
+    assert f"{loose}: --calibrate writes max steps into a suite's suite.json" in err
+    assert made == [] and list(tmp_path.iterdir()) == [loose]
+    calibrate.check_calibratable(TASK)  # a shipped task has its suite.json
+
+
+def test_a_task_without_init_states_is_refused_before_any_episode(tmp_path, capsys):
+    loose = tmp_path / "loose.bddl"
+    shutil.copy(catalog.resolve(TASK), loose)
+    out = tmp_path / "run"
+    argv = ["score", "--policy", "noop", "--tasks", str(loose), "--max-steps", "3", "--out",
+            str(out)]  # fmt: skip
+    assert main(argv) == 2
+    assert f"{loose}: no init states" in one_line(capsys.readouterr().err)
+    assert not out.exists() and list(tmp_path.iterdir()) == [loose]
+
+
 def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
     afile = tmp_path / "file"
     afile.write_text("x")
@@ -370,6 +397,28 @@ def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("/proc/occbench_run", "--out /proc/occbench_run is under /proc, a system folder"),
+        ("/sys/occbench_run", "--out /sys/occbench_run is under /sys, a system folder"),
+        ("x" * 300, "--out: a name in it is 300 characters; at most 255"),
+        ("", "argument --out: an empty path; name a folder"),
+    ],
+)
+def test_an_out_of_the_kernels_empty_or_too_long_is_refused(tmp_path, capsys, monkeypatch, out,
+                                                            message):  # fmt: skip
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(["score", "--policy", "noop", "--tasks", TASK, "--out", out])
+    except SystemExit as exc:  # argparse's own refusal (--out "") exits by itself
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # nothing written here (--out "" would be here)
+
+
+@pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["collect", "--task", TASK, "--device", "scripted", "--image-size", "0"], "--image-size"),
@@ -377,6 +426,8 @@ def test_out_that_is_a_file_and_resume_of_nothing_are_refused(tmp_path, capsys):
         (["collect", "--task", TASK, "--device", "scripted", "--resume"], "nothing to resume"),
         (["replay", "SRC", "--size", "100000"], "--size must be between 16 and 2048"),
         (["replay", "SRC", "--workers", "-1"], "--workers must be between 1 and 256"),
+        (["replay", "SRC", "--ring", "nan"], "--ring must be libero or calvin or degrees"),
+        (["replay", "SRC", "--ring", "30,inf"], "got '30,inf'"),
     ],
 )
 def test_bad_collect_and_replay_flags(tmp_path, capsys, argv, message):
@@ -435,11 +486,20 @@ def test_an_absurd_yaw_and_a_huge_file_are_refused_fast(tmp_path, capsys):
         ("fake_policies:FailsToStart", "failed to start: RuntimeError: no weights here"),
         ("fake_policies:NeedsMissingCamera", "cameras ['the_moon'] that no occbench scene has"),
         ("no.such.module:X", "cannot import policy"),
+        ("random --policy-arg scale=-1e300", "scale must be between 0 and 1, got -1e+300"),
+        ("fake_policies:ExitsInInit", "failed to start: SystemExit: 0"),
+        ("fake_policies:ExitsInInit --isolation none", "failed to start: SystemExit: 0"),
+        ("fake_policies:NeedsADict", "its needs is a dict, not a occbench.policies.base.Needs"),
+        ("fake_policies:NeedsOneString", "Needs(cameras='agentview') is one string"),
+        (
+            "fake_policies:UnsupportedRaises",
+            "its unsupported('scene2_bowl') failed: RuntimeError: cannot tell",
+        ),
     ],
 )
 def test_bad_policies_are_refused_before_any_episode(tmp_path, capsys, policy, message):
     out = tmp_path / "run"
-    assert main(["score", "--policy", policy, "--tasks", TASK, "--out", str(out)]) == 2
+    assert main(["score", "--policy", *policy.split(), "--tasks", TASK, "--out", str(out)]) == 2
     assert message in one_line(capsys.readouterr().err)
     assert not out.exists()
 
@@ -454,6 +514,36 @@ def test_a_minimal_policy_runs_with_the_documented_defaults(tmp_path):
 
 
 # -- 7. errors are never hidden behind a number ------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        (OPEN_ACTION + 1j, "the policy's action must be real numbers, got dtype complex128"),
+        (["0"] * 7, "got dtype <U1"),
+        (np.full(7, np.nan), "NaN or infinite"),
+    ],
+)
+def test_a_complex_text_or_nan_action_costs_its_episode_not_its_imaginary_part(out, message):
+    from occbench.eval.episode import check_action
+
+    with pytest.raises(ValueError, match=re.escape(message)):
+        check_action(out)
+    assert check_action(OPEN_ACTION)[0].tolist() == OPEN_ACTION.tolist()
+
+
+def test_episode_extras_of_numpy_values_are_written_as_numbers_or_cost_the_episode():
+    from occbench.eval.episode import plain_extra
+
+    extra = {"x": np.float32(1.5), "n": np.int64(3), "b": np.bool_(True), "a": np.arange(2)}
+    plain = plain_extra(extra)
+    assert plain == {"x": 1.5, "n": 3, "b": True, "a": [0, 1]} and type(plain["n"]) is int
+    record = EpisodeRecord(TASK, 0, 0, 0, False, 3, 0.1, {}, None, extra=plain)
+    assert json.loads(json.dumps(record.as_json()))["x"] == 1.5  # the parent writes it
+    with pytest.raises(TypeError, match="episode_extra.. returned a object, not JSON data"):
+        plain_extra({"o": object()})
+    with pytest.raises(TypeError, match="returned a list, not a dict"):
+        plain_extra([("x", 1)])
 
 
 def test_episode_errors_are_counted_and_named(tmp_path, capsys):

@@ -88,3 +88,39 @@ def test_unknown_task_id_lists_known_tasks(capsys):
 def test_every_bad_file_exits_2_without_traceback(capsys, bad):
     code, _, err = run(capsys, "check", str(DATA / bad))
     assert code == 2 and err.startswith(str(DATA / bad)) and "Traceback" not in err
+
+
+def test_a_fixture_on_an_unknown_region_gives_its_line_and_column(tmp_path, capsys):
+    text = catalog.resolve("scene2_bowl").read_text()
+    old = "(On wooden_cabinet_1 kitchen_table_cabinet_region)"
+    line = text[: text.index(old)].count("\n") + 1
+    col = text.splitlines()[line - 1].index(old) + 1
+    bad = tmp_path / "moon.bddl"
+    bad.write_text(text.replace(old, "(On wooden_cabinet_1 kitchen_table_moon_region)"))
+    code, _, err = run(capsys, "check", str(bad))
+    (message,) = err.strip().splitlines()
+    assert code == 2 and message.startswith(f"{bad}:{line}:{col}:")
+    assert "'kitchen_table_moon_region', which is not a declared region" in message
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("(On akita_black_bowl_1 kitchen_table_bowl_region)",
+         "(On akita_black_bowl_1 kitchen_table_moon_region)",
+         "'akita_black_bowl_1' is placed on 'kitchen_table_moon_region', which is no region, "
+         "site or object"),
+        ("(bowl_region (:target kitchen_table)", "(bowl_region (:target moon_table)",
+         "(region 'bowl_region' is on 'moon_table', not in the scene)"),
+    ],
+)  # fmt: skip
+def test_an_object_on_an_unknown_region_or_target_is_located_and_named(tmp_path, capsys, old,
+                                                                        new, message):  # fmt: skip
+    text = catalog.resolve("scene2_bowl").read_text()
+    pred = "(On akita_black_bowl_1 kitchen_table_bowl_region)"
+    line = text[: text.index(pred)].count("\n") + 1
+    bad = tmp_path / "moon.bddl"
+    bad.write_text(text.replace(old, new))
+    code, _, err = run(capsys, "check", str(bad))
+    (found,) = err.strip().splitlines()
+    assert code == 2 and found.startswith(f"{bad}:{line}:") and message in found
