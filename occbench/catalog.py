@@ -194,6 +194,7 @@ class FolderSuite:
             "look": self.look,
             "provider": self.provider,
             "init_states": self.states_dir.relative_to(self.folder).as_posix(),
+            "instruction": ":language",
         }
 
 
@@ -244,8 +245,10 @@ def companion_suites() -> tuple[str, ...]:
     return tuple(sorted(_folders(False)))
 
 
+@cache
 def registered_suites() -> tuple[str, ...]:
-    """Names of the suites registered under ``occbench.task_suites``."""
+    """Names of the suites registered under ``occbench.task_suites`` (read once: a scan of
+    every installed distribution takes a second or more)."""
     return tuple(sorted(ep.name for ep in metadata.entry_points(group=SUITES_GROUP)))
 
 
@@ -325,8 +328,19 @@ def resolve(task: str | Path) -> Path:
 
 
 def load(task: str | Path) -> Problem:
-    """Parse a task by id or path."""
-    return parse_file(resolve(task))
+    """A task's problem, by id or path: its suite's (``problem(task_id)``) or its parsed file.
+
+    A suite may give more than the file says: LIBERO's give LIBERO's instruction, made
+    from the file name, as ``language`` (:mod:`occbench.libero.instruction`).
+    """
+    found = find_task(task)
+    if found is None:
+        return parse_file(resolve(task))  # raises the documented message
+    s, task_id = found
+    own = getattr(s, "problem", None)
+    if callable(own):
+        return own(task_id)
+    return parse_file(s.path(task_id) if isinstance(s, FolderSuite) else resolve(task))
 
 
 def find_task(task: str | Path) -> tuple[TaskSuite, str] | None:
@@ -466,7 +480,7 @@ def task_info(task: str) -> TaskInfo:
         task_id,
         s.name,
         path,
-        parse_file(path),
+        parse_file(path) if isinstance(s, FolderSuite) else load(task_id),
         s.max_steps(task_id),
         s.count_init_states(task_id),
         getattr(s, "provider", None),

@@ -131,3 +131,17 @@ class NeedsMissingCamera(_Base):
 
 
 not_a_class = print
+
+
+class TellsItsPrompt(_Base):
+    """Writes the instruction it was given (``task.problem.language``) into its episode."""
+
+    def reset(self, task):
+        super().reset(task)
+        self.prompt = task.problem.language
+
+    def act(self, obs):
+        return OPEN
+
+    def episode_extra(self):
+        return {"prompt": self.prompt}

@@ -165,6 +165,7 @@ def test_the_manifest_records_the_look_and_its_provider():
             "look": "occlusion-lite",
             "provider": "builtin",
             "init_states": "init_states",
+            "instruction": ":language",
         }
     }
 

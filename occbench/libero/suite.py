@@ -1,13 +1,15 @@
 """LIBERO's five task suites, registered in the ``occbench.task_suites`` entry-point group.
 
-A suite hands occbench's catalog its task files (ids ``<suite>/<file stem>``),
-LIBERO's step budget (as LeRobot's LIBERO env uses it), and its 50 init states
-per task, read with the restricted loader and mapped into occbench's compiled
-model by joint name (:mod:`occbench.libero.state_map`).
+A suite hands occbench's catalog its task files (ids ``<suite>/<file stem>``), their
+problems with LIBERO's instruction (made from the file name,
+:mod:`occbench.libero.instruction`), LIBERO's step budget (as LeRobot's LIBERO env uses
+it), and its 50 init states per task, read with the restricted loader and mapped into
+occbench's compiled model by joint name (:mod:`occbench.libero.state_map`).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cached_property
 from pathlib import Path
 
@@ -17,6 +19,7 @@ import numpy as np
 from occbench.bddl import Problem, parse_file
 from occbench.libero import data
 from occbench.libero.init_file import load_init_states
+from occbench.libero.instruction import SOURCE, libero_instruction
 from occbench.libero.state_map import StateMap, StateMapError, default_state
 
 MAX_STEPS = {
@@ -79,9 +82,13 @@ class LiberoSuite:
         return load_init_states(path)
 
     def problem(self, task_id: str) -> Problem:
-        """The task's parsed file."""
-        self._stem(task_id)
-        return parse_file(self._files[task_id])
+        """The task's parsed file, its ``language`` LIBERO's instruction (from the file name).
+
+        The file's own ``:language`` is set aside (29 of the 130 say something else); the
+        problem's ``sha256`` stays the file's.
+        """
+        stem = self._stem(task_id)
+        return replace(parse_file(self._files[task_id]), language=libero_instruction(stem))
 
     def state_map(self, task_id: str, model: mujoco.MjModel) -> StateMap:
         """How LIBERO's states of the task map into ``model``."""
@@ -141,6 +148,7 @@ class LiberoSuite:
             **data.source().as_json(),
             "libero_assets": "folder" if os.environ.get(assets.ENV_VAR) else wheels,
             "max_steps": MAX_STEPS[self.name],
+            "instruction": SOURCE,
         }
 
 
