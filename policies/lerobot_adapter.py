@@ -148,7 +148,7 @@ class LeRobotPolicy:
             path: the folder ``save_pretrained`` wrote (config, weights and processors).
             device: torch device to run the policy on (``cpu``, ``cuda``, ``cuda:1``...).
             instruction: language passed to the policy as ``task`` (default: the task's
-                BDDL ``:language``).
+                instruction, ``problem.language``: LIBERO's for LIBERO's suites).
             strict: refuse weights that do not match the model's parameters exactly.
             conventions: how the policy's inputs are named and oriented: ``occbench``,
                 ``libero`` (LeRobot's LIBERO datasets: ``image``/``image2``, rotated), or
