@@ -46,6 +46,20 @@ _TYPES: dict[str, tuple[type, ...]] = {
 }
 
 
+def read_json_object(path: Path, what: str, missing: str | None = None) -> dict[str, Any]:
+    """A run's JSON file as a dict, or SubmissionError prefixed ``what`` (``missing``: the
+    message when the file is not there; default ``what: no NAME``)."""
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SubmissionError(missing or f"{what}: no {path.name}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise SubmissionError(f"{what}: {path.name} is not readable JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise SubmissionError(f"{what}: {path.name} is not a JSON object")
+    return data
+
+
 def read_records(run_dir: Path) -> list[EpisodeRecord]:
     """Every line of a run's ``episodes.jsonl`` as a record; refuses a line that is not one."""
     return read_record_file(run_dir / EPISODES_FILE, f"{run_dir}: {EPISODES_FILE}")

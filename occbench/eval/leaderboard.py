@@ -145,18 +145,6 @@ def board_episodes(root: Path | None = None, episodes: int | None = None) -> int
     return PROTOCOL_EPISODES
 
 
-def _read_json(path: Path, run_dir: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SubmissionError(f"{run_dir}: not a finished occbench run (no {path.name})") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise SubmissionError(f"{run_dir}: {path.name} is not readable JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise SubmissionError(f"{run_dir}: {path.name} is not a JSON object")
-    return data
-
-
 def _object(value: Any) -> dict[str, Any]:
     """``value`` if it is a JSON object, else an empty one (its keys then read as missing)."""
     return value if isinstance(value, dict) else {}
@@ -248,8 +236,11 @@ def validate(
     from occbench.eval.score import model_hash
 
     run_dir = Path(run_dir)
-    summary = _read_json(run_dir / "summary.json", run_dir)
-    run = _read_json(run_dir / RUN_FILE, run_dir)
+    unfinished = f"{run_dir}: not a finished occbench run (no {{}})"
+    summary = integrity.read_json_object(
+        run_dir / "summary.json", str(run_dir), unfinished.format("summary.json")
+    )
+    run = integrity.read_json_object(run_dir / RUN_FILE, str(run_dir), unfinished.format(RUN_FILE))
     settings, manifest = run.get("settings"), run.get("manifest")
     if not isinstance(settings, dict) or not isinstance(manifest, dict) or not manifest:
         raise SubmissionError(f"{run_dir}: {RUN_FILE} has no settings or no manifest")

@@ -12,7 +12,6 @@ states, which must be the run's), and compares success and step count with the r
 
 from __future__ import annotations
 
-import json
 import random
 import secrets
 from collections.abc import Iterator
@@ -60,24 +59,12 @@ class Check:
         )
 
 
-def _json(path: Path, what: str) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SubmissionError(f"{what}: no {path.name}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise SubmissionError(f"{what}: {path.name} is not readable JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise SubmissionError(f"{what}: {path.name} is not a JSON object")
-    return data
-
-
 def load(path: str | Path) -> tuple[dict[str, Any], list[EpisodeRecord], str]:
     """A run folder's (``run.json``, ``episodes.jsonl``) or a board row's (``<row>.json``,
     ``<row>.episodes.jsonl``) manifest and records, and how to name it in a message."""
     path = Path(path)
     if path.is_dir():
-        run = _json(path / RUN_FILE, str(path))
+        run = integrity.read_json_object(path / RUN_FILE, str(path))
         manifest, settings = run.get("manifest"), run.get("settings")
         if not isinstance(manifest, dict) or not isinstance(settings, dict):
             raise SubmissionError(f"{path}: {RUN_FILE} has no settings or no manifest")
@@ -87,7 +74,7 @@ def load(path: str | Path) -> tuple[dict[str, Any], list[EpisodeRecord], str]:
         raise SubmissionError(
             f"{path}: neither a run folder nor a board row (submissions/<name>.json)"
         )
-    manifest = _json(path, str(path)).get("manifest")
+    manifest = integrity.read_json_object(path, str(path)).get("manifest")
     if not isinstance(manifest, dict):
         raise SubmissionError(f"{path}: the row has no manifest")
     copy = path.with_name(path.stem + ROW_EPISODES)
