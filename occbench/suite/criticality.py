@@ -172,6 +172,29 @@ def successes_in_run(run: str | Path, task_id: str, rate: str, n: int) -> int | 
     return sum(records[i].success for i in range(n))
 
 
+def _scored_rate(
+    scored: tuple[str | Path, ...], task_id: str, rate: str, n: int
+) -> tuple[str | Path, int] | None:
+    """The first of ``scored`` that gives ``rate`` on today's task, with its successes.
+
+    A run that scored the task on another file, model or init states (an older whole-suite
+    run beside a newer one for this task) is passed over when another run gives the rate;
+    when none does, its refusal is the error: scoring anew would hide that it was stale.
+    """
+    refused: CriticalityError | None = None
+    for run in scored:
+        try:
+            k = successes_in_run(run, task_id, rate, n)
+        except CriticalityError as e:
+            refused = refused or e
+            continue
+        if k is not None:
+            return run, k
+    if refused is not None:
+        raise refused
+    return None
+
+
 def criticality(
     task_id: str,
     *,
@@ -201,10 +224,9 @@ def criticality(
     with tempfile.TemporaryDirectory(prefix="occbench-criticality-") as tmp:
         base = Path(runs_dir) if runs_dir is not None else Path(tmp)
         for name, (policy, args) in POLICIES.items():
-            found = [(r, successes_in_run(r, task_id, name, n)) for r in scored]
-            found = [(r, k) for r, k in found if k is not None]
-            if found:
-                crit.runs[name], crit.successes[name] = str(found[0][0]), found[0][1]
+            found = _scored_rate(scored, task_id, name, n)
+            if found is not None:
+                crit.runs[name], crit.successes[name] = str(found[0]), found[1]
                 continue
             out = base / stem / name
             config = ScoreConfig(

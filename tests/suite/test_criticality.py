@@ -285,3 +285,22 @@ def test_criticality_only_reads_all_three_rates_from_scored_runs(tmp_path, capsy
     assert k["states"] == n
     # the blind rates read the expert's records here, so they fail their bounds
     assert not k["passed"] and code == 1
+
+
+def test_a_stale_scored_run_is_passed_over_when_another_gives_the_rate(tmp_path):
+    """An older whole-suite run beside a newer run of the task: the newer one counts; the
+    older one's refusal stands only when no run gives the rate."""
+
+    def edit(manifest):
+        manifest["init_state_sha256"]["scene2_bowl"] = "0" * 64
+
+    (tmp_path / "old").mkdir()
+    (tmp_path / "new").mkdir()
+    old, _ = _board_run(tmp_path / "old", edit=edit)
+    new, records = _board_run(tmp_path / "new")
+    want = sum(r["success"] for r in records if r["task"] == "scene2_bowl" and r["init_index"] < 6)
+    assert cr._scored_rate((old, new), "scene2_bowl", "expert", 6) == (new, want)
+    assert cr._scored_rate((new, old), "scene2_bowl", "expert", 6) == (new, want)
+    assert cr._scored_rate((old,), "scene2_bowl", "cue_blind", 6) is None  # another policy
+    with pytest.raises(cr.CriticalityError, match="another init states than today's"):
+        cr._scored_rate((old,), "scene2_bowl", "expert", 6)
