@@ -109,6 +109,63 @@ def image_size(shapes: dict[str, tuple[int, ...]], where: Path) -> int:
     return int(shape[1])
 
 
+@dataclass(frozen=True)
+class PolicyInputs:
+    """What a saved LeRobot policy reads, and where occbench takes each input from.
+
+    Attributes:
+        conventions: how the policy's image keys are named and oriented.
+        sources: LeRobot input key -> the occbench observation key that fills it.
+        shapes: LeRobot input key -> its shape in the policy's config.
+        needs: what an env must render and give for it.
+    """
+
+    conventions: Conventions
+    sources: dict[str, str]
+    shapes: dict[str, tuple[int, ...]]
+    needs: Needs
+
+
+def policy_inputs(
+    shapes: dict[str, tuple[int, ...]],
+    outputs: dict[str, Any],
+    where: Path,
+    conventions: str = "auto",
+) -> PolicyInputs:
+    """How occbench feeds a policy with these input shapes and output features.
+
+    Raises PolicyError for an input occbench cannot fill, a state or action of another
+    robot, or images that are not one square size. The in-process adapter and the
+    ``lerobot-eval`` env plug-in (``integrations/lerobot_env_occbench``) both ask this.
+    """
+    keys = list(shapes)
+    conv = pick_conventions(conventions, keys)
+    sources = observation_sources(keys, where, conv)
+    _check_shapes(shapes, outputs, where)
+    images = {k: s for k, s in shapes.items() if k.startswith(IMAGE_PREFIX)}
+    filled = set(sources.values())
+    needs = Needs(
+        cameras=tuple(sources[k] for k in images),
+        image_size=image_size(images, where),
+        state="state" in filled,
+        sim_state="sim_state" in filled,
+    )
+    return PolicyInputs(conv, sources, dict(shapes), needs)
+
+
+def saved_inputs(path: str | Path, conventions: str = "auto") -> PolicyInputs:
+    """``policy_inputs`` of a saved policy, from its ``config.json`` alone (no weights).
+
+    The keys are the config's input features as named there: what ``lerobot-eval``
+    feeds (it replaces the saved preprocessor's renames by its ``--rename_map``).
+    """
+    where = Path(path)
+    with hub_offline():
+        config = _load_config(where, "cpu")
+    shapes = {k: tuple(ft.shape) for k, ft in config.input_features.items()}
+    return policy_inputs(shapes, config.output_features, where, conventions)
+
+
 @contextlib.contextmanager
 def hub_offline() -> Iterator[None]:
     """huggingface_hub refuses every request while the block runs."""
@@ -173,21 +230,13 @@ class LeRobotPolicy:
             self.preprocessor, self.postprocessor = _load_processors(config, self.path)
             self.features = dict(config.input_features)
             raw_keys = [_unrenamed(self.preprocessor).get(k, k) for k in self.features]
-            self.conventions = pick_conventions(self.config.conventions, raw_keys)
-            self.sources = observation_sources(raw_keys, self.path, self.conventions)
-            self.shapes = {
+            shapes = {
                 raw: tuple(ft.shape)
                 for raw, ft in zip(raw_keys, self.features.values(), strict=True)
             }
-            _check_shapes(self.shapes, config.output_features, self.path)
-            images = {k: s for k, s in self.shapes.items() if k.startswith(IMAGE_PREFIX)}
-            sources = set(self.sources.values())
-            self.needs = Needs(
-                cameras=tuple(self.sources[k] for k in images),
-                image_size=image_size(images, self.path),
-                state="state" in sources,
-                sim_state="sim_state" in sources,
-            )
+            inputs = policy_inputs(shapes, config.output_features, self.path, self.config.conventions)
+            self.conventions, self.sources = inputs.conventions, inputs.sources
+            self.shapes, self.needs = inputs.shapes, inputs.needs
             self.policy = _load_policy(config, self.path, self.config.strict)
         self.instruction = self.config.instruction or ""
 
