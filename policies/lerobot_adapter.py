@@ -234,7 +234,8 @@ class LeRobotPolicy:
                 raw: tuple(ft.shape)
                 for raw, ft in zip(raw_keys, self.features.values(), strict=True)
             }
-            inputs = policy_inputs(shapes, config.output_features, self.path, self.config.conventions)
+            outputs, conv = config.output_features, self.config.conventions
+            inputs = policy_inputs(shapes, outputs, self.path, conv)
             self.conventions, self.sources = inputs.conventions, inputs.sources
             self.shapes, self.needs = inputs.shapes, inputs.needs
             self.policy = _load_policy(config, self.path, self.config.strict)

@@ -155,9 +155,7 @@ class OccbenchEnv(EnvConfig):
             )
             self.features_map[raw] = key
 
-    def create_envs(
-        self, n_envs: int, use_async_envs: bool = False
-    ) -> dict[str, dict[int, Any]]:
+    def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, Any]]:
         """``{suite: {task index: vector env}}``; sub-env k plays episodes k, k + n, k + 2n..."""
         from occbench.eval.runner import resolve_max_steps
         from occbench.eval.score import check_init_states
@@ -169,9 +167,9 @@ class OccbenchEnv(EnvConfig):
             steps = resolve_max_steps(tuple(tasks), self.episode_length)
             for index, task in enumerate(tasks):
                 check_init_states(task)
+                make = partial(make_protocol_env, task, inputs, steps[task])
                 fns: list[Callable[[], ProtocolEnv]] = [
-                    partial(make_protocol_env, task, inputs, steps[task], k, n_envs, self.record_dir)
-                    for k in range(n_envs)
+                    partial(make, k, n_envs, self.record_dir) for k in range(n_envs)
                 ]
                 out.setdefault(group, {})[index] = self._vector(fns, use_async_envs)
         return out

@@ -131,9 +131,7 @@ class ProtocolEnv(gymnasium.Env):
         self._t0 = time.perf_counter()
         return self._observation(obs), self._info_out()
 
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         """One policy step; the episode ends as ``occbench score`` ends it."""
         if self._ended:
             raise RuntimeError(f"{self.task}: step() after the episode ended; call reset()")
@@ -144,8 +142,12 @@ class ProtocolEnv(gymnasium.Env):
         if terminated or truncated:
             self._ended = True
             self._record()
-        return self._observation(self._obs), float(self._success), terminated, truncated, (
-            self._info_out()
+        return (
+            self._observation(self._obs),
+            float(self._success),
+            terminated,
+            truncated,
+            (self._info_out()),
         )
 
     def _act(self, action: np.ndarray) -> None:
