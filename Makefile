@@ -38,11 +38,16 @@ system-deps:
 system-deps-test:
 	@$(MAKE) --no-print-directory system-deps DEB_PACKAGES="$(TEST_DEB_PACKAGES)"
 
-$(STAMP): pyproject.toml | system-deps
+# integrations/lerobot_env_occbench: `lerobot-eval --env.type=occbench` (a LeRobot env plug-in,
+# found by its distribution name; pip cannot name a relative folder in an extra, so it is here)
+LEROBOT_ENV := integrations/lerobot_env_occbench
+
+$(STAMP): pyproject.toml $(LEROBOT_ENV)/pyproject.toml | system-deps
 	@test -n "$(PYTHON)" || { echo "python3.12 not found: install it (pyenv install 3.12) or pass PYTHON=/path/to/python3.12"; exit 2; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e ".[dev,libero,train]"
+	$(BIN)/python -m pip install -q --no-deps -e $(LEROBOT_ENV)
 	$(BIN)/python -m occbench.libero.look  # decimated meshes for LIBERO's default look, cached once
 	touch $(STAMP)
 
@@ -92,7 +97,7 @@ libero-compare: system-deps setup
 	$(BIN)/python bench/libero_compare.py --venv $(LIBERO_REF)
 
 lint: setup
-	$(BIN)/ruff check occbench collectors policies tests bench
+	$(BIN)/ruff check occbench collectors policies tests bench integrations
 
 clean:
 	rm -rf $(VENV) demo_out
