@@ -55,12 +55,46 @@ def test_without_a_policy_the_observation_is_lerobots_libero_layout():
     assert config.features["pixels/image"].shape == (256, 256, 3)
 
 
+def saved_config(folder, state=8, size=64):
+    """An ACT config.json with LeRobot's LIBERO keys (no weights: the env reads only this)."""
+    from lerobot.configs import FeatureType, PolicyFeature
+    from lerobot_tiny import tiny_act_config
+
+    image = PolicyFeature(type=FeatureType.VISUAL, shape=(3, size, size))
+    config = tiny_act_config(
+        input_features={
+            "observation.images.image": image,
+            "observation.images.image2": image,
+            "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(state,)),
+        },
+        output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(7,))},
+    )
+    config.save_pretrained(folder)
+    return folder
+
+
+def test_the_policys_config_decides_keys_conventions_and_size(tmp_path):
+    from occbench.policies.registry import PolicyError
+
+    config = OccbenchEnv(task=TASK, policy_path=str(saved_config(tmp_path / "libero64")))
+    inputs = config.inputs()
+    assert inputs.conventions == LIBERO and inputs.needs.image_size == 64
+    config.describe(inputs)
+    assert config.features["pixels/image2"].shape == (64, 64, 3)
+    assert config.features_map["pixels/image2"] == "observation.images.image2"
+    config = OccbenchEnv(task=TASK, policy_path=str(saved_config(tmp_path / "arm9", state=9)))
+    with pytest.raises(PolicyError, match=r"observation.state has shape \(9,\)"):
+        config.inputs()
+
+
 def test_tasks_group_by_suite_and_bad_names_are_refused():
     assert task_groups(f"{TASK},occlusion/{TASK},occlusion-lite/{TASK}") == {
         "occlusion-lite": [TASK],
         "occlusion": [f"occlusion/{TASK}"],
     }
     assert list(task_groups("occlusion-lite")) == ["occlusion-lite"]
+    libero = task_groups("libero_10")["libero_10"]  # LIBERO's suites, as occbench runs them
+    assert len(libero) == 10 and all(t.startswith("libero_10/") for t in libero)
     with pytest.raises(TaskNotFoundError, match="nope"):
         task_groups("nope")
     with pytest.raises(ValueError, match="--env.conventions='upside'"):
@@ -167,7 +201,7 @@ def adapter_episodes(act_dir, episodes):
     return finals
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # 230 s wall here at load 10 on 2 cores: trains ACT, lerobot-eval, score
 def test_lerobot_eval_scores_what_occbench_score_scores(act_dir, tmp_path):
     from occbench.eval.score import score
 
