@@ -19,6 +19,7 @@ from occbench import catalog, init_states
 from occbench.env import OccEnv
 from occbench.eval.runner import read_records
 from occbench.eval.score import score
+from occbench.policies.base import Needs
 
 TASK = "scene2_bowl"
 SEED = 11
@@ -199,3 +200,68 @@ def test_init_index_and_seed_rules_at_their_edges():
     assert [init_index(i, 1) for i in range(3)] == [0, 0, 0]  # one state: every episode's
     assert [init_index(i, 0) for i in range(3)] == [0, 0, 0]  # none stored: no division by 0
     assert [episode_seed(11, i) for i in range(3)] == [11, 12, 13]
+
+
+class GoalAt:
+    """A stand-in env whose goal holds at the policy steps ``at`` (counted after the warm-up).
+
+    Only what an episode touches: reset, step (5-tuple, ``terminated`` when the goal
+    holds), the problem, the physics data (checked for instability).
+    """
+
+    def __init__(self, at):
+        import mujoco
+
+        self.at = set(at)
+        self.problem = None
+        self.data = mujoco.MjData(mujoco.MjModel.from_xml_string("<mujoco/>"))
+        self.steps = 0
+
+    def _info(self):
+        won = self.steps - 10 in self.at  # 10: the warm-up, counted here by hand
+        return {"success": won, "model_hash": "0" * 64, "(On bowl plate)": won}
+
+    def reset(self, *, seed=None, options=None):
+        self.steps = 0
+        return {"state": np.zeros(8)}, self._info()
+
+    def step(self, action):
+        self.steps += 1
+        info = self._info()
+        return {"state": np.full(8, self.steps)}, float(info["success"]), info["success"], \
+            False, info
+
+
+class Counting:
+    """A vision policy that counts its calls."""
+
+    needs = Needs()
+
+    def reset(self, ctx):
+        self.acts = 0
+
+    def act(self, obs):
+        self.acts += 1
+        return NOOP
+
+
+@pytest.mark.parametrize(
+    ("at", "steps", "success"),
+    [
+        ({3}, 3, True),  # the goal holds at step 3 only: the episode ends there, won
+        ({3, 4, 5, 6}, 3, True),  # and holding on does not lengthen it
+        ({0}, 0, True),  # holding after the warm-up: won before any action
+        ({8}, 6, False),  # after max steps: lost, at max steps
+        (set(), 6, False),
+    ],
+)
+def test_an_episode_ends_at_the_first_step_the_goal_holds(at, steps, success):
+    """Success is read on the step it happens: not one step late, and the episode stops there
+    (an episode that ran on past a success held for one step would lose it)."""
+    from occbench.eval.episode import EpisodeSpec, run_episode
+
+    policy = Counting()
+    r = run_episode(GoalAt(at), policy, EpisodeSpec(TASK, 0, 0, 0, 6), step_timeout=0)
+    assert r.error is None, r.error
+    assert (r.steps, r.success, policy.acts) == (steps, success, steps)
+    assert r.subgoals == {"(On bowl plate)": success}
