@@ -228,8 +228,8 @@ class GoalAt:
     def step(self, action):
         self.steps += 1
         info = self._info()
-        return {"state": np.full(8, self.steps)}, float(info["success"]), info["success"], \
-            False, info
+        obs = {"state": np.full(8, self.steps)}
+        return obs, float(info["success"]), info["success"], False, info
 
 
 class Counting:
