@@ -160,6 +160,15 @@ def test_the_record_has_exactly_the_documented_keys(run):
         assert line["subgoals"] == {"(On akita_black_bowl_1 plate_1)": False}
 
 
+def test_a_policy_that_reads_the_sim_state_is_marked_privileged(run):
+    """Recorder needs ``sim_state`` (not ``privileged``): its run's manifest still says
+    privileged, so its row can only go to the privileged table."""
+    _, _, dump, _, _ = run
+    policy = json.loads((dump.parent / "score" / "run.json").read_text())["manifest"]["policy"]
+    assert policy["inputs"]["sim_state"] is True and policy["inputs"]["privileged"] is False
+    assert policy["privileged"] is True
+
+
 def test_the_episode_seed_reaches_the_envs_reset():
     """Restoring an init state overwrites the sampled layout, but the env is still seeded.
 
