@@ -134,6 +134,21 @@ def test_resume_runs_only_the_missing_episodes(tmp_path):
     assert missing.subgoals == first[missing.episode]["subgoals"]
 
 
+def test_resume_matches_finished_episodes_by_task_and_number(tmp_path):
+    """Episode 0 of scene2_bowl done, episode 0 of scene1_bowl not: resume plays the latter."""
+    out = tmp_path / "run"
+    two = dict(tasks=[TASK, "scene1_bowl"], max_steps=2, progress=False, isolation="none")
+    score("noop", episodes=1, out=out, **two)
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    kept = [x for x in lines if json.loads(x)["task"] == TASK]
+    assert len(kept) == 1 and len(lines) == 2
+    (out / "episodes.jsonl").write_text(kept[0] + "\n")
+    score("noop", episodes=1, out=out, resume=True, **two)
+    records = read_records(out)
+    assert sorted((r.task, r.episode) for r in records) == [("scene1_bowl", 0), (TASK, 0)]
+    assert all(r.error is None and r.steps == 2 for r in records)
+
+
 def test_same_outcomes_with_one_and_two_workers(tmp_path):
     outcomes = []
     for workers in (1, 2):
