@@ -79,6 +79,74 @@ def test_box_distance_is_zero_inside_and_the_gap_outside():
     assert _box_distance(data, model, geoms, np.array([1.0, 0.15, 0.0])) == pytest.approx(0.05)
 
 
+NOOP = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])  # the warm-up no-op, written here
+EXPERT_STEPS = 36  # scene2_bowl's expert comes within 5 cm of the bowl at policy step 32
+
+
+@pytest.fixture(scope="module")
+def traced():
+    """The certificate's expert episode on scene2_bowl from init state 0 (agent view only,
+    every frame at 32 px, 36 policy steps), then the same episode by hand on the same env:
+    the state after every frame and the grip site's distance to the plate and the bowl."""
+    from occbench.policies.scripted import ScriptedPolicy
+    from occbench.protocol import EpisodeContext
+    from occbench.scene.render import CameraRenderer
+    from occbench.scene.visibility import targets_of
+    from occbench.suite.certify import expert_trace
+
+    env = OccEnv("scene2_bowl", cameras=(), extra_cameras=ring("libero"))
+    renderer = CameraRenderer(env.model)
+    try:
+        critical, _ = targets_of(env)
+        trace = expert_trace(env, renderer, "scene2_bowl", 0, ["agentview"], critical,
+                             size=32, every=1, max_steps=EXPERT_STEPS)  # fmt: skip
+        after = env.get_state()
+        near = [resolve_target(env.model, env.scene.index, n)
+                for n in ("plate_1", "akita_black_bowl_1")]  # fmt: skip
+        view = env.scene_view()
+        states, distances = [], []
+
+        def frame():
+            states.append(env.get_state())
+            distances.append(min(_box_distance(env.data, env.model, t.geoms, view.eef_pos)
+                                 for t in near))  # fmt: skip
+
+        obs, _ = env.reset(seed=0, options={"init_state": 0})
+        frame()
+        for _ in range(10):
+            obs, *_ = env.step(NOOP)
+            frame()
+        expert = ScriptedPolicy()
+        expert.reset(EpisodeContext("scene2_bowl", env.problem, view, seed=0, init_index=0))
+        pending = []
+        for _ in range(EXPERT_STEPS):
+            pending = pending or list(np.atleast_2d(expert.act(obs)))
+            obs, *_ = env.step(np.clip(pending.pop(0), -1.0, 1.0))
+            frame()
+        return trace, after, states, distances
+    finally:
+        renderer.close()
+        env.close()
+
+
+def test_the_certificates_episode_starts_after_exactly_the_warm_up(traced):
+    """Frame 0 is the init state, frames 1-10 the warm-up, 10 + k policy step k: the episode
+    the certificate measures is the protocol's (10 no-ops), step for step."""
+    trace, after, states, _ = traced
+    assert trace.frames == list(range(11 + EXPERT_STEPS))
+    assert len(trace.fractions["agentview"]) == 11 + EXPERT_STEPS
+    np.testing.assert_array_equal(after, states[-1])
+    assert not np.array_equal(after, states[-2])  # one step more or less is another state
+
+
+def test_the_approach_ends_at_the_first_frame_within_5_cm(traced):
+    trace, _, _, distances = traced
+    first = next(k for k, d in enumerate(distances) if d <= 0.05)
+    assert 10 < first < 10 + EXPERT_STEPS, distances  # after the warm-up, within the trace
+    assert trace.approach_end == first, (trace.approach_end, distances[trace.approach_end])
+    assert distances[first - 1] > 0.05
+
+
 def test_a_sliver_at_the_frame_edge_is_a_small_fraction():
     env = OccEnv("tests/data/bddl/predicates_scene.bddl", cameras=(), extra_cameras=ring())
     env.reset(seed=0)
