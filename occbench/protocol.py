@@ -3,12 +3,14 @@
 LIBERO's protocol, which occbench keeps: 20 Hz control; every episode starts from a
 fixed init state and runs 10 warm-up steps of an open-gripper no-op before anyone
 (policy, teleoperator, expert) acts; episode i of a task starts from init state
-``i % n_init_states`` with seed ``seed + i``. Scoring, collection and calibration all
-start episodes through ``start_episode`` and read sub-goals through ``subgoals``.
+``i % n_init_states`` with seed ``seed + i``. Scoring, collection, calibration and the
+certificate all start episodes through ``start_episode`` and read sub-goals through
+``subgoals``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -51,17 +53,27 @@ def episode_seed(seed: int, episode: int) -> int:
 
 
 def start_episode(
-    env: Any, *, seed: int | None = None, init_index: int | None = None
+    env: Any,
+    *,
+    seed: int | None = None,
+    init_index: int | None = None,
+    on_frame: Callable[[int], None] | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Reset ``env`` (an ``OccEnv``; to init state ``init_index`` when given), then warm up.
 
     Returns the observation and ``info`` after the last warm-up step: what the first
-    decision is made on.
+    decision is made on. ``on_frame(k)``, when given, is called after the reset (``k`` 0)
+    and after each warm-up step ``k`` (1 to ``WARMUP_STEPS``), for whoever measures the
+    warm-up frame by frame (the certificate).
     """
     options = {"init_state": init_index} if init_index is not None else None
     obs, info = env.reset(seed=seed, options=options)
-    for _ in range(WARMUP_STEPS):
+    if on_frame is not None:
+        on_frame(0)
+    for k in range(1, WARMUP_STEPS + 1):
         obs, _, _, _, info = env.step(WARMUP_ACTION)
+        if on_frame is not None:
+            on_frame(k)
     return obs, info
 
 

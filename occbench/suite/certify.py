@@ -239,9 +239,8 @@ def expert_trace(
     near = approach_targets(env, critical)
     view = env.scene_view()
     trace = EpisodeTrace(init_index, False, [], -1, {c: [] for c in cams})
-    frame = 0
 
-    def observe() -> None:
+    def observe(frame: int) -> None:
         if trace.approach_end < 0 and min(
             _box_distance(env.data, env.model, t.geoms, view.eef_pos) for t in near
         ) <= APPROACH_M:
@@ -251,12 +250,11 @@ def expert_trace(
             for c, f in zip(cams, _measure(renderer, env, cams, critical, size), strict=True):
                 trace.fractions[c].append(f)
 
-    obs, info = env.reset(seed=init_index, options={"init_state": init_index})
-    observe()
-    for _ in range(protocol.WARMUP_STEPS):
-        obs, _, _, _, info = env.step(protocol.WARMUP_ACTION)
-        frame += 1
-        observe()
+    # the protocol's start, measured frame by frame: frame 0 the init state, 1-10 the warm-up
+    obs, info = protocol.start_episode(
+        env, seed=init_index, init_index=init_index, on_frame=observe
+    )
+    frame = protocol.WARMUP_STEPS
     policy = ScriptedPolicy()
     policy.reset(EpisodeContext(task_id, env.problem, view, seed=init_index, init_index=init_index))
     pending: list[np.ndarray] = []
@@ -268,7 +266,7 @@ def expert_trace(
         obs, _, _, _, info = env.step(np.clip(pending.pop(0), -1.0, 1.0))
         steps += 1
         frame += 1
-        observe()
+        observe(frame)
     trace.success = bool(info["success"])
     if trace.approach_end < 0:
         trace.approach_end = frame + 1

@@ -192,6 +192,18 @@ def test_the_episode_seed_reaches_the_envs_reset():
         b.close()
 
 
+def test_start_episode_shows_the_reset_and_each_warm_up_step_to_on_frame():
+    """What the certificate measures the warm-up with: frame k after k of the 10 no-ops."""
+    from occbench.protocol import start_episode
+
+    env, seen = GoalAt(set()), []
+    obs, _ = start_episode(
+        env, seed=0, init_index=0, on_frame=lambda k: seen.append((k, env.steps))
+    )
+    assert seen == [(k, k) for k in range(11)]
+    np.testing.assert_array_equal(obs["state"], np.full(8, 10))
+
+
 def test_subgoals_are_the_goal_atoms_of_info_as_booleans():
     from occbench.protocol import subgoals
 
