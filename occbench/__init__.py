@@ -1,7 +1,10 @@
 """occbench: occlusion-focused manipulation benchmark on LIBERO's BDDL dialect and robosuite 1.5."""
 
-from occbench import _gl, _logging
+from pathlib import Path
 
+from occbench import _checkout, _gl, _logging
+
+_checkout.install(Path(__file__).parent)  # a checkout's own policies/, collectors/, tasks/
 _gl.configure()
 _logging.quiet_robosuite()
 

@@ -96,3 +96,79 @@ def test_the_edges_see_imports_inside_functions_and_relative_ones():
 def test_no_two_packages_import_each_other():
     pairs = mutual_pairs(ROOT)
     assert not pairs, "packages that import each other:\n" + "\n".join(pairs)
+
+
+# -- a checkout imports its own plug-in folders ---------------------------------------------
+
+WHERE = (
+    "import json, occbench, occbench.collectors, occbench.policies, occbench.tasks\n"
+    "import occbench.policies.scripted\n"
+    "from occbench import catalog\n"
+    "m = (occbench, occbench.collectors, occbench.policies, occbench.tasks,\n"
+    "     occbench.policies.scripted)\n"
+    "print(json.dumps([x.__file__ for x in m] + [str(catalog.task_root())]))\n"
+)
+
+
+def _imported_from(pythonpath: Path, cwd: Path) -> list[Path]:
+    """Where a fresh python with only ``PYTHONPATH=pythonpath`` (no OCC_TREE, no
+    sitecustomize) imports occbench, its three plug-in packages and a policy from, and the
+    folder the catalog reads the shipped suites from."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "OCC_TREE")}
+    env["PYTHONPATH"] = str(pythonpath)
+    done = subprocess.run([sys.executable, "-c", WHERE], env=env, cwd=cwd, capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return [Path(p) for p in json.loads(done.stdout.splitlines()[-1])]
+
+
+def _copy(src: Path, dst: Path) -> None:
+    import shutil
+
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.npz"))
+
+
+def test_a_copy_of_the_tree_on_pythonpath_imports_its_own_plugin_folders(tmp_path):
+    """With an editable install (this venv's), ``PYTHONPATH=<copy>`` imports everything
+    from the copy: not occbench from the copy and policies/collectors/tasks from the
+    installed checkout (pyproject's package-dir), which made mutation testing and any
+    second checkout silently test the installed code."""
+    from occbench import _checkout
+
+    copy = tmp_path / "tree"
+    for folder in ("occbench", *_checkout.FOLDERS.values()):
+        _copy(ROOT / folder, copy / folder)
+    files = _imported_from(copy, tmp_path)
+    assert all(f.is_relative_to(copy) for f in files), files
+    assert files[2] == copy / "policies" / "__init__.py" and files[-1] == copy / "tasks"
+
+
+def test_a_wheels_layout_imports_the_plugin_folders_under_occbench(tmp_path):
+    """A wheel puts them at ``occbench/policies`` and so on; top-level ``policies/`` etc. of
+    other distributions beside it are not occbench's."""
+    from occbench import _checkout
+
+    site = tmp_path / "site"
+    _copy(ROOT / "occbench", site / "occbench")
+    for name, folder in _checkout.FOLDERS.items():
+        _copy(ROOT / folder, site / "occbench" / name.rpartition(".")[2])
+        (site / folder).mkdir()
+        (site / folder / "__init__.py").write_text("raise ImportError('not occbench')\n")
+    files = _imported_from(site, tmp_path)
+    assert all(f.is_relative_to(site / "occbench") for f in files), files
+    assert files[2] == site / "occbench" / "policies" / "__init__.py"
+
+
+def test_the_plugin_folders_are_pyprojects_package_dir():
+    import tomllib
+
+    from occbench import _checkout
+
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        package_dir = tomllib.load(f)["tool"]["setuptools"]["package-dir"]
+    assert package_dir == {"occbench": "occbench", **_checkout.FOLDERS}
