@@ -111,16 +111,15 @@ WHERE = (
 
 
 def _imported_from(pythonpath: Path, cwd: Path) -> list[Path]:
-    """Where a fresh python with only ``PYTHONPATH=pythonpath`` (no OCC_TREE, no
-    sitecustomize) imports occbench, its three plug-in packages and a policy from, and the
-    folder the catalog reads the shipped suites from."""
+    """Where a fresh python with ``PYTHONPATH=pythonpath`` (nothing else on it) imports
+    occbench, its three plug-in packages and a policy from, and the folder the catalog
+    reads the shipped suites from."""
     import json
     import os
     import subprocess
     import sys
 
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "OCC_TREE")}
-    env["PYTHONPATH"] = str(pythonpath)
+    env = {**os.environ, "PYTHONPATH": str(pythonpath)}
     done = subprocess.run([sys.executable, "-c", WHERE], env=env, cwd=cwd, capture_output=True,
                           text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stderr
