@@ -19,6 +19,7 @@ from occbench import catalog, init_states
 from occbench.env import OccEnv
 from occbench.eval.runner import read_records
 from occbench.eval.score import score
+from occbench.policies.base import Needs
 
 TASK = "scene2_bowl"
 SEED = 11
@@ -159,6 +160,15 @@ def test_the_record_has_exactly_the_documented_keys(run):
         assert line["subgoals"] == {"(On akita_black_bowl_1 plate_1)": False}
 
 
+def test_a_policy_that_reads_the_sim_state_is_marked_privileged(run):
+    """Recorder needs ``sim_state`` (not ``privileged``): its run's manifest still says
+    privileged, so its row can only go to the privileged table."""
+    _, _, dump, _, _ = run
+    policy = json.loads((dump.parent / "score" / "run.json").read_text())["manifest"]["policy"]
+    assert policy["inputs"]["sim_state"] is True and policy["inputs"]["privileged"] is False
+    assert policy["privileged"] is True
+
+
 def test_the_episode_seed_reaches_the_envs_reset():
     """Restoring an init state overwrites the sampled layout, but the env is still seeded.
 
@@ -182,6 +192,18 @@ def test_the_episode_seed_reaches_the_envs_reset():
         b.close()
 
 
+def test_start_episode_shows_the_reset_and_each_warm_up_step_to_on_frame():
+    """What the certificate measures the warm-up with: frame k after k of the 10 no-ops."""
+    from occbench.protocol import start_episode
+
+    env, seen = GoalAt(set()), []
+    obs, _ = start_episode(
+        env, seed=0, init_index=0, on_frame=lambda k: seen.append((k, env.steps))
+    )
+    assert seen == [(k, k) for k in range(11)]
+    np.testing.assert_array_equal(obs["state"], np.full(8, 10))
+
+
 def test_subgoals_are_the_goal_atoms_of_info_as_booleans():
     from occbench.protocol import subgoals
 
@@ -199,3 +221,68 @@ def test_init_index_and_seed_rules_at_their_edges():
     assert [init_index(i, 1) for i in range(3)] == [0, 0, 0]  # one state: every episode's
     assert [init_index(i, 0) for i in range(3)] == [0, 0, 0]  # none stored: no division by 0
     assert [episode_seed(11, i) for i in range(3)] == [11, 12, 13]
+
+
+class GoalAt:
+    """A stand-in env whose goal holds at the policy steps ``at`` (counted after the warm-up).
+
+    Only what an episode touches: reset, step (5-tuple, ``terminated`` when the goal
+    holds), the problem, the physics data (checked for instability).
+    """
+
+    def __init__(self, at):
+        import mujoco
+
+        self.at = set(at)
+        self.problem = None
+        self.data = mujoco.MjData(mujoco.MjModel.from_xml_string("<mujoco/>"))
+        self.steps = 0
+
+    def _info(self):
+        won = self.steps - 10 in self.at  # 10: the warm-up, counted here by hand
+        return {"success": won, "model_hash": "0" * 64, "(On bowl plate)": won}
+
+    def reset(self, *, seed=None, options=None):
+        self.steps = 0
+        return {"state": np.zeros(8)}, self._info()
+
+    def step(self, action):
+        self.steps += 1
+        info = self._info()
+        obs = {"state": np.full(8, self.steps)}
+        return obs, float(info["success"]), info["success"], False, info
+
+
+class Counting:
+    """A vision policy that counts its calls."""
+
+    needs = Needs()
+
+    def reset(self, ctx):
+        self.acts = 0
+
+    def act(self, obs):
+        self.acts += 1
+        return NOOP
+
+
+@pytest.mark.parametrize(
+    ("at", "steps", "success"),
+    [
+        ({3}, 3, True),  # the goal holds at step 3 only: the episode ends there, won
+        ({3, 4, 5, 6}, 3, True),  # and holding on does not lengthen it
+        ({0}, 0, True),  # holding after the warm-up: won before any action
+        ({8}, 6, False),  # after max steps: lost, at max steps
+        (set(), 6, False),
+    ],
+)
+def test_an_episode_ends_at_the_first_step_the_goal_holds(at, steps, success):
+    """Success is read on the step it happens: not one step late, and the episode stops there
+    (an episode that ran on past a success held for one step would lose it)."""
+    from occbench.eval.episode import EpisodeSpec, run_episode
+
+    policy = Counting()
+    r = run_episode(GoalAt(at), policy, EpisodeSpec(TASK, 0, 0, 0, 6), step_timeout=0)
+    assert r.error is None, r.error
+    assert (r.steps, r.success, policy.acts) == (steps, success, steps)
+    assert r.subgoals == {"(On bowl plate)": success}
