@@ -115,7 +115,8 @@ def _episode(checkout: str, scene_name: str, renderer: str, seed: int) -> dict[s
             )  # fmt: skip
             out.setdefault("depth/static", []).append(np.asarray(depth, np.float32).reshape(h, w))
             out.setdefault("seg/static", []).append(np.asarray(seg, np.int32).reshape(h, w))
-            out.setdefault("types/static", []).append(f"{type(depth).__name__}/{type(seg).__name__}")
+            kinds = f"{type(depth).__name__}/{type(seg).__name__}"  # ndarray with numpy support
+            out.setdefault("types/static", []).append(kinds)
     scene.close()
     key = f"{scene_name}/{renderer}"
     return {f"{key}/{k}": np.array(v) for k, v in out.items()}
@@ -184,6 +185,7 @@ def compare(a: Path, b: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line (see the module doc)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("record", help="record this interpreter's pybullet")
