@@ -46,8 +46,9 @@ $(STAMP): pyproject.toml | system-deps
 	$(BIN)/python -m occbench.libero.look  # decimated meshes for LIBERO's default look, cached once
 	touch $(STAMP)
 
-# --format calvin: PyBullet has no 3.12 wheel, so it is built from source (~5 min on 2 cores)
-# against the venv's numpy (no build isolation), which turns its numpy support on; then
+# --format calvin: PyBullet has no 3.12 wheel, so it is built from source (5-25 min on 2 cores)
+# against the venv's numpy (no build isolation), which turns its numpy support on (the
+# pybullet-arm64 3.2.8 wheel has it off: README, Versions); then
 # calvin_env's own requirements (calvin-ref), which the tests' CALVIN-made data needs.
 setup-calvin: $(CALVIN_STAMP)
 
