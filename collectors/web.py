@@ -35,6 +35,7 @@ from occbench.collectors.base import (
 )
 from occbench.protocol import EpisodeContext
 from occbench.scene.view import SceneView
+from occbench.view import HOST, PORT
 
 MAX_STEP_M = 0.05
 MAX_STEP_RAD = 0.5
@@ -80,8 +81,8 @@ class WebDevice:
             wait_for_client: hold the control loop while no browser tab is connected.
         """
 
-        host: str = "127.0.0.1"
-        port: int = 8080
+        host: str = HOST
+        port: int = PORT
         gain: float = 1.0
         wait_for_client: bool = True
 

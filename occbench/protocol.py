@@ -33,6 +33,9 @@ WARMUP_ACTION = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, GRIPPER_OPEN])
 SEED = 0
 """The seed of episode 0 of a run on the official board (episode i is seeded ``SEED + i``)."""
 
+STEP_TIMEOUT_S = 60.0
+"""Seconds a policy step (or reset) may take before its episode is lost (``--step-timeout``)."""
+
 INIT_STATE_RULE = "episode i starts from init state i (wrapping)"
 """How a run's episodes map to a task's init states, as the manifest records it."""
 

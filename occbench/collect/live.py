@@ -18,6 +18,7 @@ from typing import IO, Any, Protocol
 import numpy as np
 
 from occbench.collect.recorder import StepInfo
+from occbench.view import HOST, PORT
 
 VIEWS = ("auto", "viser", "web", "window", "terminal", "none")
 """``web`` is ``viser``: the same page, by the name the web device has."""
@@ -165,8 +166,8 @@ class ViserView:
         self,
         cameras: tuple[str, ...],
         server: Any = None,
-        host: str = "127.0.0.1",
-        port: int = 8080,
+        host: str = HOST,
+        port: int = PORT,
         jpeg_quality: int = 80,
         env: Any = None,
         robot_look: str = "simple",
@@ -236,7 +237,7 @@ def open_view(
     cameras: tuple[str, ...],
     *,
     server: Any = None,
-    port: int = 8080,
+    port: int = PORT,
     stream: IO[str] | None = None,
     env: Any = None,
 ) -> LiveView:

@@ -38,6 +38,7 @@ from occbench.dataset.sidecar import DatasetSpec
 from occbench.env import STATE_SPEC, OccEnv
 from occbench.options import check_out, check_range
 from occbench.scene.render import MAX_IMAGE_SIZE
+from occbench.view import PORT
 
 CAMERAS = ("agentview", "wrist")
 DEFAULT_IMAGE_SIZE = 128
@@ -91,7 +92,7 @@ class CollectConfig:
     view: str = field(
         default="auto", metadata={"choices": ("auto", "viser", "web", "window", "terminal", "none")}
     )
-    view_port: int = 8080
+    view_port: int = PORT
     realtime: bool | None = None
     max_steps: int | None = None
     keep_timeouts: bool = field(default=False, metadata={"cli": False})

@@ -143,7 +143,7 @@ def run_episode(
     policy: Any,
     spec: EpisodeSpec,
     *,
-    step_timeout: float = 60.0,
+    step_timeout: float = protocol.STEP_TIMEOUT_S,
     on_step: Callable[[], None] | None = None,
     frames: list[VideoFrame] | None = None,
 ) -> EpisodeRecord:

@@ -47,7 +47,7 @@ class RunSettings:
     tasks: tuple[str, ...] = ()
     episodes: int = 50
     seed: int = 0
-    step_timeout: float = 60.0
+    step_timeout: float = protocol.STEP_TIMEOUT_S
     max_steps: dict[str, int] = field(default_factory=dict)
     video: bool = False
     isolation: str = "none"

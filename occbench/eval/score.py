@@ -170,7 +170,7 @@ class ScoreConfig:
     out: Path = Path("runs/score")
     video: bool = False
     resume: bool = False
-    step_timeout: float = 60.0
+    step_timeout: float = protocol.STEP_TIMEOUT_S
     max_steps: int | None = None
     isolation: str = field(default="auto", metadata={"choices": isolation.MODES})
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from occbench.errors import OccbenchError
+from occbench.view import HOST, PORT
 from occbench.view.cameras3d import CameraRig, measure, visibility_api
 from occbench.view.scene3d import SceneDrawing, frame_table, objects_markdown
 
@@ -56,8 +57,8 @@ class ScenePage:
         cameras: Sequence[str],
         *,
         server: Any = None,
-        host: str = "127.0.0.1",
-        port: int = 8080,
+        host: str = HOST,
+        port: int = PORT,
         robot_look: str = "simple",
         image_size: int = 128,
     ) -> None:
