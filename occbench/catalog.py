@@ -46,6 +46,19 @@ SUITES_GROUP = "occbench.task_suites"
 or a function returning it)."""
 
 
+@dataclass(frozen=True)
+class TasksConfig:
+    """``occbench tasks``: which suite's tasks to list, and how.
+
+    Attributes:
+        suite: only this suite's tasks (default: every listed suite's).
+        json: print the tasks as JSON.
+    """
+
+    suite: str | None = None
+    json: bool = False
+
+
 class TaskNotFoundError(OccbenchError, LookupError):
     """A task id that no suite has, and that is not a file either."""
 

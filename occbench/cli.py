@@ -13,6 +13,7 @@ import functools
 import json
 import sys
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from occbench.errors import EXIT_BAD_INPUT, OccbenchError
 from occbench.options import DefaultsFormatter, add_options, from_options
@@ -22,10 +23,11 @@ EXIT_INTERRUPTED = 130
 
 
 def _check(args: argparse.Namespace) -> int:
-    from occbench.suite.check import check_paths, format_report
+    from occbench.suite.check import CheckConfig, check_paths, format_report
 
-    reports = check_paths(args.targets, parse_only=args.parse_only)
-    if args.json:
+    config = from_options(CheckConfig, args)
+    reports = check_paths(list(config.targets), parse_only=config.parse_only)
+    if config.json:
         print(
             json.dumps(
                 [
@@ -39,7 +41,7 @@ def _check(args: argparse.Namespace) -> int:
     for r in reports:
         for line in r.errors:
             print(line, file=sys.stderr)
-        if r.ok and not args.json:
+        if r.ok and not config.json:
             print(format_report(r))
     return 0 if all(r.ok for r in reports) else EXIT_BAD_INPUT
 
@@ -47,8 +49,9 @@ def _check(args: argparse.Namespace) -> int:
 def _tasks(args: argparse.Namespace) -> int:
     from occbench import catalog
 
-    infos = [catalog.task_info(t) for t in catalog.task_files(args.suite)]
-    if args.json:
+    config = from_options(catalog.TasksConfig, args)
+    infos = [catalog.task_info(t) for t in catalog.task_files(config.suite)]
+    if config.json:
         print(json.dumps([i.as_json() for i in infos], indent=2))
         return 0
     for i in infos:
@@ -62,30 +65,23 @@ def _tasks(args: argparse.Namespace) -> int:
     return 0
 
 
-def _task_ids(args: argparse.Namespace) -> list[str]:
-    from occbench import catalog
-
-    if args.tasks:
-        return [t.strip() for t in args.tasks.split(",") if t.strip()]
-    return list(catalog.task_files(args.suite))
-
-
 def _init_states(args: argparse.Namespace) -> int:
     from occbench import catalog
     from occbench.init_states import MAX_COUNT
     from occbench.options import check_range, check_unique
     from occbench.suite import calibrate
 
-    check_range("--count", args.count, 1, MAX_COUNT)
-    tasks = _task_ids(args)
+    config = from_options(calibrate.InitStatesConfig, args)
+    check_range("--count", config.count, 1, MAX_COUNT)
+    tasks = list(config.tasks) or list(catalog.task_files(config.suite))
     for task in tasks:  # every task known before the first file is written
         catalog.resolve(task)
     check_unique("--tasks", [catalog.canonical_id(t) for t in tasks])
-    for task in tasks if args.calibrate else ():
+    for task in tasks if config.calibrate else ():
         calibrate.check_calibratable(task)
     for task in tasks:
-        print(f"{task}: wrote {calibrate.make_init_states(task, args.count)}")
-    if args.calibrate:
+        print(f"{task}: wrote {calibrate.make_init_states(task, config.count)}")
+    if config.calibrate:
         for task in tasks:
             run = calibrate.calibrate_task(task)
             print(
@@ -103,38 +99,39 @@ def _certify(args: argparse.Namespace) -> int:
     from occbench.suite import certify as cf
     from occbench.suite.certify import certify, format_table
 
-    if args.png is not None:  # refused before the minutes of rendering, not after
-        check_out("--png", Path(args.png), resume=False)
-    tasks = args.tasks or list(catalog.task_files(args.suite))
-    if args.visible:
-        return _certify_visible(tasks, args)
+    config = from_options(cf.CertifyConfig, args)
+    if config.png is not None:  # refused before the minutes of rendering, not after
+        check_out("--png", Path(config.png), resume=False)
+    tasks = list(config.tasks) or list(catalog.task_files(config.suite))
+    if config.visible:
+        return _certify_visible(tasks, config)
     plain = [t for t in tasks if not cf.has_cue(t)]  # LIBERO's files: objects of interest
-    reports = {t: cf.certify_objects(t, size=args.size, states=args.states) for t in plain}
+    reports = {t: cf.certify_objects(t, size=config.size, states=config.states) for t in plain}
     if reports:
         objects = {t: r.as_json() for t, r in reports.items()}
         tasks = [t for t in tasks if t not in reports]
         if not tasks:
-            print(json.dumps({"objects": objects}, indent=2) if args.json else
+            print(json.dumps({"objects": objects}, indent=2) if config.json else
                   cf.format_objects_table(reports))  # fmt: skip
             return 0
-        if not args.json:
+        if not config.json:
             print(cf.format_objects_table(reports))
-    only = args.criticality_only
+    only = config.criticality_only
     certs = {} if only else certify(
-        tasks, size=args.size, states=args.states, every=args.every, png_dir=args.png
+        tasks, size=config.size, states=config.states, every=config.every, png_dir=config.png
     )  # fmt: skip
     crits = {}
-    if args.criticality or only:
+    if config.criticality or only:
         from occbench.suite import criticality as cr
 
         crits = {
             t: cr.criticality(
-                t, states=args.states, workers=args.workers, runs_dir=args.runs,
-                progress=not args.json, scored=tuple(args.scored),
+                t, states=config.states, workers=config.workers, runs_dir=config.runs,
+                progress=not config.json, scored=tuple(config.scored),
             )
             for t in tasks
         }  # fmt: skip
-    if args.record:
+    if config.record:
         from occbench.suite.views import record
 
         for path in sorted(set(record(certs))):
@@ -142,7 +139,7 @@ def _certify(args: argparse.Namespace) -> int:
         if crits:
             for path in sorted(set(cr.record(crits))):
                 print(f"criticality written to {path}", file=sys.stderr)
-    if args.json:
+    if config.json:
         doc = {"tasks": {t: c.as_json() for t, c in certs.items()}}
         for t, c in crits.items():
             doc["tasks"].setdefault(t, {})["criticality"] = c.as_json()
@@ -153,26 +150,29 @@ def _certify(args: argparse.Namespace) -> int:
         if crits:
             print("\n" if certs else "", end="")
             print(cr.format_table(crits))
-        if args.png and certs:
-            print(f"contact sheets and visibility curves in {args.png}/")
+        if config.png and certs:
+            print(f"contact sheets and visibility curves in {config.png}/")
     passed = all(c.passed for c in certs.values()) and all(c.passed for c in crits.values())
     return 0 if passed else 1
 
 
-def _certify_visible(tasks: list[str], args: argparse.Namespace) -> int:
+def _certify_visible(tasks: list[str], config: Any) -> int:
     """``certify --visible``: the agent view sees the cue (an unoccluded twin's check)."""
     from occbench.suite import twins
 
     checks = {
         t: twins.visible_check(
-            t, states=3 if args.states is None else args.states, size=args.size, every=args.every
+            t,
+            states=twins.STATES if config.states is None else config.states,
+            size=config.size,
+            every=config.every,
         )
         for t in tasks
     }
-    if args.record:
+    if config.record:
         for path in sorted({twins.record(c) for c in checks.values()}):
             print(f"agent-view visibility written to {path}", file=sys.stderr)
-    if args.json:
+    if config.json:
         print(json.dumps({"visible": {t: c.as_json() for t, c in checks.items()}}, indent=2))
     else:
         print(twins.format_table(checks))
@@ -182,8 +182,9 @@ def _certify_visible(tasks: list[str], args: argparse.Namespace) -> int:
 def _policies(args: argparse.Namespace) -> int:
     from occbench.policies import registry
 
+    config = from_options(registry.PoliciesConfig, args)
     rows = [registry.describe(n) for n in sorted(registry.entry_points())]
-    if args.json:
+    if config.json:
         print(json.dumps(rows, indent=2))
         return 0
     for r in rows:
@@ -243,35 +244,33 @@ def error_report(out: object, most: int = 3) -> str:
     return "\n".join(lines)
 
 
-def _leaderboard(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
+def _leaderboard_add(args: argparse.Namespace) -> int:
     from occbench.eval import leaderboard
 
-    root = Path(args.root) if args.root else None
-    if args.action == "verify":
-        return _verify(args)
-    if args.action == "add":
-        if not args.run_dir:
-            print("occbench leaderboard add needs RUN_DIR", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        path = leaderboard.add(args.run_dir, args.name, root, args.episodes, args.replace)
-        print(f"added {path}")
-        root = root or path.parent.parent  # the board of the run's look
-    md, page = leaderboard.build(root)
+    config = from_options(leaderboard.AddConfig, args)
+    path = leaderboard.add(
+        config.run_dir, config.name, config.root, config.episodes, config.replace
+    )
+    print(f"added {path}")
+    md, page = leaderboard.build(config.root or path.parent.parent)  # the board of the run's look
     print(f"wrote {md} and {page}")
     return 0
 
 
-def _verify(args: argparse.Namespace) -> int:
+def _leaderboard_build(args: argparse.Namespace) -> int:
+    from occbench.eval import leaderboard
+
+    md, page = leaderboard.build(from_options(leaderboard.BuildConfig, args).root)
+    print(f"wrote {md} and {page}")
+    return 0
+
+
+def _leaderboard_verify(args: argparse.Namespace) -> int:
     from occbench.eval import verify
 
-    if not args.run_dir:
-        print("occbench leaderboard verify needs RUN_DIR (or a board row's .json)", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    k = 5 if args.episodes is None else args.episodes
+    config = from_options(verify.VerifyConfig, args)
     try:
-        checks, seed = verify.verify(args.run_dir, k, args.seed, args.workers)
+        checks, seed = verify.verify(config.run_dir, config.episodes, config.seed, config.workers)
     except KeyboardInterrupt:
         print("interrupted: verify stopped before every episode was played again; nothing "
               "was written", file=sys.stderr)  # fmt: skip
@@ -280,7 +279,7 @@ def _verify(args: argparse.Namespace) -> int:
         print(check.line())
     differ = sum(not c.agrees for c in checks)
     print(f"{len(checks) - differ} of {len(checks)} episodes played again agree with "
-          f"{args.run_dir}" + (f"; {differ} differ" if differ else "")
+          f"{config.run_dir}" + (f"; {differ} differ" if differ else "")
           + f" (sample seed {seed}: --seed {seed} draws them again)")  # fmt: skip
     return 1 if differ else 0
 
@@ -360,11 +359,18 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from occbench.demo import run_demo, run_score_demo
+    from occbench.demo import DemoConfig, run_demo, run_score_demo
 
-    run_demo(args.out, size=args.size)
-    run_score_demo(args.out, episodes=args.episodes, workers=args.workers)
+    config = from_options(DemoConfig, args)
+    run_demo(config.out, size=config.size)
+    run_score_demo(config.out, episodes=config.episodes, workers=config.workers)
     return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from occbench.view.command import ViewConfig, run
+
+    return run(from_options(ViewConfig, args))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -375,77 +381,31 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_parser, formatter_class=DefaultsFormatter
     )
 
+    from occbench import catalog
+    from occbench.suite.calibrate import InitStatesConfig
+    from occbench.suite.certify import CertifyConfig
+    from occbench.suite.check import CheckConfig
+
     p = sub.add_parser("check", help="parse, build and step task files")
-    p.add_argument("targets", nargs="+", metavar="FILE_OR_TASK_ID")
-    p.add_argument("--parse-only", action="store_true", help="only parse, do not build")
-    p.add_argument("--json", action="store_true", help="print the reports as JSON")
+    add_options(p, CheckConfig)
     p.set_defaults(func=_check)
 
     p = sub.add_parser("tasks", help="list the shipped tasks")
-    p.add_argument("--suite", default=None)
-    p.add_argument("--json", action="store_true")
+    add_options(p, catalog.TasksConfig)
     p.set_defaults(func=_tasks)
 
     p = sub.add_parser("init-states", help="(re)make the fixed init states of tasks")
-    p.add_argument("--suite", default=None)
-    p.add_argument("--tasks", default=None, help="comma-separated task ids")
-    p.add_argument("--count", type=int, default=50)
-    p.add_argument(
-        "--calibrate",
-        action="store_true",
-        help="also run the scripted expert and write max steps into the suite",
-    )
+    add_options(p, InitStatesConfig)
     p.set_defaults(func=_init_states)
 
     p = sub.add_parser("certify", help="measure how hidden each task's critical object is")
-    p.add_argument("tasks", nargs="*", metavar="TASK")
-    p.add_argument("--suite", default=None)
-    p.add_argument("--size", type=int, default=128, help="image size of the measurement")
-    p.add_argument("--states", type=int, default=None, help="only the first N init states")
-    p.add_argument(
-        "--every", type=int, default=4, help="measure every Nth frame of the expert's episodes"
-    )
-    p.add_argument("--json", action="store_true")
-    p.add_argument(
-        "--png", default=None, metavar="DIR", help="write a contact sheet and curves per task"
-    )
-    p.add_argument(
-        "--record",
-        action="store_true",
-        help="write each task's best fixed view (and criticality) into its suite.json",
-    )
-    p.add_argument(
-        "--criticality",
-        action="store_true",
-        help="also score the sighted, cue-blind and replay-blind experts over the init states",
-    )
-    p.add_argument(
-        "--criticality-only",
-        action="store_true",
-        help="only the criticality certificate (the occlusion certificate is not measured)",
-    )
-    p.add_argument(
-        "--visible",
-        action="store_true",
-        help="instead: the agent view must see the cue (>= 0.70 over the expert's episodes "
-        "from the first --states init states, default 3): an unoccluded twin's check",
-    )
-    p.add_argument("--workers", type=int, default=1, help="episode workers for --criticality")
-    p.add_argument(
-        "--runs", default=None, metavar="DIR", help="keep --criticality's run folders in DIR"
-    )
-    p.add_argument(
-        "--scored",
-        action="append",
-        default=[],
-        metavar="RUN",
-        help="a finished score run whose episodes --criticality counts instead of scoring "
-        "anew (a board's expert run, a blind policy's whole-suite run; repeatable)",
-    )
+    add_options(p, CertifyConfig)
     p.set_defaults(func=_certify)
 
+    from occbench.policies.registry import PoliciesConfig
+
     p = sub.add_parser("policies", help="list the installed policies and what they need")
-    p.add_argument("--json", action="store_true")
+    add_options(p, PoliciesConfig)
     p.set_defaults(func=_policies)
 
     from occbench.eval.score import ScoreConfig
@@ -454,34 +414,23 @@ def build_parser() -> argparse.ArgumentParser:
     add_options(p, ScoreConfig)
     p.set_defaults(func=_score)
 
+    from occbench.eval.leaderboard import AddConfig, BuildConfig
+    from occbench.eval.verify import VerifyConfig
+
     p = sub.add_parser(
         "leaderboard",
         help="add a validated run; build the leaderboard pages; verify a run by re-running it",
     )
-    p.add_argument("action", choices=("add", "build", "verify"))
-    p.add_argument("run_dir", nargs="?", default=None, help="a run folder (verify: or a row)")
-    p.add_argument("--name", default=None, help="row label (default: the policy name)")
-    p.add_argument("--replace", action="store_true", help="replace the row of the same name")
-    p.add_argument(
-        "--root", default=None, help="another board's folder (default: the official leaderboard/)"
-    )
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=None,
-        help="add: episodes per task of a new board under --root (the official board's is "
-        "50); verify: how many of the run's episodes to play again (default 5)",
-    )
-    p.add_argument(
-        "--seed",
-        type=int,
-        default=None,
-        help="verify: the seed that draws the episodes (default: a fresh random one)",
-    )
-    p.add_argument(
-        "--workers", type=int, default=1, help="verify: episodes played at once (processes)"
-    )
-    p.set_defaults(func=_leaderboard)
+    board = p.add_subparsers(dest="action", required=True, metavar="{add,build,verify}")
+    for name, cls, func, what in (
+        ("add", AddConfig, _leaderboard_add, "validate a run, add it as a row, build the pages"),
+        ("build", BuildConfig, _leaderboard_build, "build the Markdown board and the HTML page"),
+        ("verify", VerifyConfig, _leaderboard_verify, "play a sample of a run's episodes again"),
+    ):
+        about = (cls.__doc__ or "").splitlines()[0].replace("``", "")
+        q = board.add_parser(name, help=what, description=about, formatter_class=DefaultsFormatter)
+        add_options(q, cls)
+        q.set_defaults(func=func)
 
     from occbench.collect.session import CollectConfig
 
@@ -506,17 +455,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_options(p, TrainConfig)
     p.set_defaults(func=_train)
 
-    from occbench.view import command as view_command
+    from occbench.demo import DemoConfig
+    from occbench.view.command import ViewConfig
 
     p = sub.add_parser("view", help="a task or a dataset's episodes in 3D, in a browser (viser)")
-    view_command.add_arguments(p)
-    p.set_defaults(func=view_command.run)
+    add_options(p, ViewConfig)
+    p.set_defaults(func=_view)
 
     p = sub.add_parser("demo", help="build and step every shipped task, write a camera sheet")
-    p.add_argument("--out", default="demo_out")
-    p.add_argument("--size", type=int, default=128)
-    p.add_argument("--episodes", type=int, default=2, help="episodes per task of the score run")
-    p.add_argument("--workers", type=int, default=2)
+    add_options(p, DemoConfig)
     p.set_defaults(func=_demo)
     return parser
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,10 +13,32 @@ from occbench.env import OccEnv
 from occbench.viz import contact_sheet
 
 DEMO_STEPS = 20
+SIZE = 128
+"""Image size (pixels, square) of the camera sheet."""
+EPISODES = 2
+"""Episodes per task of the demo's score run."""
+WORKERS = 2
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """``occbench demo``: where it writes, how big, how many episodes.
+
+    Attributes:
+        out: the folder of the camera sheet and the score run.
+        size: image size of the camera sheet.
+        episodes: episodes per task of the score run.
+        workers: episodes of the score run played at once.
+    """
+
+    out: Path = Path("demo_out")
+    size: int = SIZE
+    episodes: int = EPISODES
+    workers: int = WORKERS
 
 
 def run_demo(
-    out: str | Path, size: int = 128, steps: int = DEMO_STEPS, suite: str = "occlusion-lite"
+    out: str | Path, size: int = SIZE, steps: int = DEMO_STEPS, suite: str = "occlusion-lite"
 ) -> Path:
     """Step each task of ``suite`` (the built-in look: no LIBERO assets needed) from a seeded
     reset and write ``cameras.png`` in ``out``."""
@@ -48,7 +71,7 @@ def run_demo(
     return sheet
 
 
-def run_score_demo(out: str | Path, episodes: int = 2, workers: int = 2) -> dict:
+def run_score_demo(out: str | Path, episodes: int = EPISODES, workers: int = WORKERS) -> dict:
     """The main job, small: the scripted expert on the occlusion suite, then the leaderboard."""
     from occbench.eval import leaderboard
     from occbench.eval.score import score

@@ -8,7 +8,8 @@ section, and ``--help`` prints every default. ``from_options`` builds the datacl
 back from the parsed namespace. A field's ``metadata`` may refine its option:
 
 - ``flag``: another option name (``"--device-arg"`` for ``device_options``);
-- ``positional``: a positional argument instead of an option;
+- ``positional``: a positional argument instead of an option (``nargs``: argparse's,
+  for a ``tuple[str, ...]`` positional: ``"+"`` or ``"*"``);
 - ``choices``, ``metavar``: as in argparse;
 - ``parse``: a function from the command-line string to the field's value;
 - ``cli``: False to leave the field off the command line.
@@ -137,7 +138,7 @@ class DefaultsFormatter(argparse.HelpFormatter):
             or action.required
             or default is None
             or default is False
-            or default == ""
+            or default in ("", [], ())
             or default == argparse.SUPPRESS
             or isinstance(action, argparse._HelpAction)
         ):
@@ -188,7 +189,12 @@ def add_options(parser: argparse.ArgumentParser, cls: type, exclude: Sequence[st
         else:
             kw["type"] = path_option if tp is Path else tp
         if f.metadata.get("positional"):
-            if not required:
+            if "nargs" in f.metadata:
+                kw["nargs"] = f.metadata["nargs"]
+                kw.pop("action", None)
+                if not required:
+                    kw["default"] = list(default)
+            elif not required:
                 kw["nargs"] = "?"
                 kw["default"] = _shown(default)
             parser.add_argument(f.name, **kw)

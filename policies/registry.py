@@ -10,6 +10,7 @@ import path ``package.module:ClassName``.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
@@ -17,6 +18,18 @@ from occbench import plugins
 from occbench.errors import OccbenchError
 
 ENTRY_POINT_GROUP = "occbench.policies"
+
+
+
+@dataclass(frozen=True)
+class PoliciesConfig:
+    """``occbench policies``: how the installed policies are listed.
+
+    Attributes:
+        json: print the policies as JSON.
+    """
+
+    json: bool = False
 
 
 class PolicyError(OccbenchError, ValueError):

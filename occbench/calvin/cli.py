@@ -11,7 +11,6 @@ namespace with ``--format calvin`` to ``command``; the replay's own options
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from occbench.calvin.errors import CalvinError
@@ -93,21 +92,16 @@ def config_from(args: argparse.Namespace):  # noqa: ANN201  (CalvinReplayConfig,
 
 
 def command(args: argparse.Namespace) -> int:
-    """Run the replay: 0 when every episode was written, 1 when some were left out,
-    2 (one line on stderr, nothing written) for bad input."""
+    """Run the replay: 0 when every episode was written, 1 when some were left out; bad
+    input raises a ``CalvinError`` (``occbench.cli.main``: one line, exit 2)."""
     from occbench._logging import quiet_datasets, quiet_libav
 
     quiet_datasets()
     quiet_libav()
     from occbench.calvin.run import replay_calvin
-    from occbench.errors import EXIT_BAD_INPUT
     from occbench.replay.report import format_report
 
-    try:
-        summary = replay_calvin(config_from(args), say=lambda line: print(line, flush=True))
-    except CalvinError as exc:
-        print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+    summary = replay_calvin(config_from(args), say=lambda line: print(line, flush=True))
     print(format_report(summary, verbose=args.verify))
     for r in summary.results:
         for f in r.get("unreproducible", []):

@@ -19,6 +19,7 @@ import html
 import json
 import re
 import unicodedata
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,37 @@ ROW_EPISODES = ".episodes.jsonl"
 DEFAULT_SUITE = "occlusion-lite"
 """The suite (look) the official board ranks."""
 LOOKS_DIR = "looks"
+
+
+@dataclass(frozen=True)
+class AddConfig:
+    """``occbench leaderboard add``: a validated run becomes a row, then the pages are built.
+
+    Attributes:
+        run_dir: the run folder (``occbench score --out``).
+        name: the row's label (default: the policy name).
+        root: another board's folder (default: the official board of the run's suite).
+        episodes: episodes per task of a new board under --root (the official board's is
+            50).
+        replace: replace the row of the same name.
+    """
+
+    run_dir: Path = field(metadata={"positional": True, "metavar": "RUN_DIR"})
+    name: str | None = None
+    root: Path | None = None
+    episodes: int | None = None
+    replace: bool = False
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    """``occbench leaderboard build``: the Markdown board and the HTML page from the rows.
+
+    Attributes:
+        root: another board's folder (default: the official leaderboard/).
+    """
+
+    root: Path | None = None
 
 
 def leaderboard_root() -> Path:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import random
 import secrets
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,26 @@ from occbench.eval.episode import EpisodeRecord
 from occbench.eval.integrity import SubmissionError
 from occbench.eval.leaderboard import ROW_EPISODES
 from occbench.eval.runner import EPISODES_FILE, RUN_FILE, LocalPool, RunSettings, episode_specs
+
+EPISODES = 5
+"""Episodes of a run that ``leaderboard verify`` plays again unless told."""
+
+
+@dataclass(frozen=True)
+class VerifyConfig:
+    """``occbench leaderboard verify``: play a sample of a run's episodes again.
+
+    Attributes:
+        run_dir: a run folder, or a board row's ``.json``.
+        episodes: how many of the run's episodes to play again.
+        seed: the seed that draws the episodes (default: a fresh random one).
+        workers: episodes played at once (processes).
+    """
+
+    run_dir: str = field(metadata={"positional": True, "metavar": "RUN_DIR"})
+    episodes: int = EPISODES
+    seed: int | None = None
+    workers: int = 1
 
 
 @dataclass(frozen=True)
@@ -158,7 +178,7 @@ def replay(settings: RunSettings, chosen: list[EpisodeRecord], workers: int) -> 
 
 
 def verify(
-    path: str | Path, episodes: int = 5, seed: int | None = None, workers: int = 1
+    path: str | Path, episodes: int = EPISODES, seed: int | None = None, workers: int = 1
 ) -> tuple[list[Check], int]:
     """Play ``episodes`` of the run or row at ``path`` again; the checks and the sample seed
     (``seed``, or a fresh random one: a forger must not know which episodes are drawn)."""

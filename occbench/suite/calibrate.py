@@ -10,7 +10,7 @@ init states, rounded up to ten (LIBERO sets its limits the same way, by hand).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,29 @@ class CalibrationError(OccbenchError, RuntimeError):
     """An expert run that cannot set max steps (it never succeeded)."""
 
 CALIBRATION_LIMIT = 1000  # policy steps an expert episode may take while calibrating
+
+
+def task_list(text: str) -> tuple[str, ...]:
+    """Comma-separated task ids (blanks around each dropped)."""
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+@dataclass(frozen=True)
+class InitStatesConfig:
+    """``occbench init-states``: which tasks get fresh init states, how many, and max steps.
+
+    Attributes:
+        suite: the suite whose tasks are made (when no tasks are given; default: every
+            listed suite's).
+        tasks: comma-separated task ids.
+        count: init states per task.
+        calibrate: also run the scripted expert and write max steps into the suite.
+    """
+
+    suite: str | None = None
+    tasks: tuple[str, ...] = field(default=(), metadata={"parse": task_list})
+    count: int = init_states.DEFAULT_COUNT
+    calibrate: bool = False
 
 
 @dataclass(frozen=True)

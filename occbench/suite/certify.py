@@ -47,12 +47,62 @@ WRIST_MAX = 0.35
 RING_MIN = 0.70
 APPROACH_M = 0.05
 EVERY = 4
+"""The certificate measures every ``EVERY``th frame of the expert's episodes."""
+SIZE = 128
+"""Image size (pixels, square) of the measurement."""
 DEPLOYED = ("agentview", "wrist")
 PLACE_PREDICATES = ("On", "In")
 
 
 class CertifyError(OccbenchError, ValueError):
     """A task whose sheet or objects the certificate cannot read."""
+
+
+
+@dataclass(frozen=True)
+class CertifyConfig:
+    """``occbench certify``: which tasks, measured how, and what is written.
+
+    Attributes:
+        tasks: task ids (default: the suite's).
+        suite: the suite whose tasks are certified when none are named (default: every
+            listed suite's).
+        size: image size of the measurement.
+        states: only the first N init states.
+        every: measure every Nth frame of the expert's episodes.
+        json: print the certificates as JSON.
+        png: write a contact sheet and curves per task into this folder.
+        record: write each task's best fixed view (and criticality) into its suite.json.
+        criticality: also score the sighted, cue-blind and replay-blind experts over the
+            init states.
+        criticality_only: only the criticality certificate (the occlusion certificate is
+            not measured).
+        visible: instead: the agent view must see the cue (>= 0.70 over the expert's
+            episodes from the first --states init states, default 3): an unoccluded
+            twin's check.
+        workers: episode workers for --criticality.
+        runs: keep --criticality's run folders in this folder.
+        scored: a finished score run whose episodes --criticality counts instead of
+            scoring anew (a board's expert run, a blind policy's whole-suite run;
+            repeatable).
+    """
+
+    tasks: tuple[str, ...] = field(
+        default=(), metadata={"positional": True, "nargs": "*", "metavar": "TASK"}
+    )
+    suite: str | None = None
+    size: int = SIZE
+    states: int | None = None
+    every: int = EVERY
+    json: bool = False
+    png: str | None = field(default=None, metadata={"metavar": "DIR"})
+    record: bool = False
+    criticality: bool = False
+    criticality_only: bool = False
+    visible: bool = False
+    workers: int = 1
+    runs: str | None = field(default=None, metadata={"metavar": "DIR"})
+    scored: tuple[Path, ...] = field(default=(), metadata={"metavar": "RUN"})
 
 
 @dataclass
@@ -99,7 +149,7 @@ class TaskCertificate:
     """camera -> object -> visible fraction at each init state."""
     episodes: list[EpisodeTrace] = field(default_factory=list)
     every: int = EVERY
-    size: int = 128
+    size: int = SIZE
 
     def stat(self, camera: str, obj: str) -> dict[str, float]:
         """Mean and minimum visible fraction of ``obj`` in ``camera`` at the init states."""
@@ -278,7 +328,7 @@ def expert_trace(
 def certify_task(
     task_id: str,
     *,
-    size: int = 128,
+    size: int = SIZE,
     states: int | None = None,
     every: int = EVERY,
     episodes: bool | None = None,
@@ -475,7 +525,7 @@ def has_cue(task_id: str) -> bool:
 
 
 def certify_objects(
-    task_id: str, *, size: int = 128, states: int | None = None, cameras: Sequence[str] = DEPLOYED
+    task_id: str, *, size: int = SIZE, states: int | None = None, cameras: Sequence[str] = DEPLOYED
 ) -> ObjectReport:
     """The objects of interest's visible fractions from ``cameras`` at the init states."""
     from occbench.env import OccEnv

@@ -23,6 +23,23 @@ from occbench.scene.placement import PlacementError
 CHECK_STEPS = 5
 
 
+@dataclass(frozen=True)
+class CheckConfig:
+    """``occbench check``: which task files to check, how far, how to report.
+
+    Attributes:
+        targets: task files (``.bddl``) or task ids.
+        parse_only: only parse, do not build.
+        json: print the reports as JSON.
+    """
+
+    targets: tuple[str, ...] = field(
+        metadata={"positional": True, "nargs": "+", "metavar": "FILE_OR_TASK_ID"}
+    )
+    parse_only: bool = False
+    json: bool = False
+
+
 @dataclass
 class CheckReport:
     """What ``check`` found for one target: errors (one line each) or a summary."""

@@ -16,10 +16,12 @@ import hashlib
 from dataclasses import dataclass, field
 from typing import Any
 
-from occbench.suite.certify import EVERY, CertifyError, expert_trace
+from occbench.suite.certify import EVERY, SIZE, CertifyError, expert_trace
 
 VISIBLE_MIN = 0.70
 CAMERA = "agentview"
+STATES = 3
+"""Init states the check starts the expert from unless told (``certify --visible``)."""
 
 
 @dataclass
@@ -63,7 +65,7 @@ class VisibleCheck:
 
 
 def visible_check(
-    task_id: str, *, states: int = 3, size: int = 128, every: int = EVERY
+    task_id: str, *, states: int = STATES, size: int = SIZE, every: int = EVERY
 ) -> VisibleCheck:
     """Measure the agent view's cue visibility along the expert from the first ``states``."""
     from occbench import catalog

@@ -1,13 +1,13 @@
-"""The ``occbench view TASK|DATASET`` command: its arguments and what it runs."""
+"""The ``occbench view TASK|DATASET`` command: its options (``ViewConfig``) and what it runs."""
 
 from __future__ import annotations
 
-import argparse
-import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from occbench.errors import OccbenchError
+from occbench.view import HOST, PORT
 from occbench.view.page import ViewError
 
 
@@ -31,51 +31,54 @@ def open_viewer(target: str, **options: Any) -> Any:
     return TaskViewer(target, **options)
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The command's arguments."""
-    p.add_argument("target", metavar="TASK|DATASET", help="a task id, a .bddl file or a dataset")
-    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default: %(default)s)")
-    p.add_argument("--port", type=int, default=8080, help="port (default: %(default)s)")
-    p.add_argument(
-        "--ring",
-        default="libero",
-        help="ring cameras drawn: libero, calvin or degrees like 60,120 (default: %(default)s)",
-    )
-    p.add_argument("--init", type=int, default=0, help="task: the init state shown first")
-    p.add_argument("--episode", type=int, default=0, help="dataset: the episode shown first")
-    p.add_argument(
-        "--robot-look",
-        choices=("simple", "mesh"),
-        default="simple",
-        help="the robot as its collision meshes (fast) or its visual meshes",
-    )
-    p.add_argument(
-        "--seconds", type=float, default=None, help="stop after this long (default: at Ctrl-C)"
-    )
+@dataclass(frozen=True)
+class ViewConfig:
+    """``occbench view``: what is shown, where it is served, how it starts.
+
+    Attributes:
+        target: a task id, a .bddl file or a dataset folder.
+        host: address to serve on.
+        port: port to serve on.
+        ring: ring cameras drawn: libero, calvin or degrees like 60,120.
+        init: task: the init state shown first.
+        episode: dataset: the episode shown first.
+        robot_look: the robot as its collision meshes (fast) or its visual meshes.
+        seconds: stop after this long (default: at Ctrl-C).
+    """
+
+    target: str = field(metadata={"positional": True, "metavar": "TASK|DATASET"})
+    host: str = HOST
+    port: int = PORT
+    ring: str = "libero"
+    init: int = 0
+    episode: int = 0
+    robot_look: str = field(default="simple", metadata={"choices": ("simple", "mesh")})
+    seconds: float | None = None
 
 
-def run(args: argparse.Namespace) -> int:
-    """Serve the page until Ctrl-C (or ``--seconds``)."""
+def run(config: ViewConfig) -> int:
+    """Serve the page until Ctrl-C (or ``seconds``); bad input raises a ``ViewError``."""
     from occbench.options import check_range
     from occbench.scene.ring import parse_ring
 
+    check_range("--port", config.port, 1, 65535)  # viser raises out of range in its thread
     try:
-        check_range("--port", args.port, 1, 65535)  # viser raises out of range in its thread
         viewer = open_viewer(
-            args.target,
-            ring=parse_ring(args.ring),
-            init_index=args.init,
-            episode=args.episode,
-            host=args.host,
-            port=args.port,
-            robot_look=args.robot_look,
+            config.target,
+            ring=parse_ring(config.ring),
+            init_index=config.init,
+            episode=config.episode,
+            host=config.host,
+            port=config.port,
+            robot_look=config.robot_look,
         )
-    except (OccbenchError, ValueError, LookupError, OSError) as exc:
-        print(f"occbench view: {exc}", file=sys.stderr)
-        return 2
+    except OccbenchError:
+        raise
+    except (ValueError, LookupError, OSError) as exc:  # a file or model it cannot read
+        raise ViewError(f"{config.target}: {exc}") from None
     print(f"view: open {viewer.url} (Ctrl-C to stop)", flush=True)
     try:
-        viewer.run(args.seconds)
+        viewer.run(config.seconds)
     except KeyboardInterrupt:
         pass
     finally:
