@@ -27,13 +27,52 @@ def test_a_bar_in_a_log_is_whole_lines():
     assert len(set(lines)) == len(lines)  # no line repeated
 
 
-def test_a_bar_in_a_log_writes_at_most_every_interval():
+def _counts(text: str) -> list[int]:
+    return [int(line.split("|")[2].split("/")[0]) for line in text.splitlines()]
+
+
+def test_a_bar_in_a_log_writes_a_line_per_five_percent():
     out = io.StringIO()
     for _ in tqdm(range(1000), desc="fast", file=out):
         pass
+    assert _counts(out.getvalue()) == list(range(0, 1001, 50))  # the start, each 5 %, the end
+
+
+def test_a_bar_in_a_log_writes_its_steps_however_it_is_updated():
+    out = io.StringIO()
+    with tqdm(total=100, desc="jump", file=out) as bar:
+        for n in (3, 4, 50, 1, 42):
+            bar.update(n)
+    assert _counts(out.getvalue()) == [0, 7, 57, 100]  # 3 and 58 are under 5 more than shown
+
+
+def test_a_postfix_in_a_log_waits_for_the_next_line():
+    out = io.StringIO()
+    with tqdm(total=40, desc="score", unit="ep", file=out) as bar:
+        for i in range(40):
+            bar.update(1)
+            bar.set_postfix(success=f"{i + 1}/{bar.n}")
+    lines = out.getvalue().splitlines()
+    # 40 updates, 40 postfixes: a line per 2 (with the postfix of the update before), and
+    # the end again with its own postfix
+    assert _counts(out.getvalue()) == [0, *range(2, 41, 2), 40]
+    assert "success=40/40" in lines[-1] and "success=3/3" in lines[2]
+
+
+def test_a_bar_of_no_known_total_in_a_log_writes_at_most_every_interval():
+    out = io.StringIO()
+    for _ in tqdm((i for i in range(1000)), desc="stream", file=out):
+        pass
     lines = out.getvalue().splitlines()
     assert len(lines) == 2  # the start and the end: the loop took far less than 10 s
-    assert "1000/1000" in lines[-1]
+    assert "1000" in lines[-1]
+
+
+def test_a_small_bar_in_a_log_writes_every_item():
+    out = io.StringIO()
+    for _ in tqdm(range(3), desc="few", file=out):
+        pass
+    assert _counts(out.getvalue()) == [0, 1, 2, 3]
 
 
 def test_a_bar_that_does_not_stay_still_reports_its_end_in_a_log():
