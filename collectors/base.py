@@ -17,7 +17,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from occbench.errors import OccbenchError
+from occbench.collectors.errors import DeviceError as DeviceError  # devices import it here
 from occbench.protocol import GRIPPER_CLOSED, GRIPPER_OPEN, EpisodeContext
 
 KEEP, DISCARD, RESET, QUIT = "keep", "discard", "reset", "quit"
@@ -25,10 +25,6 @@ EVENTS = frozenset({KEEP, DISCARD, RESET, QUIT})
 """Events a device may report: keep the episode now, drop it and move on to the next
 init state, restart it from the same init state, end the session."""
 
-
-
-class DeviceError(OccbenchError, RuntimeError):
-    """A device that cannot be opened, or that went away; the message says what to do."""
 
 
 @dataclass(frozen=True)

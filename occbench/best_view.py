@@ -13,11 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from occbench import catalog
-from occbench.errors import OccbenchError
-
-
-class BestViewError(OccbenchError, LookupError):
-    """A task whose suite records no best fixed view."""
+from occbench.errors import BestViewError
 
 
 def _entry(task: str) -> tuple[dict[str, Any], str]:

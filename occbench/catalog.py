@@ -38,7 +38,7 @@ import numpy as np
 
 from occbench.atomic import write_atomic
 from occbench.bddl import Problem, parse_file
-from occbench.errors import OccbenchError
+from occbench.errors import OccbenchError, TaskNotFoundError
 
 SUITE_FILE = "suite.json"
 SUITES_GROUP = "occbench.task_suites"
@@ -57,10 +57,6 @@ class TasksConfig:
 
     suite: str | None = None
     json: bool = False
-
-
-class TaskNotFoundError(OccbenchError, LookupError):
-    """A task id that no suite has, and that is not a file either."""
 
 
 class TaskSuite(Protocol):

@@ -1,7 +1,9 @@
-"""The root of every error occbench reports to a user as one line.
+"""The root of every error occbench reports to a user as one line, and the top level's errors.
 
-Each package's errors subclass ``OccbenchError`` and keep a builtin base that says
-what kind of failure it is (``class RunError(OccbenchError, ValueError)``), so code
+Each package's errors live in its own ``errors.py`` (``occbench.scene.errors``,
+``occbench.eval.errors``...), one name per class across occbench; the modules that raise
+them import them from there. They subclass ``OccbenchError`` and keep a builtin base that
+says what kind of failure it is (``class RunError(OccbenchError, ValueError)``), so code
 that catches ``ValueError`` still does. ``occbench.cli.main`` catches the root once,
 prints the message and exits with ``EXIT_BAD_INPUT``.
 """
@@ -14,3 +16,19 @@ EXIT_BAD_INPUT = 2
 
 class OccbenchError(Exception):
     """Root of every error occbench reports as one line (exit 2)."""
+
+
+class TaskNotFoundError(OccbenchError, LookupError):
+    """A task id that no suite has, and that is not a file either."""
+
+
+class OptionError(OccbenchError, ValueError):
+    """A command-line value that does not fit its option."""
+
+
+class InitStateError(OccbenchError, ValueError):
+    """Init states that cannot be used: missing, malformed, or made for another model."""
+
+
+class BestViewError(OccbenchError, LookupError):
+    """A task whose suite records no best fixed view."""

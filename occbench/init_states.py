@@ -17,16 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from occbench.atomic import atomic_path
-from occbench.errors import OccbenchError
+from occbench.errors import InitStateError
 
 DEFAULT_COUNT = 50
 MAX_COUNT = 10_000
 """Init states a task may have (``occbench init-states --count``)."""
 STATE_DIR = "init_states"
-
-
-class InitStateError(OccbenchError, ValueError):
-    """Init states that cannot be used: missing, malformed, or made for another model."""
 
 
 @dataclass(frozen=True)

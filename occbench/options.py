@@ -33,11 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from occbench import plugins
-from occbench.errors import OccbenchError
-
-
-class OptionError(OccbenchError, ValueError):
-    """A command-line value that does not fit its option."""
+from occbench.errors import OptionError
 
 
 def check_range(

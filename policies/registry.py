@@ -16,6 +16,7 @@ from typing import Any
 
 from occbench import plugins
 from occbench.errors import OccbenchError
+from occbench.policies.errors import PolicyError
 
 ENTRY_POINT_GROUP = "occbench.policies"
 
@@ -30,10 +31,6 @@ class PoliciesConfig:
     """
 
     json: bool = False
-
-
-class PolicyError(OccbenchError, ValueError):
-    """A policy that cannot be found, or options it does not take."""
 
 
 def entry_points() -> dict[str, metadata.EntryPoint]:

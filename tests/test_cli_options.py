@@ -229,6 +229,34 @@ def test_one_name_per_error_class():
     assert twice == {}
 
 
+SIGNALS = {"StepTimeout", "PolicyFailed", "PolicyUnavailable"}
+"""Exceptions that are messages between occbench's own parts, never shown as errors."""
+
+
+def test_every_error_class_lives_in_its_package_s_errors_py():
+    outside = {
+        name: where
+        for name, where in _error_classes().items()
+        if name not in SIGNALS and any(not w.split(":")[0].endswith("/errors.py") for w in where)
+    }
+    assert outside == {}
+
+
+def test_the_old_homes_of_the_errors_still_name_them():
+    """Moved into errors.py, each class is still reachable where it used to be defined."""
+    from occbench import catalog, options
+    from occbench.collectors import base
+    from occbench.errors import OptionError, TaskNotFoundError
+    from occbench.eval import runner
+    from occbench.scene import cameras
+    from occbench.scene.errors import CameraError
+
+    assert (catalog.TaskNotFoundError, options.OptionError) == (TaskNotFoundError, OptionError)
+    assert cameras.CameraError is CameraError
+    assert runner.RunError.__module__ == "occbench.eval.errors"
+    assert base.DeviceError.__module__ == "occbench.collectors.errors"
+
+
 def _catches_that_print(path: Path) -> list[int]:
     """Lines of ``except`` handlers that print to stderr and return the bad-input status."""
     tree = ast.parse(path.read_text(), filename=str(path))

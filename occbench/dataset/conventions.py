@@ -29,14 +29,10 @@ from importlib import metadata
 
 import numpy as np
 
-from occbench.errors import OccbenchError
+from occbench.dataset.errors import ConventionsError
 
 GROUP = "occbench.conventions"
 IMAGE_PREFIX = "observation.images."
-
-
-class ConventionsError(OccbenchError, LookupError):
-    """An unknown convention, or keys that no convention can feed."""
 
 
 @dataclass(frozen=True)

@@ -11,3 +11,7 @@ class DatasetError(OccbenchError, RuntimeError):
 
 class DatasetRefused(DatasetError):
     """A dataset folder that cannot be created, resumed or read as an occbench dataset."""
+
+
+class ConventionsError(OccbenchError, LookupError):
+    """An unknown convention, or keys that no convention can feed."""

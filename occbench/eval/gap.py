@@ -28,17 +28,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from occbench.errors import OccbenchError
+from occbench.eval.errors import GapError
 from occbench.eval.summary import wilson
 
 ARMS = ("two", "three", "twin")
 ARM_NAMES = {"two": "Two-Camera", "three": "Three-Camera", "twin": "Twin (Two-Camera, unoccluded)"}
 COMPARISONS = {"occlusion_gap": ("twin", "two"), "third_view_recovery": ("three", "two")}
 """Name -> (arm, baseline): the difference is arm minus baseline."""
-
-
-class GapError(OccbenchError, ValueError):
-    """Runs that cannot be paired (missing, other init indices, other task files)."""
 
 
 def run_dir(root: Path, look: str, stem: str, arm: str) -> Path:

@@ -19,13 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from occbench import catalog, protocol
-from occbench.errors import OccbenchError
 from occbench.eval.episode import EpisodeRecord
+from occbench.eval.errors import SubmissionError
 from occbench.eval.runner import EPISODES_FILE, RUN_FILE
-
-
-class SubmissionError(OccbenchError, ValueError):
-    """A run the leaderboard refuses, with the reason."""
 
 
 def goal_atoms(task: str) -> tuple[str, ...]:

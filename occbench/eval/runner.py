@@ -27,15 +27,12 @@ from occbench import catalog, protocol
 from occbench.atomic import write_atomic
 from occbench.errors import OccbenchError
 from occbench.eval.episode import EpisodeRecord, EpisodeSpec, lost_record
+from occbench.eval.errors import RunError
 from occbench.progress import tqdm
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
 HANG_GRACE_S = 30.0
-
-
-class RunError(OccbenchError, ValueError):
-    """A run that cannot start or resume as asked."""
 
 
 @dataclass(frozen=True)

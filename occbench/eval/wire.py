@@ -16,13 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from occbench.eval.errors import WireError
+
 ARRAY_KEY = "__ndarray__"
 NUMERIC_KINDS = frozenset("biufc")
 _LEN = struct.Struct(">I")
-
-
-class WireError(ValueError):
-    """A message that cannot be written (not JSON-able) or read (not one of ours)."""
 
 
 def encode(obj: Any) -> bytes:

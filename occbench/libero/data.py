@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from occbench.errors import OccbenchError
+from occbench.libero.errors import LiberoDataError
 
 ENV_VAR = "OCCBENCH_LIBERO_DATA"
 """Environment variable naming a folder with LIBERO's ``bddl_files/`` and ``init_files/``."""
@@ -39,10 +39,6 @@ WHEEL_PREFIX = "libero/libero/"
 DATA_FOLDERS = ("bddl_files", "init_files")
 SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")
 """LIBERO's five task suites (the folder names under ``bddl_files/``)."""
-
-
-class LiberoDataError(OccbenchError, FileNotFoundError):
-    """LIBERO's task files are not on this machine (or the folder named is not one)."""
 
 
 @dataclass(frozen=True)

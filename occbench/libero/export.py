@@ -24,10 +24,7 @@ import numpy as np
 from occbench.dataset.conventions import IMAGE_PREFIX, OCCBENCH, Conventions, get
 from occbench.dataset.format import SIM_STATE_KEY
 from occbench.errors import OccbenchError
-
-
-class ExportError(OccbenchError, ValueError):
-    """A dataset that cannot be exported as asked."""
+from occbench.libero.errors import ExportError
 
 
 def _key_map(

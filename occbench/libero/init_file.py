@@ -20,11 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from occbench.errors import OccbenchError
-
-
-class InitFileError(OccbenchError, ValueError):
-    """A ``.pruned_init`` file that is not a pickled numpy array (or not readable)."""
+from occbench.libero.errors import InitFileError
 
 
 def _latin1_encode(text: str, encoding: str = "utf-8") -> bytes:

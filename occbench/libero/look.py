@@ -27,7 +27,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from occbench.errors import OccbenchError
+from occbench.libero.errors import LookError
 
 ENV_VAR = "OCCBENCH_LIBERO_LOOK"
 """Environment variable naming the look (a preset, or ``key=value`` pairs)."""
@@ -35,10 +35,6 @@ CACHE_ENV_VAR = "OCCBENCH_CACHE"
 CACHE_VERSION = "look-v2"
 MIN_FACES = 2000
 """Meshes with fewer triangles are kept as they are; larger ones keep at least this many."""
-
-
-class LookError(OccbenchError, ValueError):
-    """A look that cannot be read, or a mesh that cannot be decimated."""
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 
 from occbench.bddl import Problem
-from occbench.errors import OccbenchError
+from occbench.libero.errors import StateMapError
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 """occbench's flattened state (the same spec as occbench.env)."""
@@ -42,10 +42,6 @@ RENAMED = {
 """LIBERO's robosuite-1.4 joint names that robosuite 1.5 renamed."""
 _QPOS = {0: 7, 1: 4, 2: 1, 3: 1}  # mjtJoint: free, ball, slide, hinge
 _QVEL = {0: 6, 1: 3, 2: 1, 3: 1}
-
-
-class StateMapError(OccbenchError, ValueError):
-    """LIBERO's states do not fit occbench's model of the task."""
 
 
 def occbench_joint_name(libero_name: str) -> str:

@@ -17,11 +17,7 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 from robosuite.models.objects import MujocoObject
 
-from occbench.errors import OccbenchError
-
-
-class ObjectLibraryError(OccbenchError, ValueError):
-    """A category or instance the library cannot provide."""
+from occbench.objects.errors import ObjectLibraryError
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,10 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from occbench.errors import OccbenchError
+from occbench.scene.errors import CameraError
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
-
-
-class CameraError(OccbenchError, ValueError):
-    """A camera spec that cannot be realised."""
 
 
 @dataclass(frozen=True)

@@ -27,15 +27,11 @@ import mujoco
 import numpy as np
 
 from occbench.bddl import Problem
-from occbench.errors import OccbenchError
+from occbench.scene.errors import CueError
 from occbench.scene.index import SceneIndex
 from occbench.scene.visibility import resolve_target
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
-
-
-class CueError(OccbenchError, ValueError):
-    """A task whose critical cue cannot be located."""
 
 
 @dataclass(frozen=True)

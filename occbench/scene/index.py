@@ -13,14 +13,10 @@ import mujoco
 import numpy as np
 
 from occbench.bddl import Region
-from occbench.errors import OccbenchError
 from occbench.objects.base import Articulation, ObjectInfo
+from occbench.scene.errors import SceneError
 
 TABLE_TOP_Z = 0.90
-
-
-class SceneError(OccbenchError, ValueError):
-    """A scene that cannot be built from its problem."""
 
 
 @dataclass(frozen=True)

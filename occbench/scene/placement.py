@@ -15,22 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from occbench.bddl import Region
-from occbench.errors import OccbenchError
+from occbench.scene.errors import PlacementError
 
 MAX_TRIES = 1000
 CLEARANCE = 0.01  # metres kept free between footprints
-
-
-class PlacementError(OccbenchError, RuntimeError):
-    """An object that cannot be placed in its region without collision."""
-
-    def __init__(self, instance: str, region: str, tries: int) -> None:
-        super().__init__(
-            f"cannot place {instance!r} in region {region!r} without collision after "
-            f"{tries} tries: widen the region's :ranges or move what overlaps it"
-        )
-        self.instance = instance
-        self.region = region
 
 
 @dataclass(frozen=True)

@@ -17,12 +17,7 @@ from collections.abc import Iterable
 import mujoco
 import numpy as np
 
-from occbench.errors import OccbenchError
-
-
-class RenderError(OccbenchError, RuntimeError):
-    """Offscreen rendering is not set up the way occbench needs."""
-
+from occbench.scene.errors import RenderError
 
 ROBOT_LOOKS = {"simple": 0, "mesh": 3}
 

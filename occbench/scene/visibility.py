@@ -21,17 +21,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from occbench.errors import OccbenchError
+from occbench.scene.errors import VisibilityError
 from occbench.scene.index import SceneIndex, subtree_bodies
 from occbench.scene.render import MAX_IMAGE_SIZE
 
 ALONE_GROUP = 5  # geom group a target is moved to while it is rendered alone
 WIDE = 3  # the whole projection is counted on a camera this many times as wide (in tangent)
 MAX_WIDE_FOVY = 175.0  # degrees: wider cameras are clipped here (only the wrist gets near)
-
-
-class VisibilityError(OccbenchError, ValueError):
-    """A target the scene cannot resolve (no such instance, part or site)."""
 
 
 @dataclass(frozen=True)

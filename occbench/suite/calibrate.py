@@ -16,14 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from occbench import catalog, init_states
-from occbench.errors import OccbenchError
 from occbench.progress import tqdm
+from occbench.suite.errors import CalibrationError
 
 MAX_STEPS_FACTOR = 1.5
 
-
-class CalibrationError(OccbenchError, RuntimeError):
-    """An expert run that cannot set max steps (it never succeeded)."""
 
 CALIBRATION_LIMIT = 1000  # policy steps an expert episode may take while calibrating
 

@@ -41,6 +41,7 @@ from occbench.env import CAMERA_ALIASES
 from occbench.errors import OccbenchError
 from occbench.scene.ring import ring
 from occbench.scene.visibility import Target, resolve_target, targets_of, visible_fraction
+from occbench.suite.errors import CertifyError
 
 AGENT_MAX = 0.35
 WRIST_MAX = 0.35
@@ -52,11 +53,6 @@ SIZE = 128
 """Image size (pixels, square) of the measurement."""
 DEPLOYED = ("agentview", "wrist")
 PLACE_PREDICATES = ("On", "In")
-
-
-class CertifyError(OccbenchError, ValueError):
-    """A task whose sheet or objects the certificate cannot read."""
-
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from occbench.errors import OccbenchError
 from occbench.objects.base import ObjectLibraryError
 from occbench.scene.index import SceneError
 from occbench.scene.placement import PlacementError
+from occbench.suite.errors import GymnasiumCheckError
 
 CHECK_STEPS = 5
 
@@ -137,10 +138,6 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
     except Exception as exc:  # whatever the file does, the other files' reports are kept
         report.errors.append(f"{where}: could not build: {type(exc).__name__}: {exc}")
     return report
-
-
-class GymnasiumCheckError(OccbenchError, AssertionError):
-    """An env that Gymnasium's own ``check_env`` refuses."""
 
 
 def gymnasium_check(env: Any) -> None:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from occbench.errors import OccbenchError
+from occbench.suite.errors import CriticalityError
 
 EXPERT_MIN = 0.90
 CUE_BLIND_MAX = 0.25
@@ -36,10 +36,6 @@ POLICIES: dict[str, tuple[str, dict[str, str]]] = {
     "replay_blind": ("replay", {"shift": "1"}),
 }
 """Each measured rate: the registered policy and its options."""
-
-
-class CriticalityError(OccbenchError, ValueError):
-    """A task the criticality certificate cannot measure."""
 
 
 @dataclass

@@ -17,17 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from occbench.errors import OccbenchError
 from occbench.view import HOST, PORT
 from occbench.view.cameras3d import CameraRig, measure, visibility_api
+from occbench.view.errors import ViewError
 from occbench.view.scene3d import SceneDrawing, frame_table, objects_markdown
 
 WRIST = "robot0_eye_in_hand"
 SHOWN_NAMES = {WRIST: "wrist"}
-
-
-class ViewError(OccbenchError, ValueError):
-    """A task or dataset the viewer cannot show; the message says which and why."""
 
 
 def start_server(host: str, port: int) -> Any:

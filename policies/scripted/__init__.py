@@ -14,19 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from occbench.errors import OccbenchError
 from occbench.policies.base import Needs
 from occbench.policies.registry import PolicyError
+from occbench.policies.scripted.errors import NoPlanError
 from occbench.policies.scripted.motion import Motion
 from occbench.protocol import WARMUP_ACTION, EpisodeContext
 from occbench.scene.view import SceneView
 
 PlanFn = Callable[[Motion, SceneView], Iterator[np.ndarray]]
 PLANS: dict[str, PlanFn] = {}
-
-
-class NoPlanError(OccbenchError, LookupError):
-    """A task the scripted expert has no plan for."""
 
 
 def plan_key(task_id: str) -> str:
