@@ -73,13 +73,16 @@ def _fields_on_the_command_line(cls: type) -> list[dataclasses.Field]:
 
 @pytest.mark.parametrize("command", list(_configs()), ids=" ".join)
 def test_each_option_is_a_field_of_the_command_s_config(command):
-    """Every option of the command (bar -h, and replay's CALVIN group) is one of its fields."""
+    """Every option of the command (bar -h) is one of its fields (replay: and CALVIN's)."""
     cls = _configs()[command]
     parser = _commands(build_parser())[command]
     dests = {a.dest for a in parser._actions if not isinstance(a, argparse._HelpAction)}
+    fields = {f.name for f in _fields_on_the_command_line(cls)}
     if command == ("replay",):
-        dests -= {"format", "calvin_env", "scene", "renderer"}  # occbench.calvin.cli's
-    assert dests == {f.name for f in _fields_on_the_command_line(cls)}
+        from occbench.calvin.cli import CalvinOptions
+
+        fields |= {f.name for f in dataclasses.fields(CalvinOptions)}
+    assert dests == fields
 
 
 def _required_argv(cls: type) -> list[str]:
@@ -120,6 +123,15 @@ def test_every_help_shows_every_default(command):
         if action.help and default not in (None, False, "", [], (), argparse.SUPPRESS):
             assert "default" in parser.formatter_class("x")._get_help_string(action), action.dest
             assert str(default) in text, (action.dest, default)
+
+
+def test_replay_s_calvin_options_default_to_their_dataclass():
+    from occbench.calvin.cli import CalvinOptions
+
+    parsed = build_parser().parse_args(["replay", "in", "--out", "out"])
+    assert from_options(CalvinOptions, parsed) == CalvinOptions()
+    parsed = build_parser().parse_args(["replay", "in", "--out", "o", "--calvin-env", "c"])
+    assert from_options(CalvinOptions, parsed).calvin_env == Path("c")
 
 
 def test_init_states_help_shows_the_library_count():

@@ -15,6 +15,11 @@ from occbench.calvin.errors import CalvinError
 
 __all__ = ["CalvinError", "CalvinReplayConfig", "replay_calvin"]
 
+SCENES = ("A", "B", "C", "D")
+"""CALVIN's four scenes (``occbench.calvin.scene`` builds them)."""
+RENDERERS = ("auto", "egl", "tiny")
+"""PyBullet renderers: EGL where its plugin loads (auto), egl, or tiny (CPU)."""
+
 
 def __getattr__(name: str) -> Any:
     # the replay pulls in LeRobot; ``occbench.calvin.reference`` children must stay light

@@ -11,39 +11,41 @@ namespace with ``--format calvin`` to ``command``; the replay's own options
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from occbench.calvin import RENDERERS, SCENES
 from occbench.calvin.errors import CalvinError
 
 FORMATS = ("occbench", "calvin")
 
 
+@dataclass(frozen=True)
+class CalvinOptions:
+    """The options CALVIN adds to ``occbench replay``.
+
+    Attributes:
+        format: the input: an occbench dataset, or a CALVIN split (episode_XXXXXXX.npz
+            frames).
+        calvin_env: your calvin_env checkout.
+        scene: the split's CALVIN scene; auto: each episode's, from the split's
+            scene_info.npy.
+        renderer: PyBullet renderer: EGL where its plugin loads (auto), egl or tiny (CPU).
+    """
+
+    format: str = field(default="occbench", metadata={"choices": FORMATS})
+    calvin_env: Path | None = field(default=None, metadata={"metavar": "PATH"})
+    scene: str = field(default="auto", metadata={"choices": (*SCENES, "auto")})
+    renderer: str = field(default="auto", metadata={"choices": RENDERERS})
+
+
 def add_options(parser: argparse.ArgumentParser) -> None:
-    """``--format``, ``--calvin-env``, ``--scene`` and ``--renderer`` on ``replay``."""
-    from occbench.calvin.scene import RENDERERS, SCENES
+    """``CalvinOptions`` (``--format``, ``--calvin-env``, ``--scene``, ``--renderer``) on
+    ``replay``, in a group of their own."""
+    from occbench import options
 
     group = parser.add_argument_group("CALVIN splits (--format calvin; needs occbench[calvin])")
-    group.add_argument(
-        "--format",
-        choices=FORMATS,
-        default="occbench",
-        help="the input: an occbench dataset, or a CALVIN split (episode_XXXXXXX.npz frames)",
-    )
-    group.add_argument(
-        "--calvin-env", type=Path, default=None, metavar="PATH", help="your calvin_env checkout"
-    )
-    group.add_argument(
-        "--scene",
-        choices=(*SCENES, "auto"),
-        default="auto",
-        help="the split's CALVIN scene; auto: each episode's, from the split's scene_info.npy",
-    )
-    group.add_argument(
-        "--renderer",
-        choices=RENDERERS,
-        default="auto",
-        help="PyBullet renderer: EGL where its plugin loads (auto), egl or tiny (CPU)",
-    )
+    options.add_options(group, CalvinOptions)  # type: ignore[arg-type]
 
 
 def _replay_default_ring() -> object:

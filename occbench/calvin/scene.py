@@ -21,12 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from occbench.calvin import RENDERERS, SCENES
 from occbench.calvin.bullet import bullet, quiet_stdout
 from occbench.calvin.cameras import BulletCamera
 from occbench.calvin.errors import CalvinError
 
-SCENES = ("A", "B", "C", "D")
-RENDERERS = ("auto", "egl", "tiny")
 ROBOT_OBS_SIZE = 15
 ARM_JOINTS = slice(7, 14)
 GRIPPER_WIDTH = 6
