@@ -2,7 +2,7 @@
 
 Exit codes: 0 ok, 2 bad input (one line per error on stderr, no traceback). Every
 error occbench reports derives from ``occbench.errors.OccbenchError`` and is caught
-once, in ``main``. Options of commands with a config dataclass are made from it
+once, in ``main``. Every command's options are made from its config dataclass
 (``occbench.options``), so each default is declared once and ``--help`` shows it.
 """
 
