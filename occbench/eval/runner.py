@@ -517,7 +517,7 @@ def _run_locked(
                 )
             append_record(out, record)
             wins += record.success
+            bar.set_postfix(success=f"{wins}/{bar.n + 1}", refresh=False)  # shown by update
             bar.update(1)
-            bar.set_postfix(success=f"{wins}/{bar.n}")
     bar.close()
     return read_records(out)
