@@ -38,7 +38,7 @@ import numpy as np
 
 from occbench.atomic import write_atomic
 from occbench.bddl import Problem, parse_file
-from occbench.errors import OccbenchError
+from occbench.errors import OccbenchError, TaskNotFoundError
 
 SUITE_FILE = "suite.json"
 SUITES_GROUP = "occbench.task_suites"
@@ -46,8 +46,17 @@ SUITES_GROUP = "occbench.task_suites"
 or a function returning it)."""
 
 
-class TaskNotFoundError(OccbenchError, LookupError):
-    """A task id that no suite has, and that is not a file either."""
+@dataclass(frozen=True)
+class TasksConfig:
+    """``occbench tasks``: which suite's tasks to list, and how.
+
+    Attributes:
+        suite: only this suite's tasks (default: every listed suite's).
+        json: print the tasks as JSON.
+    """
+
+    suite: str | None = None
+    json: bool = False
 
 
 class TaskSuite(Protocol):

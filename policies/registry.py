@@ -10,17 +10,27 @@ import path ``package.module:ClassName``.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
 from occbench import plugins
 from occbench.errors import OccbenchError
+from occbench.policies.errors import PolicyError
 
 ENTRY_POINT_GROUP = "occbench.policies"
 
 
-class PolicyError(OccbenchError, ValueError):
-    """A policy that cannot be found, or options it does not take."""
+
+@dataclass(frozen=True)
+class PoliciesConfig:
+    """``occbench policies``: how the installed policies are listed.
+
+    Attributes:
+        json: print the policies as JSON.
+    """
+
+    json: bool = False
 
 
 def entry_points() -> dict[str, metadata.EntryPoint]:

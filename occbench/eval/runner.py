@@ -27,15 +27,12 @@ from occbench import catalog, protocol
 from occbench.atomic import write_atomic
 from occbench.errors import OccbenchError
 from occbench.eval.episode import EpisodeRecord, EpisodeSpec, lost_record
+from occbench.eval.errors import RunError
 from occbench.progress import tqdm
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
 HANG_GRACE_S = 30.0
-
-
-class RunError(OccbenchError, ValueError):
-    """A run that cannot start or resume as asked."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +44,7 @@ class RunSettings:
     tasks: tuple[str, ...] = ()
     episodes: int = 50
     seed: int = 0
-    step_timeout: float = 60.0
+    step_timeout: float = protocol.STEP_TIMEOUT_S
     max_steps: dict[str, int] = field(default_factory=dict)
     video: bool = False
     isolation: str = "none"
@@ -520,7 +517,7 @@ def _run_locked(
                 )
             append_record(out, record)
             wins += record.success
+            bar.set_postfix(success=f"{wins}/{bar.n + 1}", refresh=False)  # shown by update
             bar.update(1)
-            bar.set_postfix(success=f"{wins}/{bar.n}")
     bar.close()
     return read_records(out)

@@ -19,8 +19,26 @@ from occbench.errors import OccbenchError
 from occbench.objects.base import ObjectLibraryError
 from occbench.scene.index import SceneError
 from occbench.scene.placement import PlacementError
+from occbench.suite.errors import GymnasiumCheckError
 
 CHECK_STEPS = 5
+
+
+@dataclass(frozen=True)
+class CheckConfig:
+    """``occbench check``: which task files to check, how far, how to report.
+
+    Attributes:
+        targets: task files (``.bddl``) or task ids.
+        parse_only: only parse, do not build.
+        json: print the reports as JSON.
+    """
+
+    targets: tuple[str, ...] = field(
+        metadata={"positional": True, "nargs": "+", "metavar": "FILE_OR_TASK_ID"}
+    )
+    parse_only: bool = False
+    json: bool = False
 
 
 @dataclass
@@ -120,10 +138,6 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
     except Exception as exc:  # whatever the file does, the other files' reports are kept
         report.errors.append(f"{where}: could not build: {type(exc).__name__}: {exc}")
     return report
-
-
-class GymnasiumCheckError(OccbenchError, AssertionError):
-    """An env that Gymnasium's own ``check_env`` refuses."""
 
 
 def gymnasium_check(env: Any) -> None:

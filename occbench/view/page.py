@@ -17,16 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from occbench.errors import OccbenchError
+from occbench.view import HOST, PORT
 from occbench.view.cameras3d import CameraRig, measure, visibility_api
+from occbench.view.errors import ViewError
 from occbench.view.scene3d import SceneDrawing, frame_table, objects_markdown
 
 WRIST = "robot0_eye_in_hand"
 SHOWN_NAMES = {WRIST: "wrist"}
-
-
-class ViewError(OccbenchError, ValueError):
-    """A task or dataset the viewer cannot show; the message says which and why."""
 
 
 def start_server(host: str, port: int) -> Any:
@@ -56,8 +53,8 @@ class ScenePage:
         cameras: Sequence[str],
         *,
         server: Any = None,
-        host: str = "127.0.0.1",
-        port: int = 8080,
+        host: str = HOST,
+        port: int = PORT,
         robot_look: str = "simple",
         image_size: int = 128,
     ) -> None:
