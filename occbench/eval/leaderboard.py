@@ -25,18 +25,31 @@ from typing import Any
 from occbench import catalog
 from occbench.atomic import write_atomic
 from occbench.eval import history, integrity
+from occbench.eval.board_files import (
+    BOARD_FILE,
+    LOOKS_DIR,
+    ROW_EPISODES,
+    ROW_VIDEOS,
+    RowFiles,
+    board_above,
+    experiments_below,
+    href,
+    looks_below,
+    row_files,
+)
+from occbench.eval.chart import svg_bars
 from occbench.eval.integrity import SubmissionError, read_records
 from occbench.eval.runner import EPISODES_FILE, RUN_FILE
-from occbench.eval.summary import summarize
+from occbench.eval.summary import rate_cell, sections, summarize
 from occbench.protocol import CONTROL_HZ, SEED, WARMUP_STEPS
 
 PROTOCOL_EPISODES = 50
-BOARD_FILE = "board.json"
-ROW_EPISODES = ".episodes.jsonl"
-"""The suffix of a row's copy of its run's records (``<row>.episodes.jsonl``)."""
 DEFAULT_SUITE = "occlusion-lite"
 """The suite (look) the official board ranks."""
-LOOKS_DIR = "looks"
+NOTES_FILE = "run.md"
+"""A board's own notes (how its runs were made), appended to its ``README.md`` by ``build``."""
+ROW_FILE = "_file"
+"""The key under which ``submissions`` hands on each row's own ``.json`` (not stored)."""
 
 
 def leaderboard_root() -> Path:
@@ -416,17 +429,38 @@ def add(
     summary["privileged"] = bool(summary["manifest"].get("policy", {}).get("privileged", False))
     if new_board:
         write_atomic(root / BOARD_FILE, json.dumps(new_board) + "\n")
+    _keep_videos(Path(run_dir), path.with_name(path.stem + ROW_VIDEOS))
     write_atomic(path.with_name(path.stem + ROW_EPISODES),
                  (Path(run_dir) / EPISODES_FILE).read_bytes())  # fmt: skip
     write_atomic(path, json.dumps({"name": label, **summary}, indent=2, default=str) + "\n")
     return path
 
 
+def _keep_videos(run_dir: Path, dest: Path) -> None:
+    """The run's score videos (``videos/*.mp4``, from ``score --video``) copied to the row's
+    ``dest`` folder, in place of the ones a replaced row kept (none: the folder is removed)."""
+    import shutil
+
+    clips = sorted((run_dir / "videos").glob("*.mp4"))
+    part = dest.with_name(f".{dest.name}.part")
+    if part.exists():
+        shutil.rmtree(part)
+    if clips:
+        part.mkdir(parents=True)
+        for clip in clips:
+            shutil.copyfile(clip, part / clip.name)
+    if dest.exists():
+        shutil.rmtree(dest)
+    if clips:
+        part.rename(dest)  # the row's videos appear all at once
+
+
 def submissions(root: Path | None = None, tasks: list[str] | None = None) -> list[dict[str, Any]]:
     """Every stored submission, best average first; refuses one that cannot be shown.
 
     Each must be a row ``add`` wrote: a name, an average, the manifest, and for each of
-    ``tasks`` (default: the board's) a rate with its interval.
+    ``tasks`` (default: the board's) a rate with its interval. Each row carries its own
+    file's path under ``ROW_FILE`` (what its links are found beside).
     """
     root = root or leaderboard_root()
     tasks = board_tasks(root) if tasks is None else tasks
@@ -434,6 +468,8 @@ def submissions(root: Path | None = None, tasks: list[str] | None = None) -> lis
     paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
     official = board_seed(root) is not None
     subs = [_check_row_episodes(p, _read_row(p, tasks), tasks, official) for p in paths]
+    for sub, p in zip(subs, paths, strict=True):
+        sub[ROW_FILE] = p
     return sorted(subs, key=lambda s: -s["average"])
 
 
@@ -495,43 +531,18 @@ def _read_row(path: Path, tasks: list[str]) -> dict[str, Any]:
     return row
 
 
-def _cell(task: dict[str, Any]) -> str:
-    lo, hi = task["ci95"]
-    return f"{100 * task['success_rate']:.1f} [{100 * lo:.0f}-{100 * hi:.0f}]"
-
-
-PRIVILEGED_NOTE = (
-    "These policies read the simulator's state (object poses, the flattened MuJoCo state): "
-    "they see through every occlusion, so their numbers are not comparable with the "
-    "vision policies above."
-)
-
-
-def is_privileged(sub: dict[str, Any]) -> bool:
-    """Whether a row's policy declared privileged inputs (state, not only cameras)."""
-    policy = sub.get("manifest", {}).get("policy", {})
-    return bool(sub.get("privileged") or policy.get("privileged"))
-
-
-def sections(subs: list[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
-    """``(title, note, rows)``: vision policies, then privileged ones (sections with rows)."""
-    vision = [s for s in subs if not is_privileged(s)]
-    privileged = [s for s in subs if is_privileged(s)]
-    out = [("Vision policies", "", vision)]
-    if privileged:
-        out.append(("Privileged policies", PRIVILEGED_NOTE, privileged))
-    return out
-
-
 def markdown(
     subs: list[dict[str, Any]],
     tasks: list[str],
     episodes: int = PROTOCOL_EPISODES,
     suite: str = DEFAULT_SUITE,
     label: str = "",
+    root: Path | None = None,
 ) -> str:
     """The leaderboard tables in Markdown (vision, then privileged), each row's manifest below;
-    ``label`` (``history.note``) is shown in bold under the title when set."""
+    ``label`` (``history.note``) is shown in bold under the title when set. Links (each row's
+    episodes and videos, the other boards) are relative to ``root``, the board's folder."""
+    root = root or leaderboard_root()
     lines = [
         f"# occbench leaderboard: {suite} suite",
         "",
@@ -539,6 +550,7 @@ def markdown(
         "intervals. Built by `occbench leaderboard build`; add a run with "
         "`occbench leaderboard add RUN_DIR`. Every row is recomputed from its episodes.",
     ]
+    lines += md_board_links(root)
     if label:
         lines += ["", f"**{md_text(label)}**"]
     for title, note, rows in sections(subs):
@@ -546,12 +558,13 @@ def markdown(
         if note:
             lines += [note, ""]
         lines += [
-            "| Policy | " + " | ".join(md_text(t) for t in tasks) + " | Avg. |",
-            "|---|" + "---:|" * (len(tasks) + 1),
+            "| Policy | " + " | ".join(md_text(t) for t in tasks) + " | Avg. | Files |",
+            "|---|" + "---:|" * (len(tasks) + 1) + "---|",
         ]
         for s in rows:
-            cells = [_cell(s["tasks"][t]) for t in tasks]
-            row = [md_text(s["name"]), *cells, f"{100 * s['average']:.1f}"]
+            cells = [rate_cell(s["tasks"][t]) for t in tasks]
+            files = md_row_links(_row_files(root, s))
+            row = [md_text(s["name"]), *cells, f"{100 * s['average']:.1f}", files]
             lines.append("| " + " | ".join(row) + " |")
     lines.append("")
     for s in subs:
@@ -563,79 +576,73 @@ def markdown(
     return "\n".join(lines)
 
 
-COLOURS = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3")
+def _row_files(root: Path, sub: dict[str, Any]) -> RowFiles:
+    """A row's episodes and videos (none for a row not read from a file)."""
+    row = sub.get(ROW_FILE)
+    return row_files(root, row) if isinstance(row, Path) else RowFiles(None, None, ())
 
 
-def svg_bars(subs: list[dict[str, Any]], tasks: list[str], width: int = 760, height: int = 240,
-             labels: bool = True) -> str:  # fmt: skip
-    """An inline SVG bar chart: success per task (one bar per row), 95% intervals as whiskers."""
+def md_row_links(files: RowFiles) -> str:
+    """A row's files as Markdown links (the videos' folder, which GitHub lists)."""
+    links = [f"[episodes]({href(files.episodes)})"] if files.episodes else []
+    if files.videos_dir:
+        links.append(f"[videos ({len(files.videos)})]({href(files.videos_dir)}/)")
+    return ", ".join(links) or "-"
+
+
+def html_row_links(files: RowFiles) -> str:
+    """A row's files as HTML links (each video, folded: a folder has no page of its own)."""
     esc = html.escape
-    left, bottom, top = (36, 46, 10) if labels else (2, 2, 2)
-    plot_w, plot_h = width - left - 4, height - bottom - top
-    group = plot_w / max(1, len(tasks))
-    bar = 0.8 * group / max(1, len(subs))
-    y = lambda v: top + plot_h * (1.0 - v)  # noqa: E731
-    parts = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{width}' height='{height}' "
-             f"role='img' class='chart'>"]  # fmt: skip
-    if labels:
-        for tick in (0.0, 0.25, 0.5, 0.75, 1.0):
-            parts.append(f"<line x1='{left}' x2='{width - 4}' y1='{y(tick):.1f}' "
-                         f"y2='{y(tick):.1f}' stroke='#ddd'/><text x='{left - 4}' "
-                         f"y='{y(tick) + 4:.1f}' font-size='10' text-anchor='end'>"
-                         f"{int(100 * tick)}</text>")  # fmt: skip
-    for i, task in enumerate(tasks):
-        x0 = left + i * group + 0.1 * group
-        for j, s in enumerate(subs):
-            cell = s["tasks"].get(task)
-            if cell is None:
-                continue
-            lo, hi = cell["ci95"]
-            x = x0 + j * bar
-            c = COLOURS[j % len(COLOURS)]
-            rate = cell["success_rate"]
-            parts.append(f"<rect x='{x:.1f}' y='{y(rate):.1f}' width='{bar * 0.9:.1f}' "
-                         f"height='{plot_h * rate:.1f}' fill='{c}'><title>{esc(s['name'])} "
-                         f"{esc(task)}: {100 * rate:.1f}% [{100 * lo:.0f}-{100 * hi:.0f}]"
-                         "</title></rect>")  # fmt: skip
-            mid = x + bar * 0.45
-            parts.append(f"<line class='ci' x1='{mid:.1f}' x2='{mid:.1f}' y1='{y(lo):.1f}' "
-                         f"y2='{y(hi):.1f}' stroke='#222'/>")  # fmt: skip
-        if labels:
-            parts.append(f"<text x='{left + (i + 0.5) * group:.1f}' y='{height - bottom + 14}' "
-                         f"font-size='10' text-anchor='middle'>{esc(task)}</text>")  # fmt: skip
-    if labels:
-        for j, s in enumerate(subs):
-            c, x = COLOURS[j % len(COLOURS)], left + 150 * j
-            parts.append(f"<rect x='{x}' y='{height - 18}' width='10' height='10' fill='{c}'/>"
-                         f"<text x='{x + 14}' y='{height - 9}' font-size='10'>"
-                         f"{esc(s['name'][:22])}</text>")  # fmt: skip
-    parts.append("</svg>")
-    return "".join(parts)
+    links = [f"<a href='{esc(href(files.episodes))}'>episodes</a>"] if files.episodes else []
+    if files.videos:
+        clips = "<br>".join(f"<a href='{esc(href(v))}'>{esc(v.rsplit('/', 1)[-1])}</a>"
+                            for v in files.videos)  # fmt: skip
+        links.append(f"<details><summary>videos ({len(files.videos)})</summary>{clips}</details>")
+    return "".join(links) or "-"
+
+
+def _linked_boards(root: Path) -> tuple[list[str], list[str], tuple[str, Path] | None]:
+    """The looks and experiment boards under ``root`` and the board above it."""
+    return looks_below(root), experiments_below(root), board_above(root, leaderboard_root())
+
+
+def _above_label(above: Path) -> str:
+    official = above.resolve() == leaderboard_root().resolve()
+    return "the official leaderboard" if official else f"the board it belongs to ({above.name})"
 
 
 def board_links(root: Path) -> str:
-    """Links between the official board and the experiment boards (HTML)."""
-    official = leaderboard_root().resolve()
-    here = root.resolve()
-    if here == official:
-        boards = sorted(p.parent for p in (here / "experiments").glob("*/index.html"))
-        boards += sorted(p.parent for p in (here / "experiments").glob("*/board.json")
-                         if not (p.parent / "index.html").exists())  # fmt: skip
-        looks = sorted({p.parent for p in (here / LOOKS_DIR).glob("*/board.json")})
-        out = ""
-        if looks:
-            items = "".join(f"<li><a href='{LOOKS_DIR}/{b.name}/index.html'>{html.escape(b.name)}"
-                            "</a></li>" for b in looks)  # fmt: skip
-            out += f"<h2>Other looks of the suite</h2><ul>{items}</ul>"
-        if not boards:
-            return out
-        items = "".join(f"<li><a href='experiments/{b.name}/index.html'>{html.escape(b.name)}</a>"
-                        "</li>" for b in sorted(set(boards)))  # fmt: skip
-        return out + f"<h2>Experiment boards</h2><ul>{items}</ul>"
-    if official in here.parents:
-        rel = "/".join([".."] * len(here.relative_to(official).parts))
-        return f"<p><a href='{rel}/index.html'>&larr; the official leaderboard</a></p>"
-    return ""
+    """Links to the other looks and the experiment boards under the board, and back to the
+    board it belongs to (HTML), relative to where it is (``board_files``)."""
+    esc = html.escape
+    looks, boards, above = _linked_boards(root)
+    out = ""
+    if looks:
+        items = "".join(f"<li><a href='{esc(href(f'{LOOKS_DIR}/{b}/index.html'))}'>{esc(b)}"
+                        "</a></li>" for b in looks)  # fmt: skip
+        out += f"<h2>Other looks of the suite</h2><ul>{items}</ul>"
+    if boards:
+        items = "".join(f"<li><a href='{esc(href(f'experiments/{b}/index.html'))}'>{esc(b)}</a>"
+                        "</li>" for b in boards)  # fmt: skip
+        out += f"<h2>Experiment boards</h2><ul>{items}</ul>"
+    if above:
+        out += f"<p><a href='{above[0]}/index.html'>&larr; {esc(_above_label(above[1]))}</a></p>"
+    return out
+
+
+def md_board_links(root: Path) -> list[str]:
+    """The same links in Markdown, to the boards' ``README.md`` (lines; none without)."""
+    looks, boards, above = _linked_boards(root)
+    lines = []
+    if looks:
+        items = ", ".join(f"[{md_text(b)}]({href(f'{LOOKS_DIR}/{b}/README.md')})" for b in looks)
+        lines.append(f"Other looks of the suite: {items}.")
+    if boards:
+        items = ", ".join(f"[{md_text(b)}]({href(f'experiments/{b}/README.md')})" for b in boards)
+        lines.append(f"Experiment boards: {items}.")
+    if above:
+        lines.append(f"[&larr; {md_text(_above_label(above[1]))}]({above[0]}/README.md)")
+    return ["", "  \n".join(lines)] if lines else []
 
 
 def figures(root: Path) -> str:
@@ -666,26 +673,27 @@ def html_page(
     for title, note, subset in sections(subs):
         rows = []
         for s in subset:
-            cells = "".join(f"<td>{esc(_cell(s['tasks'][t]))}</td>" for t in tasks)
+            cells = "".join(f"<td>{esc(rate_cell(s['tasks'][t]))}</td>" for t in tasks)
             manifest = esc(json.dumps(s["manifest"], indent=2, default=str))
             rows.append(
                 f"<tr><td>{esc(s['name'])}</td>{cells}"
                 f"<td><b>{100 * s['average']:.1f}</b></td>"
-                f"<td>{svg_bars([s], tasks, width=120, height=36, labels=False)}</td></tr>"
-                f"<tr><td colspan='{len(tasks) + 3}'><details><summary>manifest</summary>"
+                f"<td>{svg_bars([s], tasks, width=120, height=36, labels=False)}</td>"
+                f"<td class='files'>{html_row_links(_row_files(root, s))}</td></tr>"
+                f"<tr><td colspan='{len(tasks) + 4}'><details><summary>manifest</summary>"
                 f"<pre>{manifest}</pre></details></td></tr>"
             )
         chart = svg_bars(subset, tasks) if subset else ""
         tables.append(
             f"<h2>{esc(title)}</h2>" + (f"<p>{esc(note)}</p>" if note else "") + chart
-            + f"<table><tr><th>Policy</th>{head}<th>Avg.</th><th></th></tr>"
+            + f"<table><tr><th>Policy</th>{head}<th>Avg.</th><th></th><th>Files</th></tr>"
             + f"{''.join(rows)}</table>"
         )
     return (
         "<!doctype html><html><head><meta charset='utf-8'><title>occbench leaderboard</title>"
         "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}"
-        "td:first-child{text-align:left}.gallery{display:flex;flex-wrap:wrap;gap:12px}"
+        "td:first-child,td.files{text-align:left}.gallery{display:flex;flex-wrap:wrap;gap:12px}"
         "figure{margin:0}figure img{max-width:360px;border:1px solid #ddd}"
         "pre{text-align:left;font-size:11px}</style></head><body>"
         f"<h1>occbench leaderboard: {esc(suite)} suite</h1>"
@@ -699,7 +707,8 @@ def html_page(
 
 
 def build(root: Path | None = None, suite: str | None = None) -> tuple[Path, Path]:
-    """Write ``README.md`` and ``index.html`` from the stored submissions (suite: the board's)."""
+    """Write ``README.md`` and ``index.html`` from the stored submissions (suite: the board's);
+    a board's notes (``run.md``) close its ``README.md``."""
     root = root or leaderboard_root()
     if not root.is_dir():
         raise SubmissionError(f"{root}: no such board (a folder that `leaderboard add` made)")
@@ -711,6 +720,8 @@ def build(root: Path | None = None, suite: str | None = None) -> tuple[Path, Pat
     md, page = root / "README.md", root / "index.html"
     episodes = board_episodes(root)
     label = history.note(subs, tasks)
-    write_atomic(md, markdown(subs, tasks, episodes, suite, label) + "\n")
+    notes = root / NOTES_FILE
+    tail = "\n" + notes.read_text() if notes.is_file() else ""
+    write_atomic(md, markdown(subs, tasks, episodes, suite, label, root) + "\n" + tail)
     write_atomic(page, html_page(subs, tasks, episodes, root, suite, label))
     return md, page

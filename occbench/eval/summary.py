@@ -80,17 +80,58 @@ def latency(records: Sequence[EpisodeRecord]) -> dict[str, float] | None:
     }
 
 
+def rate_cell(task: dict[str, Any]) -> str:
+    """A task's success rate (%) with its 95% Wilson interval: ``50.0 [37-63]``."""
+    lo, hi = task["ci95"]
+    return f"{100 * task['success_rate']:.1f} [{100 * lo:.0f}-{100 * hi:.0f}]"
+
+
+PRIVILEGED_WHY = (
+    "These policies read the simulator's state (object poses, the flattened MuJoCo state): "
+    "they see through every occlusion, so their numbers are not comparable with the "
+    "vision policies"
+)
+PRIVILEGED_NOTE = PRIVILEGED_WHY + " above."
+"""The note over a board's privileged section (after its vision one)."""
+
+
+def is_privileged(summary: dict[str, Any]) -> bool:
+    """Whether a run's (or a board row's) policy declared privileged inputs (state, not
+    only cameras)."""
+    policy = summary.get("manifest", {}).get("policy", {})
+    return bool(summary.get("privileged") or policy.get("privileged"))
+
+
+def sections(
+    summaries: Sequence[dict[str, Any]], note: str = PRIVILEGED_NOTE
+) -> list[tuple[str, str, list[dict[str, Any]]]]:
+    """``(title, note, rows)``: vision policies, then privileged ones (with ``note``) if any."""
+    vision = [s for s in summaries if not is_privileged(s)]
+    privileged = [s for s in summaries if is_privileged(s)]
+    out: list[tuple[str, str, list[dict[str, Any]]]] = [("Vision policies", "", vision)]
+    if privileged:
+        out.append(("Privileged policies", note, privileged))
+    return out
+
+
 def table_rows(summaries: Sequence[dict[str, Any]], tasks: Sequence[str]) -> str:
-    """The paper's Table 4 layout in Markdown: one row per policy, one column per task, Avg."""
+    """The paper's Table 4 layout in Markdown: one row per policy, one column per task
+    (rate and 95% Wilson interval, as the boards show them), Avg.; privileged policies in
+    a table of their own under the boards' heading and note."""
     head = "| Policy | " + " | ".join(tasks) + " | Avg. |"
     rule = "|---|" + "---:|" * (len(tasks) + 1)
-    lines = [head, rule]
-    for s in summaries:
-        cells = [
-            f"{100 * s['tasks'][t]['success_rate']:.1f}" if t in s["tasks"] else "-" for t in tasks
-        ]
-        lines.append(f"| {s['policy']} | " + " | ".join(cells) + f" | {100 * s['average']:.1f} |")
-    return "\n".join(lines) + "\n"
+    blocks = []
+    for title, note, rows in sections(summaries, PRIVILEGED_WHY + "."):
+        if not rows:
+            continue
+        lines = [f"## {title}", "", note, ""] if note else []
+        lines += [head, rule]
+        for s in rows:
+            cells = [rate_cell(s["tasks"][t]) if t in s["tasks"] else "-" for t in tasks]
+            avg = f"{100 * s['average']:.1f}"
+            lines.append(f"| {s['policy']} | " + " | ".join(cells) + f" | {avg} |")
+        blocks.append("\n".join(lines) + "\n")
+    return "\n".join(blocks) if blocks else head + "\n" + rule + "\n"
 
 
 def bar_chart(summary: dict[str, Any], path: str | Path) -> Path:
@@ -116,11 +157,13 @@ def bar_chart(summary: dict[str, Any], path: str | Path) -> Path:
     ax.set_ylabel("success rate (%)")
     n = max((summary["tasks"][t]["episodes"] for t in tasks), default=0)
     ax.set_title(f"{summary['policy']}: success with 95% Wilson intervals ({n} episodes per task)")
-    ax.legend(loc="upper right", fontsize=8)
+    # the legend stands right of the axes (inside, it hid the top of a bar), and the saved
+    # picture grows to hold every label, title and legend (tight_layout squeezed a one-task
+    # figure's axes to a sliver and still cut its title and tick labels off)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0)
     plt.setp(ax.get_xticklabels(), rotation=20, ha="right")
-    fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)
     return path
 

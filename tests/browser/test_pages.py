@@ -9,6 +9,8 @@ episode's gripper command changes, the episode is kept).
 
 from __future__ import annotations
 
+import html
+import re
 import sys
 import threading
 import time
@@ -218,6 +220,30 @@ def test_leaderboard_page_loads_with_its_table_and_chart(browser):
     assert broken == [], f"images that do not load: {broken}"
     image = shot(browser, "leaderboard")
     assert colours(image) > 50 and image.std() > 5  # not a blank page
+
+
+OUTSIDE = """[...document.querySelectorAll('svg.chart')].flatMap(svg => {
+  const r = svg.getBoundingClientRect();
+  return [...svg.querySelectorAll('text')].map(t => {
+    const b = t.getBoundingClientRect();
+    return [t.textContent, b.left - r.left, b.top - r.top, r.right - b.right, r.bottom - b.bottom];
+  }).filter(x => Math.min(x[1], x[2], x[3], x[4]) < -0.5);
+})"""
+"""The texts of the page's charts that the browser draws past their chart's edge, with by
+how much (left, top, right, bottom; negative: outside)."""
+
+
+@pytest.mark.parametrize(
+    "board", ["", "looks/occlusion", "experiments/tiny-cpu", "experiments/act-scene2-cpu"]
+)
+def test_each_boards_chart_draws_its_labels_and_legend_inside_it(browser, board):
+    page = REPO / "leaderboard" / board / "index.html"
+    browser.goto(page.as_uri())
+    texts = browser.eval("[...document.querySelectorAll('svg.chart text')].map(t => t.textContent)")
+    assert len(texts) >= 7  # five ticks, a task, a row at least
+    assert browser.eval(OUTSIDE) == []
+    for name in re.findall(r"<tr><td>([^<]+)</td>", page.read_text()):
+        assert html.unescape(name) in texts  # each row's full name, not cut short
 
 
 @pytest.mark.slow  # about 40 s: a small dataset, then the page in software WebGL

@@ -108,12 +108,15 @@ def test_leaderboard_add_and_build_through_the_cli(tmp_path, capsys):
         "alpha.episodes.jsonl", "alpha.json", "beta.episodes.jsonl", "beta.json"
     ]  # fmt: skip
     md = (root / "README.md").read_text().splitlines()
-    head = "| Policy | " + " | ".join(TASKS) + " | Avg. |"
+    head = "| Policy | " + " | ".join(TASKS) + " | Avg. | Files |"
     rows = [line for line in md if line.startswith("| ")]
     assert rows[0] == head
     # best average first, each cell the rate and its Wilson interval as computed here
-    assert rows[1] == "| Beta | " + " | ".join([wilson_cell(45, 50)] * 6) + " | 90.0 |"
-    assert rows[2] == "| Alpha | " + " | ".join([wilson_cell(20, 50)] * 6) + " | 40.0 |"
+    files = "[episodes](submissions/{}.episodes.jsonl)"
+    assert rows[1] == ("| Beta | " + " | ".join([wilson_cell(45, 50)] * 6) + " | 90.0 | "
+                       + files.format("beta") + " |")  # fmt: skip
+    assert rows[2] == ("| Alpha | " + " | ".join([wilson_cell(20, 50)] * 6) + " | 40.0 | "
+                       + files.format("alpha") + " |")  # fmt: skip
     assert wilson_cell(20, 50) == "40.0 [28-54]"  # the formula itself, checked once by hand
     assert "over 50 fixed init states per task" in "\n".join(md)
     # the HTML page: the same table, cell for cell, and each row's manifest

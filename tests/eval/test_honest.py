@@ -210,6 +210,20 @@ def test_scoring_the_expert_records_it_as_privileged(tmp_path):
     run = json.loads((out / RUN_FILE).read_text())
     assert run["manifest"]["policy"]["privileged"] is True
     assert summary["manifest"]["policy"]["inputs"]["privileged"] is True
+    # its table.md sets it apart under the boards' heading
+    assert (out / "table.md").read_text().startswith("## Privileged policies\n")
+
+
+def test_a_runs_table_marks_a_privileged_policy_as_the_boards_do(tmp_path):
+    from occbench.eval.summary import PRIVILEGED_WHY
+
+    vision = (fake_run(tmp_path / "v", wins=10) / "table.md").read_text().splitlines()
+    oracle = (fake_run(tmp_path / "p", wins=50, privileged=True) / "table.md").read_text()
+    assert "rivileged" not in "\n".join(vision)
+    assert vision[2].startswith("| fake | 20.0 [11-33] |")  # 10 of 50
+    lines = oracle.splitlines()
+    assert lines[:3] == ["## Privileged policies", "", PRIVILEGED_WHY + "."]
+    assert lines[4].startswith("| Policy |") and lines[6].startswith("| fake | 100.0 [93-100] |")
 
 
 def test_datasets_keep_the_sim_state_out_of_lerobots_policy_inputs(tmp_path):

@@ -48,7 +48,8 @@ def test_complete_current_run_is_added_and_built(tmp_path):
     assert sub.name == "fake-policy.json"
     md, page = leaderboard.build(root)
     text = md.read_text()
-    row = "| Fake Policy | " + " | ".join(["50.0 [37-63]"] * len(TASKS)) + " | 50.0 |"
+    row = ("| Fake Policy | " + " | ".join(["50.0 [37-63]"] * len(TASKS)) + " | 50.0 | "
+           "[episodes](submissions/fake-policy.episodes.jsonl) |")  # fmt: skip
     assert row in text.splitlines()
     assert "<details><summary>Fake Policy: manifest" in text
     assert "Fake Policy" in page.read_text() and "Avg." in page.read_text()
@@ -170,9 +171,11 @@ def test_pipes_and_html_in_a_name_are_escaped_in_the_markdown(tmp_path):
     rows = [line for line in md.read_text().splitlines() if line.startswith("| ")]
     assert len(rows) == 2  # the head and the one row
     escaped = "&lt;b&gt;A&lt;/b&gt; \\| 100.0 \\\\\\| B"
-    assert rows[1] == f"| {escaped} | " + " | ".join(["50.0 [37-63]"] * len(TASKS)) + " | 50.0 |"
+    files = f"[episodes](submissions/{leaderboard.slug(name)}.episodes.jsonl)"
+    cells = " | ".join(["50.0 [37-63]"] * len(TASKS))
+    assert rows[1] == f"| {escaped} | {cells} | 50.0 | {files} |"
     cells = re.split(r"(?<!\\)\|", rows[1])[1:-1]  # GFM splits a row at pipes not escaped
-    assert len(cells) == len(TASKS) + 2
+    assert len(cells) == len(TASKS) + 3
     # the summary line is an HTML block: Markdown escapes would show there, HTML's only
     summary = "<details><summary>&lt;b&gt;A&lt;/b&gt; | 100.0 \\| B: manifest</summary>"
     assert summary in md.read_text()

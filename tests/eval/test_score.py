@@ -157,7 +157,8 @@ def test_outputs_have_the_documented_layout(tmp_path):
     assert manifest["versions"]["mujoco"] == "3.9.0" and manifest["gl_backend"] == "egl"
     assert manifest["task_sha256"][TASK] and manifest["policy"]["name"] == "noop"
     assert manifest["protocol"]["warmup_steps"] == 10
-    assert (out / "table.md").read_text().splitlines()[2].startswith("| noop | 0.0 |")
+    # 0 of 2: Wilson's upper bound z^2/2 / (1 + z^2/2) = 0.658, as the boards show it
+    assert (out / "table.md").read_text().splitlines()[2] == "| noop | 0.0 [0-66] | 0.0 |"
     assert (out / "success.png").stat().st_size > 1000
     record = json.loads((out / "episodes.jsonl").read_text().splitlines()[0])
     assert set(record) >= {
@@ -187,10 +188,12 @@ def test_table_layout_is_the_papers():
     recs += [EpisodeRecord("b", i, i, i, True, 5, 0.1, {}) for i in range(4)]
     s = summarize(recs, "p", ["a", "b"], {})
     assert s["average"] == pytest.approx(0.75)
+    # Wilson by hand (z = 1.96, z^2 = 3.8415): 2 of 4 -> 0.5 -+ 0.350 = [15, 85];
+    # 4 of 4 -> centre 0.755, half 0.245 -> [51, 100]
     assert table_rows([s], ["a", "b"]).splitlines() == [
         "| Policy | a | b | Avg. |",
         "|---|---:|---:|---:|",
-        "| p | 50.0 | 100.0 | 75.0 |",
+        "| p | 50.0 [15-85] | 100.0 [51-100] | 75.0 |",
     ]
 
 
