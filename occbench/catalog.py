@@ -346,7 +346,10 @@ def load(task: str | Path) -> Problem:
 def find_task(task: str | Path) -> tuple[TaskSuite, str] | None:
     """The suite and task id of a task given by id or by its file (None: no such task).
 
-    A file that no suite lists is a task of its folder (``FolderSuite``).
+    A file that no suite lists is a task of the suite a registered suite's
+    ``suite_for_file(path)`` names (a file in LIBERO's layout, such as LIBERO-Occ's, is a
+    task of a LIBERO suite rooted at its checkout, with its ``.pruned_init``), else of
+    its folder (``FolderSuite``).
     """
     found = _suite_of_id(str(task))
     if found is not None:
@@ -362,7 +365,19 @@ def find_task(task: str | Path) -> tuple[TaskSuite, str] | None:
         for task_id, p in files.items():
             if p.resolve() == path.resolve():
                 return suite(name), task_id
+    for name in registered_suites():  # a suite that claims files of its layout (LIBERO's)
+        claim = getattr(_loaded(name), "suite_for_file", None)
+        found = claim(path) if callable(claim) else None
+        if found is not None:
+            return found
     return FolderSuite(path.parent), path.stem
+
+
+def _loaded(name: str) -> TaskSuite | None:
+    try:
+        return suite(name)
+    except OccbenchError:
+        return None
 
 
 def suite_of(task_file: Path) -> str:

@@ -211,6 +211,7 @@ def _mass_only_xml(path: str) -> str:
     mesh_dir = Path(path).parent / compiler.attrib.pop("meshdir", "")
     compiler.attrib.pop("texturedir", None)
     compiler.set("inertiagrouprange", "0 0")
+    _drop_foreign(root)
     seen: set[str] = set()
     for asset in root.findall("asset"):
         for el in list(asset):
@@ -224,6 +225,17 @@ def _mass_only_xml(path: str) -> str:
     for geom in root.iter("geom"):
         geom.attrib.pop("material", None)
     return ET.tostring(root, encoding="unicode")
+
+
+FOREIGN_TAGS = frozenset({"region"})
+"""Elements of LIBERO's files that are not MJCF (``short_fridge`` has a ``<region>``): LIBERO
+compiles only the object's subtree, so MuJoCo never sees them; occbench drops them."""
+
+
+def _drop_foreign(root: ET.Element) -> None:
+    for parent in list(root.iter()):
+        for child in [c for c in parent if c.tag in FOREIGN_TAGS]:
+            parent.remove(child)
 
 
 def _write_inertials(obj: MujocoXMLObject, path: str) -> None:

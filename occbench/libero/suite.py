@@ -32,30 +32,49 @@ MAX_STEPS = {
 """Steps per episode, as LeRobot's LIBERO env sets them (``TASK_SUITE_MAX_STEPS``)."""
 
 
+def base_suite(name: str) -> str | None:
+    """The LIBERO suite a dialect suite's name extends (``libero_10_occluded`` -> ``libero_10``)."""
+    known = [s for s in MAX_STEPS if name == s or name.startswith(s + "_")]
+    return max(known, key=len) if known else None
+
+
 class LiberoSuite:
-    """One of LIBERO's suites, its files read from :mod:`occbench.libero.data`.
+    """One of LIBERO's suites, or a suite of a LIBERO-dialect folder (LIBERO-Occ's, say).
 
     Args:
         name: ``libero_spatial``, ``libero_object``, ``libero_goal``, ``libero_10`` or
-            ``libero_90``.
+            ``libero_90`` (read from :mod:`occbench.libero.data`); with ``root``, the name
+            of a folder under ``root/bddl_files/``.
+        root: a folder laid out as LIBERO's data (``bddl_files/<name>/*.bddl`` and
+            ``init_files/<name>/*.pruned_init``), read where it is; None: LIBERO's own.
     """
 
     provider = "libero"
     """The object provider (world) its files are built with, even where ``builtin`` knows them."""
 
-    def __init__(self, name: str) -> None:
-        if name not in MAX_STEPS:
+    def __init__(self, name: str, root: Path | None = None) -> None:
+        if root is None and name not in MAX_STEPS:
             raise data.LiberoDataError(
                 f"unknown LIBERO suite {name!r}; LIBERO has {', '.join(MAX_STEPS)}"
             )
+        if root is not None and not (Path(root) / "bddl_files" / name).is_dir():
+            raise data.LiberoDataError(f"{Path(root) / 'bddl_files' / name}: no such folder")
         self.name = name
+        self.root = None if root is None else Path(root).resolve()
 
     def __repr__(self) -> str:
-        return f"LiberoSuite({self.name!r})"
+        where = "" if self.root is None else f", root={str(self.root)!r}"
+        return f"LiberoSuite({self.name!r}{where})"
 
     @cached_property
     def _files(self) -> dict[str, Path]:
-        return {f"{self.name}/{p.stem}": p for p in data.bddl_files(self.name)}
+        if self.root is None:
+            paths = data.bddl_files(self.name)
+        else:
+            paths = sorted((self.root / "bddl_files" / self.name).glob("*.bddl"))
+            if not paths:
+                raise data.LiberoDataError(f"{self.root / 'bddl_files' / self.name} holds no .bddl")
+        return {f"{self.name}/{p.stem}": p for p in paths}
 
     def task_files(self) -> dict[str, Path]:
         """``{task_id: .bddl path}``, ids ``<suite>/<file stem>``, sorted."""
@@ -67,13 +86,21 @@ class LiberoSuite:
         return task_id.split("/", 1)[1]
 
     def max_steps(self, task_id: str) -> int | None:
-        """LIBERO's step budget for the task (the suite's, as LeRobot uses it)."""
+        """LIBERO's step budget for the task (the suite's, as LeRobot uses it; a dialect
+        suite's is the LIBERO suite's its name extends, else None)."""
         self._stem(task_id)
-        return MAX_STEPS[self.name]
+        base = base_suite(self.name)
+        return MAX_STEPS[base] if base is not None else None
 
     def init_state_file(self, task_id: str) -> Path | None:
         """The ``.pruned_init`` file that pins the task's init states."""
-        return data.init_file(self.name, self._stem(task_id))
+        stem = self._stem(task_id)
+        if self.root is None:
+            return data.init_file(self.name, stem)
+        path = self.root / "init_files" / self.name / f"{stem}.pruned_init"
+        if not path.is_file():
+            raise data.LiberoDataError(f"no init states for {task_id}: {path} is missing")
+        return path
 
     def raw_init_states(self, task_id: str) -> np.ndarray:
         """LIBERO's (50, 1 + nq + nv) states of the task, in LIBERO's own layout."""
@@ -117,6 +144,13 @@ class LiberoSuite:
 
     # -- occbench.catalog.TaskSuite -------------------------------------------
 
+    @staticmethod
+    def suite_for_file(path: Path) -> tuple[LiberoSuite, str] | None:
+        """A file in LIBERO's layout outside this suite: its dialect suite and task id."""
+        from occbench.libero.dialect import suite_for_file
+
+        return suite_for_file(path)
+
     def load_init_states(self, task_id: str, env: object) -> np.ndarray:
         """LIBERO's init states of the task as flattened states of ``env``'s model.
 
@@ -144,10 +178,16 @@ class LiberoSuite:
                 wheels[name] = metadata.version(name)
             except metadata.PackageNotFoundError:
                 wheels[name] = None
+        where = (
+            data.source().as_json()
+            if self.root is None
+            else {"libero_data": "folder", "libero_data_root": str(self.root)}
+        )
+        base = base_suite(self.name)
         return {
-            **data.source().as_json(),
+            **where,
             "libero_assets": "folder" if os.environ.get(assets.ENV_VAR) else wheels,
-            "max_steps": MAX_STEPS[self.name],
+            "max_steps": MAX_STEPS[base] if base is not None else None,
             "instruction": SOURCE,
         }
 
