@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -39,9 +40,13 @@ def check_file(path: Path, steps: int, inits: int) -> str:
     from occbench import catalog, protocol
     from occbench.env import OccEnv
     from occbench.errors import OccbenchError
+    from occbench.suite.check import check
 
-    stage = "find"
     t0 = time.perf_counter()
+    report = check(str(path))
+    if not report.ok:
+        return f"FAIL check: {report.errors[0]}"
+    stage = "find"
     try:
         found = catalog.find_task(path)
         suite, task_id = found if found is not None else (None, None)
@@ -64,20 +69,23 @@ def check_file(path: Path, steps: int, inits: int) -> str:
     except (OccbenchError, Exception) as exc:  # one line per file, whatever it raised
         msg = str(exc).splitlines()[0] if str(exc) else ""
         return f"FAIL {stage}: {type(exc).__name__}: {msg}"
-    return f"ok   provider {provider} suite {suite.name} id {task_id}: {len(states)} init states ({time.perf_counter() - t0:.1f} s)"
+    took = time.perf_counter() - t0
+    n = len(states)
+    return f"ok   {provider}, {n} init states, {inits} restored x {steps} steps ({took:.0f} s)"
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Check every file under the root; exit 1 if any fails."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("root", nargs="?", default=os.environ.get("OCCBENCH_LIBERO_OCC"))
     p.add_argument("--steps", type=int, default=STEPS)
     p.add_argument("--init", type=int, default=1, help="init states restored and stepped per file")
-    p.add_argument("--only", default="", help="substring of the files to check")
+    p.add_argument("--only", default="", help="regular expression the files' paths match")
     args = p.parse_args(argv)
     if not args.root:
         p.error("name the checkout (argument or OCCBENCH_LIBERO_OCC)")
     files = sorted(Path(args.root).rglob("bddl_files/*/*.bddl"))
-    files = [f for f in files if args.only in str(f)]
+    files = [f for f in files if re.search(args.only, str(f))]
     if not files:
         print(f"error: {args.root}: no bddl_files/<suite>/*.bddl", file=sys.stderr)
         return 2

@@ -122,9 +122,9 @@ def model_hash(task: str) -> str:
 
 @functools.cache
 def _built_model_hash(task: str) -> str:
-    from occbench.env import OccEnv
+    from occbench.suite.build import build_env
 
-    env = OccEnv(task, cameras=())
+    env = build_env(task, cameras=())
     try:
         return env.model_hash
     finally:

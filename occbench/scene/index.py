@@ -6,7 +6,7 @@ take it together with ``MjModel``/``MjData``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -131,3 +131,14 @@ def name2id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     if i < 0:
         raise SceneError(f"the compiled model has no {kind.name[6:].lower()} named {name!r}")
     return int(i)
+
+
+def free_joint(model: mujoco.MjModel, joints: Sequence[str]) -> int:
+    """The id of the free joint among an object's ``joints`` (its first joint if none is free).
+
+    robosuite lists an object's own joints (a movable cabinet's drawer slides) before the
+    free joint it adds, so the free joint is found by type, not by place.
+    """
+    ids = [name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in joints]
+    free = [j for j in ids if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    return free[0] if free else ids[0]

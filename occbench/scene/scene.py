@@ -36,6 +36,7 @@ from occbench.scene.index import (
     SceneError,
     SceneIndex,
     SiteIndex,
+    free_joint,
     name2id,
     subtree_bodies,
 )
@@ -434,7 +435,7 @@ class TabletopScene(ManipulationEnv):
             root = name2id(m, mujoco.mjtObj.mjOBJ_BODY, obj.root_body)
             free_q = free_v = -1
             if not fixture:
-                j = name2id(m, mujoco.mjtObj.mjOBJ_JOINT, obj.joints[0])
+                j = free_joint(m, obj.joints)
                 free_q, free_v = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
             info = provider.info(category)
             instances[name] = InstanceIndex(

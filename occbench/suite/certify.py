@@ -290,9 +290,9 @@ def certify_task(
     file's plan is its file name's stem); False measures the init states only.
     """
     from occbench import catalog
-    from occbench.env import OccEnv
     from occbench.policies.scripted import ScriptedPolicy
     from occbench.scene.render import CameraRenderer
+    from occbench.suite.build import build_env
 
     plan_id = _stem(task_id)
     if episodes is None:
@@ -302,7 +302,7 @@ def certify_task(
         raise CertifyError(f"--every must be at least 1, got {every}")
     if states is not None and states < 1:
         raise CertifyError(f"--states must be at least 1, got {states}")
-    env = OccEnv(task_id, cameras=(), extra_cameras=ring("libero"))
+    env = build_env(task_id, cameras=(), extra_cameras=ring("libero"))
     renderer = CameraRenderer(env.model)
     try:
         init = env.load_init_states()
@@ -478,12 +478,12 @@ def certify_objects(
     task_id: str, *, size: int = 128, states: int | None = None, cameras: Sequence[str] = DEPLOYED
 ) -> ObjectReport:
     """The objects of interest's visible fractions from ``cameras`` at the init states."""
-    from occbench.env import OccEnv
     from occbench.scene.render import CameraRenderer
+    from occbench.suite.build import build_env
 
     if states is not None and states < 1:
         raise CertifyError(f"--states must be at least 1, got {states}")
-    env = OccEnv(task_id, cameras=())
+    env = build_env(task_id, cameras=())
     renderer = CameraRenderer(env.model)
     try:
         init = env.load_init_states()[:states]

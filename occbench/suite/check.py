@@ -14,11 +14,9 @@ from typing import Any
 import numpy as np
 
 from occbench import catalog, protocol
-from occbench.bddl import BDDLError, BDDLErrors, Problem, SourceSpan, parse_file
+from occbench.bddl import BDDLError, BDDLErrors, Problem, parse_file
 from occbench.errors import OccbenchError
-from occbench.objects.base import ObjectLibraryError
-from occbench.scene.index import SceneError
-from occbench.scene.placement import PlacementError
+from occbench.suite.build import build_error_line
 
 CHECK_STEPS = 5
 
@@ -35,20 +33,6 @@ class CheckReport:
     def ok(self) -> bool:
         """True when nothing went wrong."""
         return not self.errors
-
-
-def _where(path: str, span: SourceSpan | None) -> str:
-    return f"{path}:{span.line}:{span.col}" if span else path
-
-
-def _span_of(problem: Problem, instance: str) -> SourceSpan | None:
-    for p in problem.init:
-        if p.args and p.args[0] == instance:
-            return p.span
-    for d in problem.declarations:
-        if d.name == instance:
-            return d.span
-    return None
 
 
 def summarize(problem: Problem) -> dict[str, Any]:
@@ -107,18 +91,8 @@ def check(target: str, *, parse_only: bool = False, steps: int = CHECK_STEPS) ->
             )
         finally:
             env.close()
-    except ObjectLibraryError as exc:
-        report.errors.append(f"{where}: {exc}")
-    except PlacementError as exc:
-        report.errors.append(f"{_where(where, _span_of(problem, exc.instance))}: {exc}")
-    except BDDLError as exc:  # located (path:line:col) when the scene knows the predicate
-        report.errors.append(str(exc) if exc.line else f"{where}: {exc.message}")
-    except SceneError as exc:
-        report.errors.append(f"{where}: {exc}")
-    except (GymnasiumCheckError, OccbenchError) as exc:
-        report.errors.append(f"{where}: {exc}")
     except Exception as exc:  # whatever the file does, the other files' reports are kept
-        report.errors.append(f"{where}: could not build: {type(exc).__name__}: {exc}")
+        report.errors.append(build_error_line(where, problem, exc))
     return report
 
 
