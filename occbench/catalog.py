@@ -491,11 +491,12 @@ def task_info(task: str) -> TaskInfo:
     """Everything occbench knows about a task of a suite."""
     s, task_id = _found(task)
     path = resolve(task) if isinstance(s, FolderSuite) else s.task_files()[task_id]
+    own = getattr(s, "problem", None)  # a suite's own problem (LIBERO's instruction)
     return TaskInfo(
         task_id,
         s.name,
         path,
-        parse_file(path) if isinstance(s, FolderSuite) else load(task_id),
+        own(task_id) if callable(own) and not isinstance(s, FolderSuite) else parse_file(path),
         s.max_steps(task_id),
         s.count_init_states(task_id),
         getattr(s, "provider", None),

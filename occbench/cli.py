@@ -101,6 +101,7 @@ def _certify(args: argparse.Namespace) -> int:
     from occbench import catalog
     from occbench.options import check_out
     from occbench.suite import certify as cf
+    from occbench.suite.build import TaskBuildError
     from occbench.suite.certify import certify, format_table
 
     if args.png is not None:  # refused before the minutes of rendering, not after
@@ -109,16 +110,23 @@ def _certify(args: argparse.Namespace) -> int:
     if args.visible:
         return _certify_visible(tasks, args)
     plain = [t for t in tasks if not cf.has_cue(t)]  # LIBERO's files: objects of interest
-    reports = {t: cf.certify_objects(t, size=args.size, states=args.states) for t in plain}
-    if reports:
-        objects = {t: r.as_json() for t, r in reports.items()}
-        tasks = [t for t in tasks if t not in reports]
-        if not tasks:
+    reports, unbuilt = {}, []
+    for t in plain:  # a file that cannot be built is one line; the others are measured
+        try:
+            reports[t] = cf.certify_objects(t, size=args.size, states=args.states)
+        except TaskBuildError as exc:
+            unbuilt.append(str(exc))
+    for line in unbuilt:
+        print(line, file=sys.stderr)
+    tasks = [t for t in tasks if t not in plain]
+    objects = {t: r.as_json() for t, r in reports.items()}
+    if not tasks:
+        if reports:
             print(json.dumps({"objects": objects}, indent=2) if args.json else
                   cf.format_objects_table(reports))  # fmt: skip
-            return 0
-        if not args.json:
-            print(cf.format_objects_table(reports))
+        return EXIT_BAD_INPUT if unbuilt else 0
+    if reports and not args.json:
+        print(cf.format_objects_table(reports))
     only = args.criticality_only
     certs = {} if only else certify(
         tasks, size=args.size, states=args.states, every=args.every, png_dir=args.png
@@ -156,6 +164,8 @@ def _certify(args: argparse.Namespace) -> int:
         if args.png and certs:
             print(f"contact sheets and visibility curves in {args.png}/")
     passed = all(c.passed for c in certs.values()) and all(c.passed for c in crits.values())
+    if unbuilt:
+        return EXIT_BAD_INPUT
     return 0 if passed else 1
 
 

@@ -123,3 +123,47 @@ def test_movable_white_cabinet_gets_its_free_joint_and_init_state() -> None:
         assert np.isfinite(env.data.qpos).all()
     finally:
         env.close()
+
+
+def _unbuildable(tmp_path: Path) -> tuple[Path, int]:
+    """A LIBERO-Occ file in LIBERO's layout whose basket is of a category no provider has."""
+    src = occ_file(*GOAL)
+    text = src.read_text().replace("- flat_stove", "- flying_saucer", 1)
+    folder = tmp_path / "bddl_files" / "libero_goal_occluded"
+    folder.mkdir(parents=True)
+    (tmp_path / "init_files" / "libero_goal_occluded").mkdir(parents=True)
+    init = src.parents[2] / "init_files" / "libero_goal_occluded" / f"{src.stem}.pruned_init"
+    (tmp_path / "init_files" / "libero_goal_occluded" / init.name).write_bytes(init.read_bytes())
+    path = folder / src.name
+    path.write_text(text)
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "- flying_saucer" in t)
+    return path, line
+
+
+def test_check_names_the_file_and_line_of_an_unknown_category(tmp_path: Path) -> None:
+    from occbench.suite.check import check
+
+    path, line = _unbuildable(tmp_path)
+    report = check(str(path))
+    assert len(report.errors) == 1
+    assert report.errors[0].startswith(f"{path}:{line}:")
+    assert "unknown object category 'flying_saucer'" in report.errors[0]
+
+
+@pytest.mark.parametrize("command", ["certify", "score"])
+def test_certify_and_score_say_one_line_for_a_file_they_cannot_build(
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from occbench.cli import main
+
+    path, line = _unbuildable(tmp_path)
+    argv = {
+        "certify": ["certify", str(path), "--states", "1"],
+        "score": ["score", "--policy", "noop", "--tasks", str(path), "--episodes", "1",
+                  "--out", str(tmp_path / "run")],
+    }[command]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"{path}:{line}:") and "flying_saucer" in err[0]
+    assert not (tmp_path / "run" / "episodes.jsonl").exists()
