@@ -30,6 +30,7 @@ FAMILY_DIRS = {
     "scanned": "stable_scanned_objects/{0}/{0}.xml",
     "turbosquid": "turbosquid_objects/{0}/{0}.xml",
     "articulated": "articulated_objects/{0}.xml",
+    "custom": "custom_objects/{0}/{0}.xml",
 }
 """Where each family's XML lives under the assets folder."""
 
@@ -38,6 +39,7 @@ FAMILY_ROTATION: dict[str, Rotation] = {
     "scanned": (("x", HALF_PI, HALF_PI),),
     "turbosquid": (("x", 0.0, 0.0),),
     "articulated": (("x", QUARTER_PI, HALF_PI),),
+    "custom": (("x", 0.0, 0.0),),
 }
 """Each family's base-class rotation, before a class overrides it."""
 
@@ -57,6 +59,8 @@ class LiberoClass:
         rotation: LIBERO's placement rotation of a movable instance.
         articulation: open/turn ranges and thresholds for every joint, or None.
         free_joint: False where LIBERO gives even a movable instance no free joint.
+        base: for a class only the asset wheels have, the LIBERO category it varies
+            (its parts and look follow that class's); empty for LIBERO's own.
     """
 
     class_name: str
@@ -65,6 +69,7 @@ class LiberoClass:
     rotation: Rotation | None = None
     articulation: Articulation | None = None
     free_joint: bool = True
+    base: str = ""
 
     @property
     def category(self) -> str:
@@ -163,3 +168,48 @@ BY_CATEGORY: dict[str, LiberoClass] = {c.category: c for c in CLASSES}
 
 VISUAL_CHANGE = frozenset({"flat_stove"})
 """Categories whose look follows their state (the stove's burner glows when on)."""
+
+
+def class_name_of(category: str) -> str:
+    """The class name whose category is ``category`` (``green_ketchup`` -> ``GreenKetchup``)."""
+    return "".join(part.capitalize() for part in category.split("_"))
+
+
+def variant_of(category: str) -> LiberoClass | None:
+    """The LIBERO class a wheel-only category varies (the longest known category it ends
+    with: ``red_akita_black_bowl`` -> ``akita_black_bowl``), or None."""
+    known = [c for c in BY_CATEGORY if category.endswith("_" + c)]
+    return BY_CATEGORY[max(known, key=len)] if known else None
+
+
+def discovered_classes(files: list[tuple[str, str]]) -> dict[str, LiberoClass]:
+    """Classes for the object files the asset wheels carry beyond LIBERO's 49.
+
+    ``files``: (family, asset name) of each object XML found (a folder ``<name>/`` holding
+    ``<name>.xml``, or ``articulated_objects/<name>.xml``). A variant of a LIBERO class
+    (``green_ketchup``, ``yellow_moka_pot``, LIBERO-PRO's recoloured and resized objects)
+    keeps that class's placement rotation, joints rule and free joint; any other file
+    gets its family's rotation and no articulation rule.
+    """
+    taken = {cls.xml_path for cls in CLASSES}
+    found: dict[str, LiberoClass] = {}
+    for family, asset in sorted(files):
+        cls = LiberoClass(class_name_of(asset), family, asset=asset)
+        if cls.xml_path in taken or cls.category in {*BY_CATEGORY, *found} or cls.category != asset:
+            continue
+        base = variant_of(cls.category)
+        found[cls.category] = cls if base is None else like(cls, base)
+    return found
+
+
+def like(cls: LiberoClass, base: LiberoClass) -> LiberoClass:
+    """``cls`` placed, jointed and looked after as LIBERO's ``base`` class is."""
+    return LiberoClass(
+        cls.class_name,
+        cls.family,
+        asset=cls.asset,
+        rotation=base.rotation if base.family == cls.family else base.placement_rotation,
+        articulation=base.articulation,
+        free_joint=base.free_joint,
+        base=base.category,
+    )

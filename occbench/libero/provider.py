@@ -27,7 +27,14 @@ import numpy as np
 from robosuite.models.objects import MujocoObject, MujocoXMLObject
 
 from occbench.libero import assets
-from occbench.libero.objects import BY_CATEGORY, VISUAL_CHANGE, LiberoClass
+from occbench.libero.objects import (
+    BY_CATEGORY,
+    FAMILY_DIRS,
+    VISUAL_CHANGE,
+    LiberoClass,
+    discovered_classes,
+    like,
+)
 from occbench.objects.base import Articulation, ObjectInfo, ObjectLibraryError
 
 HIDDEN_GROUP = "4"
@@ -94,7 +101,8 @@ def _articulations(root: ET.Element, rule: Articulation | None) -> tuple[Articul
 
 
 class LiberoProvider:
-    """LIBERO's object classes whose XML the assets folder holds (46 of 49 in the wheels)."""
+    """Every object class whose XML the assets folder holds: 46 of LIBERO's 49 in the
+    wheels, and the files they carry beyond them (:func:`objects.discovered_classes`)."""
 
     name = "libero"
 
@@ -109,7 +117,7 @@ class LiberoProvider:
         return _present(str(assets.assets_root()))
 
     def _class(self, category: str) -> LiberoClass:
-        cls = BY_CATEGORY.get(category)
+        cls = _classes(str(assets.assets_root())).get(category) if assets.available() else None
         if cls is None or category not in self.categories():
             why = "" if assets.available() else " (LIBERO's assets are not installed)"
             raise ObjectLibraryError(
@@ -141,13 +149,13 @@ class LiberoProvider:
         for geom in obj.get_obj().iter("geom"):
             if geom.get("group", "0") == "0":
                 geom.set("group", HIDDEN_GROUP)
-        if category in VISUAL_CHANGE:
+        if _looks_change(cls):
             _add_burner_glow(obj, instance)
         return obj
 
     def refresh_visuals(self, category: str, instance: str, model: object, data: object) -> None:
         """The stove's burner glows while its knob reads on; a no-op for other categories."""
-        if category not in VISUAL_CHANGE:
+        if not _looks_change(self._class(category)):
             return
         cached = self._glow.get(instance)
         if cached is None or cached[0] is not model:
@@ -269,10 +277,77 @@ def _add_burner_glow(obj: MujocoXMLObject, instance: str) -> None:
                 return
 
 
+def _looks_change(cls: LiberoClass) -> bool:
+    return cls.category in VISUAL_CHANGE or cls.base in VISUAL_CHANGE
+
+
+def _role_parts(cls: LiberoClass) -> dict[str, tuple[str, ...]]:
+    """The class's role parts: its own, or its base class's with the names renamed."""
+    if cls.category in ROLE_PARTS or not cls.base:
+        return ROLE_PARTS.get(cls.category, {})
+    return {
+        role: tuple(n.replace(cls.base, cls.category) for n in names)
+        for role, names in ROLE_PARTS.get(cls.base, {}).items()
+    }
+
+
+@lru_cache(maxsize=4)
+def _classes(root: str) -> dict[str, LiberoClass]:
+    """LIBERO's classes and those found in the assets folder ``root``, by category."""
+    files = []
+    for family, pattern in FAMILY_DIRS.items():
+        folder = Path(root) / pattern.split("/")[0]
+        nested = pattern.count("/") == 2  # <family dir>/<name>/<name>.xml
+        for xml in sorted(folder.glob("*/*.xml" if nested else "*.xml")):
+            if not nested or xml.stem == xml.parent.name:
+                files.append((family, xml.stem))
+    found = discovered_classes(files)
+    for category, cls in found.items():  # a recoloured articulated file: same joints as LIBERO's
+        if cls.family == "articulated" and not cls.base:
+            twin = _same_joints(root, cls)
+            if twin is not None:
+                found[category] = like(cls, twin)
+    return {**BY_CATEGORY, **found}
+
+
+def _joint_names(path: Path) -> tuple[str, ...]:
+    return tuple(
+        j.get("name", "")
+        for j in ET.parse(path).getroot().iter("joint")
+        if j.get("type", "hinge") in ("hinge", "slide")
+    )
+
+
+def _same_joints(root: str, cls: LiberoClass) -> LiberoClass | None:
+    """The LIBERO articulated class (with an articulation rule) whose file has the same
+    hinge and slide joints as ``cls``'s (``yellow_cabinet``: ``white_cabinet``), or None.
+
+    Several such classes must share one rule; the one whose part names the file has wins.
+    """
+    mine = _joint_names(Path(root) / cls.xml_path)
+    twins = [
+        c
+        for c in BY_CATEGORY.values()
+        if c.family == "articulated"
+        and c.articulation is not None
+        and (Path(root) / c.xml_path).is_file()
+        and _joint_names(Path(root) / c.xml_path) == mine
+    ]
+    if not mine or not twins or len({t.articulation for t in twins}) > 1:
+        return None
+    names = {e.get("name") for e in ET.parse(Path(root) / cls.xml_path).getroot().iter()}
+
+    def fits(twin: LiberoClass) -> bool:  # its role parts, renamed, are in the file
+        parts = _role_parts(like(cls, twin)).values()
+        return all(n in names for group in parts for n in group)
+
+    return next((t for t in twins if fits(t)), twins[0])
+
+
 @lru_cache(maxsize=4)
 def _present(root: str) -> tuple[str, ...]:
     return tuple(
-        sorted(c for c, cls in BY_CATEGORY.items() if (Path(root) / cls.xml_path).is_file())
+        sorted(c for c, cls in _classes(root).items() if (Path(root) / cls.xml_path).is_file())
     )
 
 
@@ -292,7 +367,7 @@ def _info(cls: LiberoClass, path: str) -> ObjectInfo:
         if b.get("name") and b is not obj_body
     }
     meshes = {m.get("name") for m in root.iter("mesh")}
-    for role, names in ROLE_PARTS.get(cls.category, {}).items():
+    for role, names in _role_parts(cls).items():
         if all(n in parts or n in meshes for n in names):
             parts[role] = names
     radius = float(np.linalg.norm(_site_pos(root, "horizontal_radius_site")[:2]))

@@ -167,3 +167,30 @@ def test_certify_and_score_say_one_line_for_a_file_they_cannot_build(
     assert len(err) == 1, err
     assert err[0].startswith(f"{path}:{line}:") and "flying_saucer" in err[0]
     assert not (tmp_path / "run" / "episodes.jsonl").exists()
+
+
+@pytest.mark.slow
+def test_classes_only_the_asset_wheels_carry_build_open_and_turn(tmp_path: Path) -> None:
+    """yellow_cabinet, yellow_stove, red_cream_cheese: no LIBERO class, files in the wheels."""
+    src = occ_file("libero_goal_occluded", "open_the_middle_drawer_of_the_cabinet")
+    text = src.read_text()
+    for old, new in (("wooden_cabinet", "yellow_cabinet"), ("flat_stove", "yellow_stove"),
+                     ("- cream_cheese", "- red_cream_cheese")):  # fmt: skip
+        text = text.replace(old, new)
+    path = tmp_path / "variants.bddl"
+    path.write_text(text)
+    env = OccEnv(path, cameras=(), provider="libero")
+    try:
+        env.reset(seed=0)
+        index = env.scene.index
+        assert index.instance("yellow_cabinet_1").category == "yellow_cabinet"
+        assert index.instance("cream_cheese_1").category == "red_cream_cheese"
+        assert env.evaluate()["success"] is False
+        (joint,) = index.joints_of("yellow_cabinet_1_middle_region", "open")
+        env.data.qpos[joint.qpos] = -0.16  # the middle drawer pulled out, as LIBERO opens it
+        mujoco.mj_forward(env.model, env.data)
+        assert env.evaluate()["success"] is True
+        (knob,) = index.joints_of("yellow_stove_1", "turn")
+        assert knob.articulation.on_threshold == 0.5  # the flat stove's rule
+    finally:
+        env.close()
