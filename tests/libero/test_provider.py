@@ -51,12 +51,16 @@ def test_libero_quat_writes_robosuite_order_as_mujoco_reads_it():
 
 
 @needs_assets
-def test_provider_lists_the_46_classes_with_files():
+def test_provider_lists_the_46_classes_with_files_and_the_wheels_own():
     provider = registry.find("cookies")
     assert provider.name == "libero"
     cats = provider.categories()
-    assert len(cats) == 46
+    assert len([c for c in cats if c in BY_CATEGORY]) == 46
+    assert len(cats) == 83  # and 37 object files the asset wheels carry beyond LIBERO's
+    assert {"green_ketchup", "yellow_cabinet", "yellow_stove", "libero_mug"} <= set(cats)
     assert {"cherries", "corn", "mayo"}.isdisjoint(cats)
+    assert provider.info("green_ketchup").rotation == BY_CATEGORY["ketchup"].placement_rotation
+    assert [a.joint for a in provider.info("yellow_stove").articulations] == ["button"]
     with pytest.raises(ObjectLibraryError, match="'mayo'"):
         provider.info("mayo")
 
