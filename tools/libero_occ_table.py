@@ -67,8 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not args.root:
         p.error("name the checkout (argument or OCCBENCH_LIBERO_OCC)")
-    files = [f for f in sorted(Path(args.root).rglob("bddl_files/*/*.bddl"))
-             if re.search(args.only, str(f))]  # fmt: skip
+    every = sorted(Path(args.root).rglob("bddl_files/*/*.bddl"))
+    files = [f for f in every if re.search(args.only, str(f))]
     if not files:
         print(f"error: {args.root}: no bddl_files/<suite>/*.bddl match", file=sys.stderr)
         return 2
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         except TaskBuildError as exc:
             failed.append(str(exc))
             print(exc, file=sys.stderr)
-    print(f"\nMeasured files ({len(files) - len(failed)} of {len(files)} given): "
+    print(f"\nMeasured {len(files) - len(failed)} of the checkout's {len(every)} files: "
           + ", ".join(f"`{f.parent.name}/{f.stem}`" for f in files) + ".")  # fmt: skip
     return 2 if failed else 0
 

@@ -509,12 +509,23 @@ def certify_objects(
         env.close()
 
 
+def _label(task: str) -> str:
+    """A task given by its path, as its suite's id (``libero_goal_occluded/<stem>``)."""
+    from occbench import catalog
+
+    if not task.endswith(".bddl"):
+        return task
+    found = catalog.find_task(task)
+    return found[1] if found is not None else task
+
+
 def format_objects_table(reports: dict[str, ObjectReport]) -> str:
     """Per task and object of interest: mean (min) visible fraction per deployed camera."""
     cams = list(next(iter(reports.values())).fractions) if reports else []
     head = f"{'task':58s} {'object of interest':34s} " + " ".join(f"{c:>11s}" for c in cams)
     lines = [head, "-" * len(head)]
-    for task_id, rep in reports.items():
+    for task, rep in reports.items():
+        task_id = _label(task)
         for obj in next(iter(rep.fractions.values())):
             cells = [
                 f"{rep.stat(c, obj)['mean']:.2f}({rep.stat(c, obj)['min']:.2f})".rjust(11)

@@ -194,3 +194,20 @@ def test_classes_only_the_asset_wheels_carry_build_open_and_turn(tmp_path: Path)
         assert knob.articulation.on_threshold == 0.5  # the flat stove's rule
     finally:
         env.close()
+
+
+@pytest.mark.slow
+def test_certify_measures_a_libero_occ_file_from_its_own_init_states(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import json
+
+    from occbench.cli import main
+
+    path = occ_file(*GOAL)
+    assert main(["certify", str(path), "--states", "1", "--json"]) == 0
+    cams = json.loads(capsys.readouterr().out)["objects"][str(path)]["cameras"]
+    assert set(cams["agentview"]) == {"akita_black_bowl_1", "plate_1"}
+    assert cams["agentview"]["plate_1"]["mean"] < 0.1  # LIBERO-Occ hides the plate from it
+    assert cams["wrist"]["plate_1"]["mean"] > 0.5  # and not from the wrist
+    assert cams["agentview"]["akita_black_bowl_1"]["mean"] > 0.5
