@@ -97,6 +97,7 @@ def _certify(args: argparse.Namespace) -> int:
     from occbench import catalog
     from occbench.options import check_out
     from occbench.suite import certify as cf
+    from occbench.suite.build import TaskBuildError
     from occbench.suite.certify import certify, format_table
 
     config = from_options(cf.CertifyConfig, args)
@@ -106,16 +107,23 @@ def _certify(args: argparse.Namespace) -> int:
     if config.visible:
         return _certify_visible(tasks, config)
     plain = [t for t in tasks if not cf.has_cue(t)]  # LIBERO's files: objects of interest
-    reports = {t: cf.certify_objects(t, size=config.size, states=config.states) for t in plain}
-    if reports:
-        objects = {t: r.as_json() for t, r in reports.items()}
-        tasks = [t for t in tasks if t not in reports]
-        if not tasks:
+    reports, unbuilt = {}, []
+    for t in plain:  # a file that cannot be built is one line; the others are measured
+        try:
+            reports[t] = cf.certify_objects(t, size=config.size, states=config.states)
+        except TaskBuildError as exc:
+            unbuilt.append(str(exc))
+    for line in unbuilt:
+        print(line, file=sys.stderr)
+    tasks = [t for t in tasks if t not in plain]
+    objects = {t: r.as_json() for t, r in reports.items()}
+    if not tasks:
+        if reports:
             print(json.dumps({"objects": objects}, indent=2) if config.json else
                   cf.format_objects_table(reports))  # fmt: skip
-            return 0
-        if not config.json:
-            print(cf.format_objects_table(reports))
+        return EXIT_BAD_INPUT if unbuilt else 0
+    if reports and not config.json:
+        print(cf.format_objects_table(reports))
     only = config.criticality_only
     certs = {} if only else certify(
         tasks, size=config.size, states=config.states, every=config.every, png_dir=config.png
@@ -153,6 +161,8 @@ def _certify(args: argparse.Namespace) -> int:
         if config.png and certs:
             print(f"contact sheets and visibility curves in {config.png}/")
     passed = all(c.passed for c in certs.values()) and all(c.passed for c in crits.values())
+    if unbuilt:
+        return EXIT_BAD_INPUT
     return 0 if passed else 1
 
 

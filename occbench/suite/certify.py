@@ -334,9 +334,9 @@ def certify_task(
     file's plan is its file name's stem); False measures the init states only.
     """
     from occbench import catalog
-    from occbench.env import OccEnv
     from occbench.policies.scripted import ScriptedPolicy
     from occbench.scene.render import CameraRenderer
+    from occbench.suite.build import build_env
 
     plan_id = _stem(task_id)
     if episodes is None:
@@ -346,7 +346,7 @@ def certify_task(
         raise CertifyError(f"--every must be at least 1, got {every}")
     if states is not None and states < 1:
         raise CertifyError(f"--states must be at least 1, got {states}")
-    env = OccEnv(task_id, cameras=(), extra_cameras=ring("libero"))
+    env = build_env(task_id, cameras=(), extra_cameras=ring("libero"))
     renderer = CameraRenderer(env.model)
     try:
         init = env.load_init_states()
@@ -522,12 +522,12 @@ def certify_objects(
     task_id: str, *, size: int = SIZE, states: int | None = None, cameras: Sequence[str] = DEPLOYED
 ) -> ObjectReport:
     """The objects of interest's visible fractions from ``cameras`` at the init states."""
-    from occbench.env import OccEnv
     from occbench.scene.render import CameraRenderer
+    from occbench.suite.build import build_env
 
     if states is not None and states < 1:
         raise CertifyError(f"--states must be at least 1, got {states}")
-    env = OccEnv(task_id, cameras=())
+    env = build_env(task_id, cameras=())
     renderer = CameraRenderer(env.model)
     try:
         init = env.load_init_states()[:states]
@@ -553,12 +553,23 @@ def certify_objects(
         env.close()
 
 
+def _label(task: str) -> str:
+    """A task given by its path, as its suite's id (``libero_goal_occluded/<stem>``)."""
+    from occbench import catalog
+
+    if not task.endswith(".bddl"):
+        return task
+    found = catalog.find_task(task)
+    return found[1] if found is not None else task
+
+
 def format_objects_table(reports: dict[str, ObjectReport]) -> str:
     """Per task and object of interest: mean (min) visible fraction per deployed camera."""
     cams = list(next(iter(reports.values())).fractions) if reports else []
     head = f"{'task':58s} {'object of interest':34s} " + " ".join(f"{c:>11s}" for c in cams)
     lines = [head, "-" * len(head)]
-    for task_id, rep in reports.items():
+    for task, rep in reports.items():
+        task_id = _label(task)
         for obj in next(iter(rep.fractions.values())):
             cells = [
                 f"{rep.stat(c, obj)['mean']:.2f}({rep.stat(c, obj)['min']:.2f})".rjust(11)
