@@ -95,9 +95,9 @@ def _certify(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from occbench import catalog
+    from occbench.build import TaskBuildError
     from occbench.options import check_out
     from occbench.suite import certify as cf
-    from occbench.suite.build import TaskBuildError
     from occbench.suite.certify import certify, format_table
 
     config = from_options(cf.CertifyConfig, args)

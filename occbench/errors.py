@@ -32,3 +32,7 @@ class InitStateError(OccbenchError, ValueError):
 
 class BestViewError(OccbenchError, LookupError):
     """A task whose suite records no best fixed view."""
+
+
+class TaskBuildError(OccbenchError, RuntimeError):
+    """A task file whose scene cannot be built (message: ``FILE[:LINE:COL]: reason``)."""

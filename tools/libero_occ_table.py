@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-from occbench.suite.build import TaskBuildError
+from occbench.build import TaskBuildError
 from occbench.suite.certify import ObjectReport, certify_objects
 
 CAMERAS = ("agentview", "wrist")

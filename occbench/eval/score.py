@@ -122,7 +122,7 @@ def model_hash(task: str) -> str:
 
 @functools.cache
 def _built_model_hash(task: str) -> str:
-    from occbench.suite.build import build_env
+    from occbench.build import build_env
 
     env = build_env(task, cameras=())
     try:

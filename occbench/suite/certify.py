@@ -334,9 +334,9 @@ def certify_task(
     file's plan is its file name's stem); False measures the init states only.
     """
     from occbench import catalog
+    from occbench.build import build_env
     from occbench.policies.scripted import ScriptedPolicy
     from occbench.scene.render import CameraRenderer
-    from occbench.suite.build import build_env
 
     plan_id = _stem(task_id)
     if episodes is None:
@@ -522,8 +522,8 @@ def certify_objects(
     task_id: str, *, size: int = SIZE, states: int | None = None, cameras: Sequence[str] = DEPLOYED
 ) -> ObjectReport:
     """The objects of interest's visible fractions from ``cameras`` at the init states."""
+    from occbench.build import build_env
     from occbench.scene.render import CameraRenderer
-    from occbench.suite.build import build_env
 
     if states is not None and states < 1:
         raise CertifyError(f"--states must be at least 1, got {states}")

@@ -15,7 +15,7 @@ import numpy as np
 
 from occbench import catalog, protocol
 from occbench.bddl import BDDLError, BDDLErrors, Problem, parse_file
-from occbench.suite.build import build_error_line
+from occbench.build import build_error_line
 from occbench.suite.errors import GymnasiumCheckError
 
 CHECK_STEPS = 5

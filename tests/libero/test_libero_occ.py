@@ -6,13 +6,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from libero_occ_data import occ_file
 
 from occbench import catalog, protocol
 from occbench.env import OccEnv
 from occbench.libero import dialect
 from occbench.libero.init_file import load_init_states
 from occbench.libero.suite import LiberoSuite, base_suite
-from libero_occ_data import occ_file
 
 FRIDGE = ("libero_object_occluded", "pick_up_the_bbq_sauce_and_place_it_in_the_basket")
 """A short_fridge fixture: its XML holds a ``<region>`` (not MJCF) that MuJoCo refused."""

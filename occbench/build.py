@@ -12,13 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from occbench.bddl import BDDLError, Problem, SourceSpan
-from occbench.errors import OccbenchError
+from occbench.errors import OccbenchError, TaskBuildError
 from occbench.objects.base import ObjectLibraryError
 from occbench.scene.placement import PlacementError
-
-
-class TaskBuildError(OccbenchError, RuntimeError):
-    """A task file whose scene cannot be built (message: ``FILE[:LINE:COL]: reason``)."""
 
 
 def _where(path: str, span: SourceSpan | None) -> str:
