@@ -58,8 +58,10 @@ class Recipe:
         demos: scripted-expert demonstrations (sampled layouts, seeds ``seed`` on).
         seed: the first demonstration's layout seed.
         size: image size the policy sees (frames re-rendered, scored at it).
-        minutes: training wall-clock cap.
-        steps: training step cap (-1: none).
+        minutes: training wall-clock cap (a safety stop: arms are compared at equal steps,
+            so it is set far beyond what ``steps`` takes on a loaded core).
+        steps: training steps (-1: train until ``minutes``). A fixed count, not a wall-clock
+            budget, so arms trained on a busy machine get the same training as on a quiet one.
         batch: training batch size.
         chunk: ACT's action chunk.
         lr: peak learning rate.
@@ -75,8 +77,8 @@ class Recipe:
     demos: int = 100
     seed: int = 100000
     size: int = 64
-    minutes: float = 60.0
-    steps: int = -1
+    minutes: float = 600.0
+    steps: int = 3000
     batch: int = 16
     chunk: int = 20
     lr: float = 2e-4

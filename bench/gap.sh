@@ -12,7 +12,8 @@
 # Every step is skipped when its output is there: rerun the same command to resume. The
 # log is OUT/<look suite>/STEM/<inputs>/gap.log; the gap table of everything under OUT:
 #   python tools/gap_table.py OUT --out leaderboard/gap
-# Defaults (bench/gap.py's Recipe): 100 demos, 64 px, 60 min of training on one thread,
+# Defaults (bench/gap.py's Recipe): 100 demos, 64 px, 3000 training steps on one thread
+# (about 55 min on a quiet core; a fixed count, so a busy machine trains the same model),
 # 50 episodes. One arm at a time per core, in the background, niced:
 #   nohup nice -n 19 bench/gap.sh --task scene2_bowl --inputs two > /dev/null 2>&1 &
 # Tiny end-to-end check (2026-12-25, 2-core VM under load: see the README's section):

@@ -153,3 +153,11 @@ def test_frames_carry_their_cameras_in_order(tmp_path):
     assert set(frames.stats()) >= {"observation.images.ring_060"}
     np.savez(tmp_path / "old.npz", images=images[:, :2], **common)  # before cameras were stored
     assert fs.Frames(tmp_path / "old.npz", chunk=2).cameras == ("agentview", "wrist")
+
+
+def test_the_default_recipe_trains_a_fixed_number_of_steps():
+    """Arms are compared at equal training: a wall-clock budget would give an arm trained on
+    a busy machine fewer steps than one trained on a quiet one."""
+    r = _module().Recipe()
+    assert r.steps == 3000
+    assert r.minutes * 60 >= r.steps / 0.5  # the cap leaves room for 0.5 steps/s
