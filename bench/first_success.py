@@ -263,8 +263,9 @@ def train(args: argparse.Namespace) -> None:
         "checkpoints": [],
     }
     budget = args.minutes * 60
-    t0 = last_save = time.time()
-    step = 0
+    step, done_s = _resume(out, log, policy, optimizer, rng)
+    t0 = time.time() - done_s
+    last_save = time.time()
     policy.train()
     policy.model.backbone = _Head(head)
     while True:
@@ -272,7 +273,10 @@ def train(args: argparse.Namespace) -> None:
         if elapsed >= budget or step == args.steps:
             break
         warm = min(1.0, (step + 1) / max(1, args.warmup))
-        lr = args.lr * warm * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * elapsed / budget)))
+        # the cosine runs over the steps when they are fixed (the same schedule on a busy
+        # machine as on a quiet one), over the wall clock otherwise
+        frac = step / args.steps if args.steps > 0 else elapsed / budget
+        lr = args.lr * warm * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * frac)))
         for g in optimizer.param_groups:
             g["lr"] = lr
         rows = rng.integers(0, len(frames), args.batch)
@@ -294,11 +298,55 @@ def train(args: argparse.Namespace) -> None:
         if time.time() - last_save >= args.save_every * 60:
             policy.model.backbone = backbone
             _checkpoint(policy, pre, post, out, step, time.time() - t0, log)
+            _save_resume(out, step, time.time() - t0, optimizer, rng)
             policy.model.backbone = _Head(head)
             last_save = time.time()
     policy.model.backbone = backbone
     _checkpoint(policy, pre, post, out, step, time.time() - t0, log)
+    (out / RESUME).unlink(missing_ok=True)
     loss_curve(log["loss"], out / "loss_act.png", f"ACT on {args.title} (L1), {step} steps")
+
+
+RESUME = "resume.pt"  # training's state at its last checkpoint, gone once training ends
+
+
+def _save_resume(out: Path, step: int, seconds: float, optimizer, rng) -> None:  # type: ignore[no-untyped-def]
+    """What a killed run needs to go on from its last checkpoint (``last``'s weights)."""
+    import torch
+
+    state = {
+        "step": step, "seconds": seconds, "optimizer": optimizer.state_dict(),
+        "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+    }  # fmt: skip
+    tmp = out / (RESUME + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, out / RESUME)
+
+
+def _resume(out: Path, log: dict, policy, optimizer, rng) -> tuple[int, float]:  # type: ignore[no-untyped-def]
+    """Go on from a killed run's last checkpoint in ``out`` (same settings); (step, seconds).
+
+    The weights are ``last``'s, the optimizer's moments, both random streams and the loss
+    log are the run's own, so the steps after a kill are the ones the run would have taken.
+    """
+    path = out / RESUME
+    if not path.is_file():
+        return 0, 0.0
+    import torch
+    from safetensors.torch import load_file
+
+    before = json.loads((out / "losses.json").read_text())
+    if before["settings"] != log["settings"]:
+        raise SystemExit(f"{out}: a run with other settings was stopped there; use another OUT_DIR")
+    state = torch.load(path, weights_only=False)
+    policy.load_state_dict(load_file(out / "last" / "model.safetensors"))
+    optimizer.load_state_dict(state["optimizer"])
+    rng.bit_generator.state = state["numpy_rng"]
+    torch.set_rng_state(state["torch_rng"])
+    log["loss"] = before["loss"][: state["step"]]
+    log["checkpoints"] = [c for c in before["checkpoints"] if c["step"] <= state["step"]]
+    print(f"resumed at step {state['step']} ({state['seconds'] / 60:.1f} min in)", flush=True)
+    return int(state["step"]), float(state["seconds"])
 
 
 def _frozen(name: str) -> bool:

@@ -81,3 +81,44 @@ def test_training_keeps_the_stem_and_trains_layer4(tmp_path):
     assert torch.equal(trained["layer3.1.conv2.weight"], initial["layer3.1.conv2.weight"])
     assert torch.equal(trained["conv1.weight"], initial["conv1.weight"])
     assert not torch.equal(trained["layer4.1.conv2.weight"], initial["layer4.1.conv2.weight"])
+
+
+def test_a_killed_training_goes_on_from_its_last_checkpoint_as_if_never_stopped(tmp_path, capsys):
+    """A run stopped after its step-2 checkpoint and run again ends with the weights and
+    losses of the run that was never stopped (optimizer moments and random streams kept);
+    the cosine runs over the fixed steps, so the wall clock changes nothing."""
+    import torch
+    from safetensors.torch import load_file
+
+    fs = _module()
+    path = _frames_file(tmp_path / "f.npz", (6, 6, 6))
+
+    def args(out):
+        a = "train F O --steps 5 --batch 4 --chunk 4 --dim 32 --layers 1 --holdout 1".split()
+        a[1:3] = [str(path), str(out)]
+        return a + ["--lr", "1e-2", "--action-steps", "4", "--save-every", "0", "--warmup", "2"]
+
+    assert fs.main(args(tmp_path / "whole")) == 0
+    killed = tmp_path / "killed"
+    real = fs._save_resume
+
+    def stop_after_two(out, step, *rest):
+        real(out, step, *rest)
+        if step == 2:
+            raise KeyboardInterrupt
+
+    fs._save_resume = stop_after_two
+    with pytest.raises(KeyboardInterrupt):
+        fs.main(args(killed))
+    assert (killed / fs.RESUME).is_file()
+    fs._save_resume = real
+    capsys.readouterr()
+    assert fs.main(args(killed)) == 0
+    assert "resumed at step 2" in capsys.readouterr().out  # not trained again from step 0
+    assert not (killed / fs.RESUME).exists()  # gone once training ends
+    whole, again = (
+        json.loads((d / "losses.json").read_text()) for d in (tmp_path / "whole", killed)
+    )
+    assert again["steps"] == 5 and again["loss"] == whole["loss"]
+    a, b = (load_file(d / "last" / "model.safetensors") for d in (tmp_path / "whole", killed))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
