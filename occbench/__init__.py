@@ -1,6 +1,10 @@
 """occbench: occlusion-focused manipulation benchmark on LIBERO's BDDL dialect and robosuite 1.5."""
 
-from occbench import _gl, _logging
+from occbench import tether
+
+tether.tie()  # first: a worker dies with its run even if the run is killed during its imports
+
+from occbench import _gl, _logging  # noqa: E402
 
 _gl.configure()
 _logging.quiet_robosuite()

@@ -11,41 +11,31 @@ runner (actors), ``occbench replay`` and CALVIN's replay.
 
 from __future__ import annotations
 
-import ctypes
-import signal
-import sys
 from collections.abc import Callable, Iterator
 from typing import Any
 
-PR_SET_PDEATHSIG = 1
-
-
-def die_with_parent() -> None:
-    """Have the kernel kill this process when its parent dies (Linux; elsewhere nothing).
-
-    Called first in every worker process occbench spawns, so a ``kill -9`` of a run
-    leaves no worker behind to hold memory or write into a folder a resume reuses.
-    """
-    if not sys.platform.startswith("linux"):
-        return
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+from occbench.tether import starting_workers
 
 
 def stop_now(executor: Any) -> None:
-    """Cancel what a ``ProcessPoolExecutor`` has not started and kill its processes."""
+    """Cancel what a ``ProcessPoolExecutor`` has not started and kill its processes.
+
+    The processes are taken first: ``shutdown`` forgets them.
+    """
+    processes = list((getattr(executor, "_processes", None) or {}).values())
     executor.shutdown(wait=False, cancel_futures=True)
-    for proc in list(getattr(executor, "_processes", {}).values()):
+    for proc in processes:
         proc.kill()
+    for proc in processes:
+        proc.join(timeout=10)
 
 
 _WORKER: Any = None
 
 
 def _init_worker(cls: type, args: tuple[Any, ...]) -> None:
-    """Process-pool initializer: this process's worker (it dies with its parent)."""
+    """Process-pool initializer: this process's worker (tied to its parent, ``tether``)."""
     global _WORKER
-    die_with_parent()
     _WORKER = cls(*args)
 
 
@@ -65,7 +55,8 @@ def run_local(
 
     Processes are spawned, never forked (a GL context does not survive a fork); results
     come as items end. On Ctrl-C or SIGTERM the items not started are cancelled and the
-    processes killed, so no worker goes on writing.
+    processes killed, so no worker goes on writing; a killed parent takes its processes
+    with it (``occbench.tether``).
     """
     cls, args = worker
     if n <= 1:
@@ -84,7 +75,8 @@ def run_local(
         n, mp_context=mp.get_context("spawn"), initializer=_init_worker, initargs=(cls, args)
     )
     try:
-        futures = {pool.submit(_run_item, item): item for item in items}
+        with starting_workers():  # a pool starts its processes as items are submitted
+            futures = {pool.submit(_run_item, item): item for item in items}
         for future in as_completed(futures):
             try:
                 yield future.result()

@@ -26,6 +26,7 @@ from typing import Any
 
 from occbench.eval import wire
 from occbench.protocol import EpisodeContext, PolicyUnavailable
+from occbench.tether import starting_workers
 
 MODES = ("auto", "process", "none")
 """``--isolation`` values; ``auto`` resolves to ``process`` or (a privileged policy) ``none``."""
@@ -73,7 +74,8 @@ class PolicyProcess:
             return
         self.close()
         ours, theirs = socket.socketpair()
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        with starting_workers():  # it dies with this process, and leaves Ctrl-C to it
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "occbench.eval.policy_host", str(theirs.fileno())],
             pass_fds=(theirs.fileno(),),

@@ -6,13 +6,13 @@ occbench.eval.policy_host FD``, FD one end of a socket pair. Each request is a
 ``{"error": "Type: reason"}``; whatever the policy raises (KeyboardInterrupt and
 SystemExit included) becomes an error reply, so only a crash or a hang ends the
 process. It holds no env: the policy sees observations and returns actions, nothing
-else. It dies with its worker, and leaves Ctrl-C to it.
+else. It dies with its worker, and leaves Ctrl-C to it (``occbench.tether``: tied when
+``-m`` imports occbench, before this module's imports).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import signal
 import sys
 from multiprocessing.connection import Connection
 from typing import Any
@@ -109,10 +109,6 @@ def serve(conn: Connection) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m occbench.eval.policy_host FD``."""
-    from occbench.parallel import die_with_parent
-
-    die_with_parent()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the worker's run handles Ctrl-C
     fd = int((argv or sys.argv[1:])[0])
     serve(Connection(fd))
 

@@ -28,6 +28,7 @@ from occbench.atomic import write_atomic
 from occbench.errors import OccbenchError
 from occbench.eval.episode import EpisodeRecord, EpisodeSpec, lost_record
 from occbench.progress import tqdm
+from occbench.tether import starting_workers
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
@@ -312,9 +313,6 @@ def _local_worker(
     settings: RunSettings, tasks_q: Any, results_q: Any, beat: Any, video_dir: str | None
 ) -> None:
     """A spawned worker process: episodes from its queue until told to stop."""
-    from occbench.parallel import die_with_parent
-
-    die_with_parent()
     try:
         worker = EpisodeWorker(settings, video_dir)
     except (Exception, SystemExit) as exc:  # it started in the parent, not here: say why
@@ -353,7 +351,8 @@ class _Slot:
             args=(self.pool.settings, self.tq, self.results, self.beat, self.pool.video_dir),
             daemon=True,
         )
-        self.proc.start()
+        with starting_workers():
+            self.proc.start()
 
     def assign(self, spec: EpisodeSpec) -> None:
         self.spec = spec
