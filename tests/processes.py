@@ -1,5 +1,8 @@
 """A process's family as /proc shows it, for the tests that kill runs (no psutil needed)."""
 
+import os
+import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -50,7 +53,7 @@ def wait_until(check, limit: float, what: str, proc=None) -> None:
     t0 = time.monotonic()
     while not check():
         if proc is not None and proc.poll() is not None:
-            raise AssertionError(f"the run ended before {what}: {proc.communicate()}")
+            raise AssertionError(f"the run ended before {what} (exit {proc.returncode})")
         assert time.monotonic() - t0 < limit, f"no {what} in {limit:g} s"
         time.sleep(0.01)
 
@@ -61,3 +64,25 @@ def still_alive(pids: set[int], within: float) -> list[int]:
     while any(alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.05)
     return sorted(p for p in pids if alive(p))
+
+
+def start(cmd: list[str], logs: Path, **kwargs) -> subprocess.Popen:
+    """``cmd`` in its own process group, its output to ``logs``.out and .err: files, not
+    pipes, which a worker that outlived its run would hold open."""
+    with open(f"{logs}.out", "w") as out, open(f"{logs}.err", "w") as err:
+        return subprocess.Popen(cmd, stdout=out, stderr=err, text=True, start_new_session=True,
+                                **kwargs)  # fmt: skip
+
+
+def output(logs: Path) -> tuple[str, str]:
+    """What a command started by ``start`` wrote: stdout, stderr."""
+    return Path(f"{logs}.out").read_text(), Path(f"{logs}.err").read_text()
+
+
+def assert_all_end(pids: set[int], within: float) -> None:
+    """Every one of ``pids`` ends ``within`` seconds from now; one that does not is killed
+    (it is this test's) and named."""
+    left = still_alive(pids, within)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == [], f"still running {within:g} s after their run: {[cmdline(p) for p in left]}"

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from processes import children, cmdline, spawned, still_alive, wait_until
+from processes import assert_all_end, children, cmdline, output, spawned, start, wait_until
 
 from occbench.eval.runner import read_records
 
@@ -24,8 +24,7 @@ ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
 def start_score(out: Path, policy: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "occbench.cli", "score", "--policy", policy, "--tasks", TASK,
            "--episodes", "4", "--workers", "2", "--max-steps", "20", "--out", str(out)]  # fmt: skip
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=ENV, cwd=REPO, start_new_session=True)  # fmt: skip
+    return start(cmd, out.with_name("log"), env=ENV, cwd=REPO)
 
 
 def policy_hosts(pid: int) -> set[int]:
@@ -42,9 +41,9 @@ def test_kill_9_while_the_workers_import_leaves_no_worker_and_no_resource_tracke
         family = children(proc.pid)  # the workers and multiprocessing's resource tracker
     finally:
         proc.kill()
-        proc.communicate()
+        proc.wait()
     assert any("resource_tracker" in cmdline(p) for p in family) and len(family) >= 3
-    assert still_alive(family, 3.0) == []
+    assert_all_end(family, 3.0)
 
 
 @pytest.mark.slow  # ~30 s
@@ -55,8 +54,8 @@ def test_kill_9_while_a_worker_starts_its_policys_process_leaves_neither(tmp_pat
         family = children(proc.pid)
     finally:
         proc.kill()
-        proc.communicate()
-    assert still_alive(family, 3.0) == []
+        proc.wait()
+    assert_all_end(family, 3.0)
 
 
 @pytest.mark.slow  # ~40 s
@@ -67,10 +66,11 @@ def test_ctrl_c_ends_with_the_interrupted_line_and_no_workers_traceback(tmp_path
         wait_until(lambda: read_records(out), 300, "episode recorded", proc)
         family = children(proc.pid)
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal does: the whole group
-        stdout, stderr = proc.communicate(timeout=120)
+        proc.wait(timeout=120)
     finally:
         proc.kill()
+    stdout, stderr = output(out.with_name("log"))
     assert proc.returncode == 130
     assert f"episodes are recorded in {out}; continue with --resume" in stdout
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
-    assert still_alive(family, 3.0) == []
+    assert_all_end(family, 3.0)

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from processes import children, spawned, still_alive, wait_until
+from processes import assert_all_end, children, output, spawned, start, wait_until
 
 from occbench.collect import scripted_demos
 from occbench.replay.run import parts_dir
@@ -30,8 +30,7 @@ def demos(tmp_path_factory):
 def start_replay(src: Path, out: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "occbench.cli", "replay", str(src), "--out", str(out),
            "--size", "48", "--workers", "2"]  # fmt: skip
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=ENV, cwd=REPO, start_new_session=True)  # fmt: skip
+    return start(cmd, out.with_name("log"), env=ENV, cwd=REPO)
 
 
 def files(folder: Path) -> list[str]:
@@ -48,8 +47,8 @@ def test_kill_9_leaves_no_worker_writing_into_the_parts_folder(demos, tmp_path):
         family = children(proc.pid)
     finally:
         proc.kill()
-        proc.communicate()
-    assert still_alive(family, 3.0) == []
+        proc.wait()
+    assert_all_end(family, 3.0)
     before = files(parts_dir(out))
     time.sleep(5)
     assert files(parts_dir(out)) == before  # nothing appears once the run is dead
@@ -59,7 +58,8 @@ def test_kill_9_leaves_no_worker_writing_into_the_parts_folder(demos, tmp_path):
 @pytest.mark.parametrize("to_group", [False, True], ids=["SIGTERM", "Ctrl-C"])
 def test_sigterm_and_ctrl_c_end_with_the_interrupted_line_and_no_traceback(demos, tmp_path,
                                                                            to_group):  # fmt: skip
-    proc = start_replay(demos, tmp_path / "new")
+    out = tmp_path / "new"
+    proc = start_replay(demos, out)
     try:
         wait_until(lambda: len(spawned(proc.pid)) == 2, 300, "two workers", proc)
         time.sleep(3)
@@ -68,10 +68,11 @@ def test_sigterm_and_ctrl_c_end_with_the_interrupted_line_and_no_traceback(demos
             os.killpg(proc.pid, signal.SIGINT)  # what a terminal does: the whole group
         else:
             proc.send_signal(signal.SIGTERM)
-        stdout, stderr = proc.communicate(timeout=120)
+        proc.wait(timeout=120)
     finally:
         proc.kill()
+    stdout, stderr = output(out.with_name("log"))
     assert proc.returncode == 130, stderr
     assert INTERRUPTED in stdout
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
-    assert still_alive(family, 3.0) == []
+    assert_all_end(family, 3.0)
