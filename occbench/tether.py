@@ -56,6 +56,12 @@ def tie() -> None:
         os._exit(EXIT_ORPHAN)
 
 
+def leaves_ctrl_c_to_its_parent() -> bool:
+    """Whether this process ignores Ctrl-C (it was tied): a KeyboardInterrupt raised in it
+    comes from code (a policy's), not from an operator."""
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
 @contextmanager
 def starting_workers() -> Iterator[None]:
     """Processes started (spawned, or ``subprocess`` with this environment) in this block tie

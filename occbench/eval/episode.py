@@ -20,7 +20,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from occbench import protocol
+from occbench import protocol, tether
 from occbench.env import OccEnv, real_numbers
 from occbench.eval.isolation import PolicyFailed
 from occbench.eval.video import VideoFrame, capture
@@ -189,6 +189,10 @@ def run_episode(
         error = str(exc)
     except Exception as exc:  # the episode is lost, the run goes on
         error = f"{type(exc).__name__}: {exc}"
+    except (KeyboardInterrupt, SystemExit) as exc:
+        if not tether.leaves_ctrl_c_to_its_parent():
+            raise  # the operator's Ctrl-C (or the code's exit) stops the run
+        error = f"{type(exc).__name__}: {exc}"  # raised by the policy: a worker ignores Ctrl-C
     subgoals = protocol.subgoals(info)
     return EpisodeRecord(
         spec.task,

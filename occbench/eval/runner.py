@@ -6,7 +6,9 @@ state i (wrapping), so the set of episodes never depends on ``--workers``; recor
 appended to ``episodes.jsonl`` as each episode ends, so a killed run keeps them and
 ``resume`` runs only the missing ones. A worker that stops answering (a policy stuck
 in native code, past the step timeout) is killed and replaced; its episode is recorded
-with the reason.
+with the reason. Loading (the worker's imports, the policy's construction, an env's
+build) is not charged to the step timeout but to the load timeout: a worker that has
+not loaded by then stops the run, which ``--resume`` finishes.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ from occbench.tether import starting_workers
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
 HANG_GRACE_S = 30.0
+LOAD_TIMEOUT_S = 600.0
+"""Seconds a worker may take to load (imports, policy, env) by default (``--load-timeout``)."""
 
 
 class RunError(OccbenchError, ValueError):
@@ -54,11 +58,15 @@ class RunSettings:
     isolation: str = "none"
     """Where the policy runs: ``process`` (its own, see ``occbench.eval.isolation``) or
     ``none`` (the worker's); ``score`` resolves its ``--isolation auto`` to one of them."""
+    load_timeout: float = LOAD_TIMEOUT_S
+    """Seconds a worker may take to load before the run stops (not part of the protocol:
+    a run is resumed under another)."""
 
     def protocol(self) -> dict[str, Any]:
         """The settings a comparison between runs depends on."""
         d = asdict(self)
         d.pop("video")
+        d.pop("load_timeout")
         return d
 
 
@@ -257,8 +265,12 @@ class EpisodeWorker:
             self.task = task
         return self.env
 
-    def run(self, spec: EpisodeSpec, on_step: Any = None) -> EpisodeRecord | RunStop:
-        """Play one episode (``on_step``: called after every step, the hang watchdog's beat).
+    def run(
+        self, spec: EpisodeSpec, on_step: Any = None, on_load: Any = None
+    ) -> EpisodeRecord | RunStop:
+        """Play one episode (``on_step``: called after every step, the hang watchdog's beat;
+        ``on_load``: called before the env and the policy's process are (re)built, which
+        the watchdog gives the load timeout, and ``on_step`` after).
 
         A policy that cannot play any more (``PolicyUnavailable`` from its ``reset``, or it
         no longer starts) gives a ``RunStop`` instead of a record.
@@ -268,11 +280,15 @@ class EpisodeWorker:
         from occbench.policies.registry import PolicyError
         from occbench.protocol import PolicyUnavailable
 
+        if on_load is not None:
+            on_load()
         env = self._env_for(spec.task)
         frames: list | None = [] if self.video_dir else None
         try:
             if isinstance(self.policy, PolicyProcess):
                 self.policy.revive()  # after a lost one: a fresh process, not charged to a step
+            if on_step is not None:
+                on_step()
             record = run_episode(
                 env,
                 self.policy,
@@ -309,28 +325,68 @@ class EpisodeWorker:
         isolation.close(self.policy)
 
 
+class Watch:
+    """When the parent must next hear from a worker (a deadline shared with it), and whether
+    the worker is loading then (its deadline is the load timeout's) or playing."""
+
+    def __init__(self, ctx: Any, settings: RunSettings) -> None:
+        self.deadline, self.loading = ctx.Value("d", 0.0), ctx.Value("b", 1)
+        self.step_limit = settings.step_timeout + HANG_GRACE_S
+        self.load_limit = settings.load_timeout
+        self.load()
+
+    def load(self) -> None:
+        """The worker starts loading: it has the load timeout."""
+        self._set(self.load_limit, loading=True)
+
+    def step(self) -> None:
+        """The worker played a step (or starts an episode): it has the step limit."""
+        self._set(self.step_limit, loading=False)
+
+    def _set(self, seconds: float, loading: bool) -> None:
+        with self.deadline.get_lock():
+            self.deadline.value, self.loading.value = time.time() + seconds, loading
+
+    def extend(self) -> None:
+        """An episode was handed over: at least the step limit from now."""
+        with self.deadline.get_lock():
+            self.deadline.value = max(self.deadline.value, time.time() + self.step_limit)
+
+    def late(self) -> str | None:
+        """Why the worker is past its deadline (None if it is not)."""
+        if time.time() <= self.deadline.value:
+            return None
+        if self.loading.value:
+            return (
+                f"a worker took longer than the load timeout ({self.load_limit:g} s) to load the "
+                "policy and the env; killed (a slow policy: raise --load-timeout)"
+            )
+        return (
+            f"worker hung for more than {self.step_limit:g} s (step timeout + "
+            f"{HANG_GRACE_S:g} s); killed"
+        )
+
+
 def _local_worker(
-    settings: RunSettings, tasks_q: Any, results_q: Any, beat: Any, video_dir: str | None
+    settings: RunSettings, tasks_q: Any, results_q: Any, watch: Watch, video_dir: str | None
 ) -> None:
-    """A spawned worker process: episodes from its queue until told to stop."""
+    """A spawned worker process: episodes from its queue until told to stop.
+
+    It ignores Ctrl-C (``occbench.tether``), so a KeyboardInterrupt here is the policy's.
+    """
     try:
         worker = EpisodeWorker(settings, video_dir)
-    except (Exception, SystemExit) as exc:  # it started in the parent, not here: say why
+    except BaseException as exc:  # it started in the parent, not here: say why
         spec = tasks_q.get()
         reason = str(exc) if isinstance(exc, OccbenchError) else f"{type(exc).__name__}: {exc}"
         if spec is not None:
             results_q.put(RunStop(spec, f"the policy failed to start in a worker: {reason}"))
         return
-
-    def tick() -> None:
-        beat.value = time.time()
-
     while True:
         spec = tasks_q.get()
         if spec is None:
             break
-        tick()
-        results_q.put(worker.run(spec, on_step=tick))
+        results_q.put(worker.run(spec, on_step=watch.step, on_load=watch.load))
     worker.stop()
 
 
@@ -345,10 +401,10 @@ class _Slot:
     def _start(self) -> None:
         ctx = self.pool.ctx
         self.tq = ctx.Queue()
-        self.beat = ctx.Value("d", time.time())
+        self.watch = Watch(ctx, self.pool.settings)
         self.proc = ctx.Process(
             target=_local_worker,
-            args=(self.pool.settings, self.tq, self.results, self.beat, self.pool.video_dir),
+            args=(self.pool.settings, self.tq, self.results, self.watch, self.pool.video_dir),
             daemon=True,
         )
         with starting_workers():
@@ -356,17 +412,15 @@ class _Slot:
 
     def assign(self, spec: EpisodeSpec) -> None:
         self.spec = spec
-        self.beat.value = time.time()
+        self.watch.extend()
         self.tq.put(spec)
 
-    def failure(self, limit: float) -> str | None:
+    def failure(self) -> tuple[str, bool] | None:
+        """Why the worker is lost, and whether it was loading (None if it is not lost)."""
         if not self.proc.is_alive():
-            return f"worker died (exit code {self.proc.exitcode})"
-        if time.time() - self.beat.value > limit:
-            return (
-                f"worker hung for more than {limit:g} s (step timeout + {HANG_GRACE_S:g} s); killed"
-            )
-        return None
+            return f"worker died (exit code {self.proc.exitcode})", False
+        late = self.watch.late()
+        return None if late is None else (late, bool(self.watch.loading.value))
 
     def replace(self) -> None:
         self.proc.kill()
@@ -396,7 +450,6 @@ class LocalPool:
 
     def run(self, specs: list[EpisodeSpec]) -> Iterator[EpisodeRecord | RunStop]:
         """Records as episodes end (in completion order)."""
-        limit = self.settings.step_timeout + HANG_GRACE_S
         pending = deque(specs)
         results = self.ctx.Queue()
         slots = [_Slot(self, results) for _ in range(min(self.n, len(pending)))]
@@ -416,11 +469,11 @@ class LocalPool:
                             s.spec = None
                     yield record
                 for s in slots:  # a dead or hung worker, whether or not others are busy
-                    why = s.spec is not None and s.failure(limit)
-                    if why:
-                        lost = s.spec
+                    lost, failure = s.spec, s.spec is not None and s.failure()
+                    if failure and lost is not None:
+                        why, loading = failure
                         s.replace()
-                        yield lost_record(lost, why)
+                        yield RunStop(lost, why) if loading else lost_record(lost, why)
         except BaseException:  # Ctrl-C, SIGTERM: the episodes in progress are dropped
             for s in slots:
                 s.kill()

@@ -150,6 +150,9 @@ class ScoreConfig:
         video: an mp4 per episode (agent view | wrist).
         resume: finish the run in the run folder.
         step_timeout: seconds a policy step may take before its episode is lost.
+        load_timeout: seconds a worker may take to load (its imports, the policy's
+            construction, an env's build) before the run stops; not charged to
+            ``step_timeout``. ``--resume`` finishes a stopped run.
         max_steps: override every task's max steps (default: each task's own).
         isolation: where the policy runs: ``process`` (its own process; it sees only
             observations and returns actions, so it cannot touch the env), ``none`` (the
@@ -171,6 +174,7 @@ class ScoreConfig:
     video: bool = False
     resume: bool = False
     step_timeout: float = 60.0
+    load_timeout: float = runner.LOAD_TIMEOUT_S
     max_steps: int | None = None
     isolation: str = field(default="auto", metadata={"choices": isolation.MODES})
 
@@ -181,6 +185,7 @@ class ScoreConfig:
         check_range("--workers", self.workers, 1, MAX_WORKERS)
         check_range("--max-steps", self.max_steps, 1, MAX_STEPS, optional=True)
         check_range("--step-timeout", self.step_timeout, 1e-3, 86400.0)
+        check_range("--load-timeout", self.load_timeout, 1e-3, 86400.0)
         check_out("--out", self.out, resume=self.resume, marker=runner.RUN_FILE)
 
 
@@ -254,6 +259,7 @@ def run_score(config: ScoreConfig, *, progress: bool = True) -> dict[str, Any]:
         max_steps=runner.resolve_max_steps(task_ids, config.max_steps),
         video=config.video,
         isolation=mode,
+        load_timeout=config.load_timeout,
     )
     info = manifest(settings, needs, run_info)
     records = runner.run(
