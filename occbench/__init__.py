@@ -1,8 +1,12 @@
 """occbench: occlusion-focused manipulation benchmark on LIBERO's BDDL dialect and robosuite 1.5."""
 
-from pathlib import Path
+from occbench import tether
 
-from occbench import _checkout, _gl, _logging
+tether.tie()  # first: a worker dies with its run even if the run is killed during its imports
+
+from pathlib import Path  # noqa: E402
+
+from occbench import _checkout, _gl, _logging  # noqa: E402
 
 _checkout.install(Path(__file__).parent)  # a checkout's own policies/, collectors/, tasks/
 _gl.configure()
