@@ -8,8 +8,13 @@ Buttons: gripper (open / close), keep, discard, restart, quit. The live view
 (``occbench.collect.live.ViserView``) adds the scene in 3D (robot and objects, posed
 every step), the camera images and the sub-goals to the same page.
 
-Nothing steps while no browser tab is connected: ``read()`` waits for one (at the
-start, and whenever the last tab closes), so an episode never runs unwatched.
+Nothing steps while no browser tab is connected, nor while the operator is idle:
+``read()`` waits until a tab is connected and the operator is driving, that is
+dragging the gizmo, within ``drive_window_s`` of the last drag or button, or with
+the "Run" checkbox ticked (run mode: step at 20 Hz without touching anything).
+An open tab left alone adds no steps to the episode, so a page that takes a minute
+to load does not leave thousands of idle frames behind. The page says which it is
+(``stepping`` or ``paused``).
 Reloading the page or opening more tabs is safe: viser sends each new tab the whole
 scene and every control's state.
 """
@@ -78,12 +83,18 @@ class WebDevice:
             port: port to serve on (the next free one if taken).
             gain: how fast the arm closes the gap to the gizmo (1: at most one full step).
             wait_for_client: hold the control loop while no browser tab is connected.
+            drive_window_s: seconds after the last drag or button during which the loop
+                steps (0: only while dragging or with "Run" ticked).
+            wait_for_input: hold the control loop while the operator is idle (False: step
+                whenever a tab is connected, as before).
         """
 
         host: str = "127.0.0.1"
         port: int = 8080
         gain: float = 1.0
         wait_for_client: bool = True
+        drive_window_s: float = 1.5
+        wait_for_input: bool = True
 
     paced: ClassVar[bool] = True
 
@@ -97,6 +108,11 @@ class WebDevice:
         self._pressed: set[str] = set()
         self._gripper = GripperToggle()
         self.buttons: dict[str, Any] = {}
+        self.run_box: Any = None
+        self._stepping_md: Any = None
+        self._dragging = False
+        self._last_input = -float("inf")
+        self._shown_state = ""
 
     @property
     def url(self) -> str:
@@ -123,23 +139,60 @@ class WebDevice:
         scene = self.server.scene
         self._eef = scene.add_frame("/gripper", axes_length=0.08, axes_radius=0.004)
         self._gizmo = scene.add_transform_controls("/target", scale=0.2)
+        self._gizmo.on_update(self._gizmo_moved)
         with self.server.gui.add_folder("Controls"):
+            self._stepping_md = self.server.gui.add_markdown("paused: waiting for input")
+            self.run_box = self.server.gui.add_checkbox("Run (step without input)", False)
             for name, label in BUTTONS:
                 button = self.server.gui.add_button(label)
                 button.on_click(lambda _event, name=name: self.press(name))
                 self.buttons[name] = button
 
+    def _gizmo_moved(self, event: Any) -> None:
+        """The operator grabbed, moved or released the gizmo (viser's threads)."""
+        with self._lock:
+            self._dragging = getattr(event, "phase", "update") != "end"
+            self._last_input = time.monotonic()
+
+    def driving(self) -> bool:
+        """Whether the operator drives now: dragging, a recent input, or "Run" ticked."""
+        if not self.config.wait_for_input:
+            return True
+        if self.run_box is not None and bool(self.run_box.value):
+            return True
+        with self._lock:
+            recent = time.monotonic() - self._last_input <= self.config.drive_window_s
+            return self._dragging or recent or bool(self._pressed)
+
+    def _show_stepping(self, state: str) -> None:
+        if state != self._shown_state and self._stepping_md is not None:
+            self._stepping_md.content = state
+            self._shown_state = state
+
+    def wait_for_input(self, poll_s: float = 0.02) -> float:
+        """Block until the operator drives (or no tab is left: then wait for one); seconds."""
+        start = time.monotonic()
+        while not self.driving():
+            self._show_stepping("**paused**: drag the gizmo, press a button or tick Run")
+            if self.config.wait_for_client and self.clients == 0:
+                self.wait_for_client()
+            time.sleep(poll_s)
+        self._show_stepping("**stepping**")
+        return time.monotonic() - start
+
     def usage(self) -> str:
         """Where to point the browser."""
         return (
             f"web: open {self.url} and drag the gizmo where the gripper should go; "
-            "buttons: gripper, keep, discard, restart, quit"
+            "buttons: gripper, keep, discard, restart, quit; it steps only while you drive "
+            "(or with Run ticked)"
         )
 
     def press(self, name: str) -> None:
         """A button was pressed (called from viser's threads, or directly)."""
         with self._lock:
             self._pressed.add(name)
+            self._last_input = time.monotonic()
 
     def reset(self, episode: EpisodeContext) -> None:
         """Put the gizmo on the gripper; gripper open."""
@@ -147,6 +200,7 @@ class WebDevice:
         self._gripper.reset()
         with self._lock:
             self._pressed.clear()
+            self._dragging, self._last_input = False, -float("inf")  # a new episode waits
         self.set_target(episode.view.eef_pos, self._eef_wxyz(episode.view))
 
     def set_target(self, position: np.ndarray, wxyz: np.ndarray) -> None:
@@ -175,11 +229,12 @@ class WebDevice:
     def read(self) -> DeviceInput:
         """The step towards the gizmo, and the buttons pressed since the last step.
 
-        Waits first while no browser tab is connected.
+        Waits first while no browser tab is connected or the operator is idle.
         """
         if self._view is None:
             raise DeviceError("web: read() before reset()")
         self.wait_for_client()
+        self.wait_for_input()
         with self._lock:
             pressed, self._pressed = self._pressed, set()
         if "gripper" in pressed:

@@ -2,7 +2,9 @@
 
 ``collect(config)`` builds the env, opens (or resumes) the dataset, opens the
 device, the live view and the raw log, then records episodes: a kept one is saved
-at once, a discarded or timed-out one moves on to the next init state, a restarted
+at once (in a worker thread, its progress on the live view; a failed save keeps its
+frames under ``DATASET_DIR/raw/unsaved/`` and the session goes on), a discarded
+or timed-out one moves on to the next init state, a restarted
 one begins again from the same init state. Ctrl-C, a lost device or a crash drop
 the episode in progress only; everything is closed on the way out.
 """
@@ -21,6 +23,7 @@ from occbench.collect import registry
 from occbench.collect.errors import CollectError
 from occbench.collect.live import LiveView, open_view
 from occbench.collect.mcap_log import INFO, WARNING, SessionLog
+from occbench.collect.saving import save_kept
 from occbench.collect.recorder import (
     DISCARDED,
     HOLD_STEPS,
@@ -131,6 +134,7 @@ class CollectSummary:
         step_ms_p50: median control-step time.
         step_ms_p99: 99th percentile control-step time.
         recovered: what was done about a save cut short by an earlier session, if any.
+        unsaved: where the frames of kept episodes whose save failed were written.
     """
 
     out: Path
@@ -145,6 +149,7 @@ class CollectSummary:
     step_ms_p50: float
     step_ms_p99: float
     recovered: str | None = None
+    unsaved: tuple[Path, ...] = ()
 
 
 def spec_for(
@@ -228,6 +233,7 @@ class _Tally:
         default_factory=lambda: {DISCARDED: 0, RESTARTED: 0, TIMED_OUT: 0}
     )
     step_ms: list[np.ndarray] = field(default_factory=list)
+    unsaved: list[Path] = field(default_factory=list)
 
 
 def _episodes(
@@ -252,6 +258,7 @@ def _episodes(
         config.hold_steps, HZ, realtime, max_steps, config.keep_timeouts, CAMERAS
     )
     sinks = tuple(s for s in (view, log) if s is not None)
+    last = ""  # what became of the previous episode, repeated on the page until the next one
     while dataset.num_episodes < wanted:
         if max_attempts is not None and tally.attempts >= max_attempts:
             view.status(f"giving up after {tally.attempts} attempts")
@@ -267,14 +274,16 @@ def _episodes(
             f"episode attempt {tally.attempts} from {where} "
             f"({dataset.num_episodes}/{wanted} in the dataset)"
         )
-        view.status(text)
+        view.status(f"{text}; last episode: {last}" if last else text)
         if log is not None:
             log.begin_episode(tally.attempts, text)
         ep = record_episode(env, device, task_id, start, rconfig, sinks)  # type: ignore[arg-type]
         tally.step_ms.append(ep.step_ms)
         if ep.kept:
-            index = dataset.save(ep, config.device)
-            note = f"kept as episode {index} ({len(ep)} frames, success {ep.success})"
+            saved = save_kept(dataset, ep, config.device, view.status)
+            note = saved.note if saved.index is None else f"{saved.note}, success {ep.success}"
+            if saved.unsaved is not None:
+                tally.unsaved.append(saved.unsaved)
             starts.advance()
         elif ep.outcome == QUITTED:
             note = "quit: the episode in progress was dropped"
@@ -284,8 +293,9 @@ def _episodes(
             if ep.outcome != RESTARTED:
                 starts.advance()
         view.status(note)
+        last = note
         if log is not None:
-            log.event(note, INFO if ep.kept else WARNING)
+            log.event(note, INFO if ep.kept and "FAILED" not in note else WARNING)
         if ep.outcome == QUITTED:
             return
 
@@ -420,4 +430,5 @@ def collect(
         step_ms_p50=float(np.percentile(times, 50)),
         step_ms_p99=float(np.percentile(times, 99)),
         recovered=dataset.recovered,
+        unsaved=tuple(tally.unsaved),
     )

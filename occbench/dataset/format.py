@@ -13,7 +13,10 @@ mp4 is lossy: the images a state must reproduce are identified by the sha256 of
 each frame as rendered during collection, kept in the sidecar (``occbench.dataset.sidecar``).
 
 Episodes are saved one at a time and whole: each save resumes the dataset, adds
-the buffered frames, saves the episode and finalizes, inside a journal
+the buffered frames (no faster than LeRobot's streaming encoder takes them: at most
+``ENCODER_LEAD`` frames ahead of it, so its final wait, 120 s in LeRobot 0.6.1, only
+ever covers that many frames, however long the episode), saves the episode and
+finalizes, inside a journal
 (``occbench.dataset.journal``); Ctrl-C during a save is held until the save is done. Between
 saves nothing is open, so a crash while recording loses only that episode.
 """
@@ -26,7 +29,7 @@ import shutil
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -42,6 +45,10 @@ VIDEO_CODEC = "h264"
 ROBOT_TYPE = "panda"
 STATE_NAMES = ["eef_x", "eef_y", "eef_z", "eef_rx", "eef_ry", "eef_rz", "finger_l", "finger_r"]
 ACTION_NAMES = ["dx", "dy", "dz", "droll", "dpitch", "dyaw", "gripper"]
+ENCODER_LEAD = 64
+"""Frames a save feeds LeRobot's streaming encoder ahead of what it has encoded."""
+Progress = Callable[[int, int], None]
+"""Told ``(frames encoded, frames in the episode)`` while a save runs."""
 
 
 SIM_STATE_KEY = "sim_state"
@@ -243,8 +250,11 @@ class DemoDataset:
             "versions": self._versions,
         }
 
-    def save(self, ep: Episode, device: str = "") -> int:
-        """Append one kept episode, all or nothing; its episode index."""
+    def save(self, ep: Episode, device: str = "", progress: Progress | None = None) -> int:
+        """Append one kept episode, all or nothing; its episode index.
+
+        ``progress`` is told ``(frames encoded, frames)`` every few frames (any thread).
+        """
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         if len(ep) == 0:
@@ -267,6 +277,7 @@ class DemoDataset:
                     conv, keys = conventions_of(self.spec), camera_keys(self.spec)
                     for t in range(len(ep)):
                         ds.add_frame(self._frame(ep, t, conv, keys))
+                        _keep_pace(ds, t + 1, len(ep), progress)
                     ds.save_episode()
                 finally:
                     ds.finalize()
@@ -298,6 +309,30 @@ class DemoDataset:
         frame["action"] = ep.action[t].astype(np.float32)
         frame["task"] = self.spec.instruction
         return frame
+
+
+def _encoder_backlog(ds: Any) -> int | None:
+    """Frames queued for LeRobot's streaming encoder, not yet encoded (None: unknown).
+
+    LeRobot 0.6.1 has no public call for it: its per-camera frame queues are read. An
+    encoder thread that died gives None too: the next ``add_frame`` raises its error.
+    """
+    encoder = getattr(getattr(ds, "writer", None), "_streaming_encoder", None)
+    queues = getattr(encoder, "_frame_queues", None)
+    threads = getattr(encoder, "_threads", {})
+    if not queues or not all(t.is_alive() for t in threads.values()):
+        return None
+    return max(q.qsize() for q in queues.values())
+
+
+def _keep_pace(ds: Any, fed: int, total: int, progress: Progress | None) -> None:
+    """Wait until the encoder is at most ``ENCODER_LEAD`` frames behind; report progress."""
+    backlog = _encoder_backlog(ds)
+    while backlog is not None and backlog > ENCODER_LEAD:
+        time.sleep(0.005)
+        backlog = _encoder_backlog(ds)
+    if progress is not None and (fed % 16 == 0 or fed == total):
+        progress(fed - (backlog or 0), total)
 
 
 def open_lerobot(root: str | Path, **options: Any) -> Any:

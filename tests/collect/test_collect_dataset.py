@@ -252,11 +252,20 @@ def test_failed_save_rolls_back(env, tmp_path, monkeypatch):
         raise OSError("No space left on device")
 
     monkeypatch.setattr(LeRobotDataset, "save_episode", disk_full)
-    with pytest.raises(OSError, match="No space left"):
-        collect(short(out=root, episodes=2, resume=True), env=env)
-    assert files(root) == before
+    summary = collect(short(out=root, episodes=2, resume=True, max_attempts=1), env=env)
+    assert (summary.kept, summary.total_episodes) == (0, 1)  # the session went on, no raise
+    (unsaved,) = summary.unsaved
+    assert unsaved.parent == root / "raw" / "unsaved" and unsaved.suffix == ".npz"
+    assert {k: v for k, v in files(root).items() if not k.startswith("raw/")} == before
     monkeypatch.undo()
-    assert collect(short(out=root, episodes=2, resume=True), env=env).total_episodes == 2
+    from occbench.collect.saving import load_unsaved
+
+    ep = load_unsaved(unsaved)  # the frames of the failed save, whole: save them now
+    assert len(ep) == 8 and ep.images["agentview"].shape == (8, 128, 128, 3)
+    spec = spec_for(env, TASK)
+    assert DemoDataset.resume(root, spec, env.scene.model_xml).save(ep, "scripted") == 1
+    assert open_lerobot(root).num_episodes == 2
+    assert collect(short(out=root, episodes=3, resume=True), env=env).total_episodes == 3
 
 
 def test_save_cut_short_is_rolled_back_on_resume(env, tmp_path):

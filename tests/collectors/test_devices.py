@@ -245,7 +245,8 @@ def test_spacemouse_replays_a_stream_through_its_options():
 
 @pytest.fixture
 def page():
-    web = WebDevice(WebDevice.Config(port=8765, wait_for_client=False))  # no tab here
+    # no tab here, and no operator: every read steps
+    web = WebDevice(WebDevice.Config(port=8765, wait_for_client=False, wait_for_input=False))
     web.open()
     yield web
     web.close()

@@ -1,4 +1,4 @@
-"""The web teleop page: the scene in 3D posed live, no stepping without a tab, several tabs."""
+"""The web teleop page: the scene in 3D posed live, no stepping without a tab or input, tabs."""
 
 import threading
 
@@ -74,7 +74,9 @@ def test_web_device_does_not_step_before_a_tab_connects(env):
         threading.Thread(target=lambda: (web.read(), done.set()), daemon=True).start()
         assert not done.wait(0.5)  # no tab: the loop is held
         tab = ViserClient(web.server.get_port())
-        assert done.wait(5.0)  # a tab came: the step goes ahead
+        assert not done.wait(1.0)  # a tab, but an idle one: still held
+        web.run_box.value = True  # what ticking "Run" in the page does
+        assert done.wait(5.0)  # run mode: the step goes ahead
         tab.close()
     finally:
         web.close()
