@@ -3,9 +3,10 @@
 Where it goes depends on what the session has: a viser page (the ``web`` device's
 own, or one of its own on 127.0.0.1, ``--view web``), an OpenCV window when a display
 exists, or else a one-line status in the terminal. The viser page draws the scene in
-3D (``occbench.view.scene3d``: the robot and every object, posed live) beside the two
-camera images and the sub-goals. Views see each control step through
-``on_step`` (the recorder's step sink) and are told about episodes through ``status``.
+3D (``occbench.view.scene3d``: the robot and every object, posed live; the task's
+critical cue in magenta and named) beside the two camera images and the sub-goals.
+Views see each control step through ``on_step`` (the recorder's step sink) and are
+told about episodes through ``status``.
 """
 
 from __future__ import annotations
@@ -148,6 +149,17 @@ class WindowView:
         self.cv2.destroyWindow(self.TITLE)
 
 
+def critical_cue(env: Any) -> tuple[str, tuple[int, ...]]:
+    """The task's critical cue (its name, its geoms), or ``("", ())`` for a task without one."""
+    from occbench.view.cameras3d import visibility_api
+
+    try:
+        target = visibility_api().targets_of(env)[0]
+    except Exception:  # noqa: BLE001  (a task without a cue line is still collected)
+        return "", ()
+    return str(target.name), tuple(int(g) for g in target.geoms)
+
+
 class ViserView:
     """The scene in 3D, the cameras and the sub-goals on a viser page (the web device's, or new).
 
@@ -178,14 +190,20 @@ class ViserView:
         self.url = f"http://{host}:{self.server.get_port()}"
         self.env = env
         self.drawing: Any = None
+        self.cue = ""
         if env is not None:
             from occbench.view.scene3d import SceneDrawing, frame_table, objects_markdown
 
-            self.drawing = SceneDrawing(self.server, env.model, robot_look=robot_look)
+            self.cue, cue_geoms = critical_cue(env)
+            self.drawing = SceneDrawing(
+                self.server, env.model, robot_look=robot_look, highlight=cue_geoms
+            )
             self.drawing.update(env.data, force=True)
             frame_table(self.server)
         blank = np.zeros((8, 8, 3), np.uint8)
         with self.server.gui.add_folder("Live view"):
+            if self.cue:
+                self.server.gui.add_markdown(f"Critical cue: **{self.cue}** (drawn in magenta)")
             self._status = self.server.gui.add_markdown("waiting for the first episode")
             self._images = {
                 c: self.server.gui.add_image(
@@ -195,7 +213,7 @@ class ViserView:
             }
             self._goals = self.server.gui.add_markdown("")
             if env is not None:
-                self.server.gui.add_markdown(objects_markdown(env.scene.index))
+                self.server.gui.add_markdown(objects_markdown(env.scene.index, self.cue))
 
     def on_step(self, step: StepInfo) -> None:
         """Pose the scene, send the images and the sub-goals (one batched message)."""

@@ -152,3 +152,21 @@ def save_kept(
         f"{len(ep)} frames are kept in {where}",
         where,
     )
+
+
+def resave(dataset_dir: str | Path, path: str | Path) -> int:
+    """Save an episode written by ``write_unsaved`` into the dataset it was kept for.
+
+    Its episode index; the ``.npz`` is removed once the episode is in the dataset.
+    """
+    from occbench.dataset import sidecar
+
+    root = Path(dataset_dir)
+    spec = sidecar.read_spec(root)
+    xml = (root / sidecar.SIDECAR / f"model_{spec.model_hash}.xml").read_text()
+    ep = load_unsaved(path)
+    with np.load(path) as f:
+        device = json.loads(str(f["meta"])).get("device", "")
+    index = DemoDataset.resume(root, spec, xml).save(ep, device)
+    Path(path).unlink()
+    return index

@@ -23,7 +23,6 @@ from occbench.collect import registry
 from occbench.collect.errors import CollectError
 from occbench.collect.live import LiveView, open_view
 from occbench.collect.mcap_log import INFO, WARNING, SessionLog
-from occbench.collect.saving import save_kept
 from occbench.collect.recorder import (
     DISCARDED,
     HOLD_STEPS,
@@ -35,6 +34,7 @@ from occbench.collect.recorder import (
     RecorderConfig,
     record_episode,
 )
+from occbench.collect.saving import save_kept
 from occbench.collectors.base import Device, DeviceError
 from occbench.dataset.format import DemoDataset
 from occbench.dataset.sidecar import DatasetSpec

@@ -132,6 +132,18 @@ class Chromium:
         if not found:
             raise LookupError(f"no button {label!r} on the page")
 
+    def click_checkbox(self, label: str) -> None:
+        """Click the checkbox labelled ``label`` (the nearest one around the label's text)."""
+        found = self.eval(
+            "(() => { const box = 'input[type=checkbox]';"
+            " const t = [...document.querySelectorAll('*')].find(e => !e.children.length"
+            f" && e.innerText && e.innerText.trim() === {json.dumps(label)});"
+            " let e = t; while (e && !e.querySelector(box)) e = e.parentElement;"
+            " if (!e) return false; e.querySelector(box).click(); return true; })()"
+        )
+        if not found:
+            raise LookupError(f"no checkbox {label!r} on the page")
+
     def screenshot(self, path: Path) -> np.ndarray:
         """Save a PNG of the page at ``path``; the image as an (H, W, 3) array."""
         from PIL import Image

@@ -4,7 +4,10 @@ Each test keeps its screenshot under ``out/browser/`` (the path is printed) and 
 what a person would: the 3D canvas shows the scene (many colours where the scene is
 drawn, the critical cue in its highlight colour), the scene's objects are listed on
 the page, and a click on the teleop page's button reaches the recorder (the stored
-episode's gripper command changes, the episode is kept).
+episode's gripper command changes, the episode is kept). The teleop session's test
+(issue 27.5) checks that an idle tab adds no steps, that a long episode is kept with
+the page saying so, that a failed save says where the frames are, and that the page
+names and highlights the critical cue.
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from chromium import INSTALL_HINT, Chromium, find_chromium  # noqa: E402
+
+from occbench.collectors.web import WebDevice  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 SHOTS = REPO / "out" / "browser"
@@ -169,6 +174,8 @@ def test_teleop_page_shows_the_scene_and_a_click_reaches_the_recorder(browser, t
             pass
         assert time.monotonic() < end and "error" not in result, result.get("error")
         time.sleep(1.0)
+    browser.wait_for("document.body.innerText.includes('Run (step without input)')")
+    browser.click_checkbox("Run (step without input)")  # an idle tab steps nothing: run mode
     text = browser.wait_for(
         "document.body.innerText.includes('Keep episode') &&"
         " document.body.innerText.includes('step ') && document.body.innerText"
@@ -251,3 +258,134 @@ def test_dataset_page_shows_the_videos_and_plays_from_a_click(browser, tmp_path)
         assert viewer.frame >= 10  # the click started playback from the stored states
     finally:
         viewer.stop()
+
+
+class CountingWeb(WebDevice):
+    """The web device, counting the control steps it let through."""
+
+    reads = 0
+
+    def read(self):
+        step = super().read()
+        self.reads += 1
+        return step
+
+
+def page_has(browser: Chromium, text: str, timeout_s: float = 60.0) -> str:
+    """Wait until the page's text includes ``text``; the page's text."""
+    return browser.wait_for(
+        f"document.body.innerText.includes({text!r}) && document.body.innerText", timeout_s
+    )
+
+
+LONG = 3000
+
+
+@pytest.mark.slow  # about 2-3 min: a live session, a 3000-frame save, WebGL in software
+def test_teleop_idle_tab_steps_nothing_a_long_episode_is_kept_a_failed_save_says_where(
+    browser, tmp_path, monkeypatch
+):
+    import dataclasses
+
+    from lerobot.datasets.video_utils import StreamingVideoEncoder
+
+    from occbench.collect import session
+    from occbench.collect.saving import load_unsaved
+    from occbench.collect.session import CollectConfig, collect
+    from occbench.dataset.format import episode_video, image_key, open_lerobot
+    from occbench.dataset.journal import JOURNAL
+
+    real = session.record_episode
+
+    def long_episode(*args, **kwargs):
+        """The episode driven from the page, its frames repeated to LONG (minutes of it)."""
+        ep = real(*args, **kwargs)
+        if not ep.kept:
+            return ep
+        idx = np.arange(LONG) % len(ep)
+        return dataclasses.replace(
+            ep,
+            images={c: v[idx] for c, v in ep.images.items()},
+            state=ep.state[idx],
+            sim_state=ep.sim_state[idx],
+            action=ep.action[idx],
+            frame_success=ep.frame_success[idx],
+            step_ms=ep.step_ms[idx],
+        )
+
+    monkeypatch.setattr(session, "record_episode", long_episode)
+    out = tmp_path / "long"
+    config = CollectConfig(task="scene2_bowl", out=out, device="web", episodes=2, image_size=32)
+    device = CountingWeb(WebDevice.Config(port=8740))
+    result: dict = {}
+
+    def run() -> None:
+        try:
+            result["summary"] = collect(config, device=device, stream=open("/dev/null", "w"))
+        except BaseException as exc:  # noqa: BLE001  (reported by the test)
+            result["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    end = time.monotonic() + 120
+    while device.server is None or not device.server.get_clients():
+        try:
+            browser.goto("http://127.0.0.1:8740")
+        except Exception:  # noqa: BLE001  (not serving yet)
+            pass
+        assert time.monotonic() < end and "error" not in result, result.get("error")
+        time.sleep(1.0)
+    page_has(browser, "(critical cue)", 120)
+    text = page_has(browser, "paused: drag the gizmo")  # the first step waits for the operator
+    assert "Critical cue: plate_1 (drawn in magenta)" in text  # the cue named on the page
+    assert "plate_1: plate, movable (critical cue)" in text
+    before = device.reads
+    time.sleep(2.0)  # a connected, idle tab
+    assert device.reads == before, "an idle tab added steps to the episode"
+    image = wait_for_drawing(browser, "teleop_idle")
+    assert highlighted_pixels(canvas_region(image)) > 30, "the critical cue is not highlighted"
+    browser.click_checkbox("Run (step without input)")
+    end = time.monotonic() + 60
+    while device.reads < before + 10:
+        assert time.monotonic() < end, "ticking Run did not step the episode"
+        time.sleep(0.1)
+    assert "stepping" in page_has(browser, "stepping")
+    browser.click_button("Keep episode")
+    seen_saving = False
+    end = time.monotonic() + 300
+    while True:
+        text = browser.text()
+        if "saving episode 0" in text and not seen_saving:
+            seen_saving = True
+            shot(browser, "teleop_saving")
+        if f"kept (episode 0, {LONG} frames)" in text:
+            break
+        assert time.monotonic() < end and "error" not in result, result.get("error")
+        time.sleep(0.2)
+    assert seen_saving, "the page never said it was saving"
+    shot(browser, "teleop_kept")
+
+    def crashed(self, video_key, image):
+        raise RuntimeError(f"Encoder thread for {video_key} crashed: test")
+
+    monkeypatch.setattr(StreamingVideoEncoder, "feed_frame", crashed)
+    time.sleep(1.0)  # episode 2 runs (Run is still ticked)
+    browser.click_button("Keep episode")
+    text = page_has(browser, "save FAILED", 120)
+    assert "raw/unsaved/episode-" in text and f"{LONG} frames are kept in" in text
+    shot(browser, "teleop_save_failed")
+    monkeypatch.undo()  # the encoder works again (and the episodes are as driven)
+    time.sleep(1.0)
+    browser.click_button("Discard episode")
+    page_has(browser, "last episode: discarded after")
+    shot(browser, "teleop_discarded")
+    browser.click_button("Quit session")
+    thread.join(60)
+    assert "error" not in result, result.get("error")
+    summary = result["summary"]
+    assert (summary.kept, summary.discarded, summary.total_episodes) == (1, 1, 1)
+    (unsaved,) = summary.unsaved
+    assert len(load_unsaved(unsaved)) == LONG and not (out / JOURNAL).exists()
+    ds = open_lerobot(out)
+    assert ds.num_frames == LONG
+    assert episode_video(ds, 0, image_key("agentview")).shape == (LONG, 32, 32, 3)

@@ -258,13 +258,13 @@ def test_failed_save_rolls_back(env, tmp_path, monkeypatch):
     assert unsaved.parent == root / "raw" / "unsaved" and unsaved.suffix == ".npz"
     assert {k: v for k, v in files(root).items() if not k.startswith("raw/")} == before
     monkeypatch.undo()
-    from occbench.collect.saving import load_unsaved
+    from occbench.collect.saving import load_unsaved, resave
 
     ep = load_unsaved(unsaved)  # the frames of the failed save, whole: save them now
     assert len(ep) == 8 and ep.images["agentview"].shape == (8, 128, 128, 3)
-    spec = spec_for(env, TASK)
-    assert DemoDataset.resume(root, spec, env.scene.model_xml).save(ep, "scripted") == 1
+    assert resave(root, unsaved) == 1 and not unsaved.exists()
     assert open_lerobot(root).num_episodes == 2
+    assert sidecar.read_episodes(root)[1]["device"] == "scripted"
     assert collect(short(out=root, episodes=3, resume=True), env=env).total_episodes == 3
 
 
