@@ -132,14 +132,15 @@ class Chromium:
         if not found:
             raise LookupError(f"no button {label!r} on the page")
 
-    def click_checkbox(self, label: str) -> None:
-        """Click the checkbox labelled ``label`` (the nearest one around the label's text)."""
+    def set_checkbox(self, label: str, checked: bool = True) -> None:
+        """Click the checkbox labelled ``label`` (the nearest one around it) unless it is set."""
         found = self.eval(
             "(() => { const box = 'input[type=checkbox]';"
             " const t = [...document.querySelectorAll('*')].find(e => !e.children.length"
             f" && e.innerText && e.innerText.trim() === {json.dumps(label)});"
             " let e = t; while (e && !e.querySelector(box)) e = e.parentElement;"
-            " if (!e) return false; e.querySelector(box).click(); return true; })()"
+            " if (!e) return false; const b = e.querySelector(box);"
+            f" if (b.checked !== {json.dumps(checked)}) b.click(); return true; }})()"
         )
         if not found:
             raise LookupError(f"no checkbox {label!r} on the page")

@@ -82,6 +82,18 @@ def wait_for_drawing(browser: Chromium, name: str, timeout_s: float = 120.0) -> 
         time.sleep(2.0)
 
 
+def tick_run(browser: Chromium, timeout_s: float = 120.0) -> None:
+    """Tick the teleop page's "Run" box until the page says it is stepping."""
+    # the session waits for the operator: the page is whole and its controls reach the server
+    browser.wait_for("document.body.innerText.includes('paused: drag the gizmo')", timeout_s)
+    end = time.monotonic() + timeout_s
+    while "stepping" not in browser.text():
+        browser.set_checkbox("Run (step without input)", False)  # a click the page dropped
+        browser.set_checkbox("Run (step without input)", True)
+        assert time.monotonic() < end, "the page never started stepping"
+        time.sleep(2.0)
+
+
 def wait_for_client(server, timeout_s: float = 60.0) -> None:
     end = time.monotonic() + timeout_s
     while not server.get_clients():
@@ -174,11 +186,10 @@ def test_teleop_page_shows_the_scene_and_a_click_reaches_the_recorder(browser, t
             pass
         assert time.monotonic() < end and "error" not in result, result.get("error")
         time.sleep(1.0)
-    browser.wait_for("document.body.innerText.includes('Run (step without input)')")
-    browser.click_checkbox("Run (step without input)")  # an idle tab steps nothing: run mode
+    tick_run(browser)  # an idle tab steps nothing: run mode
     text = browser.wait_for(
         "document.body.innerText.includes('Keep episode') &&"
-        " document.body.innerText.includes('step ') && document.body.innerText"
+        " document.body.innerText.includes('success held') && document.body.innerText"
     )
     for obj in OBJECTS:
         assert obj in text  # the page lists the scene's objects
@@ -189,7 +200,7 @@ def test_teleop_page_shows_the_scene_and_a_click_reaches_the_recorder(browser, t
     browser.goto(url)  # a reload mid-episode gets the whole page again, not an empty panel
     text = browser.wait_for(
         "document.body.innerText.includes('Keep episode') &&"
-        " document.body.innerText.includes('step ') && document.body.innerText"
+        " document.body.innerText.includes('success held') && document.body.innerText"
     )
     assert all(obj in text for obj in OBJECTS) and "agentview" in text
     image = wait_for_drawing(browser, "teleop_scene2_bowl_reloaded")
@@ -344,7 +355,7 @@ def test_teleop_idle_tab_steps_nothing_a_long_episode_is_kept_a_failed_save_says
     assert device.reads == before, "an idle tab added steps to the episode"
     image = wait_for_drawing(browser, "teleop_idle")
     assert highlighted_pixels(canvas_region(image)) > 30, "the critical cue is not highlighted"
-    browser.click_checkbox("Run (step without input)")
+    tick_run(browser)
     end = time.monotonic() + 60
     while device.reads < before + 10:
         assert time.monotonic() < end, "ticking Run did not step the episode"
