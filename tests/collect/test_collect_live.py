@@ -133,7 +133,7 @@ def test_keyboard_session_keep_discard_quit(env, tmp_path):
 
 
 def test_web_session_restart_then_keep(env, tmp_path):
-    web = WebDevice(WebDevice.Config(port=8772, wait_for_client=False))  # no tab here
+    web = WebDevice(WebDevice.Config(port=8772, wait_for_client=False, wait_for_input=False))
 
     class Clicker:
         paced = False

@@ -75,4 +75,4 @@ def test_session_log_has_every_channel(tmp_path):
     assert state["state"] == records[1]["final_state"]
     executed, asked = by_topic["/action"][0]["action"], by_topic["/device/input"][0]["action"]
     assert np.allclose(executed, asked, atol=1e-6)  # float32 of what the device asked
-    assert "kept as episode 1" in by_topic["/events"][-1]["message"]
+    assert "kept (episode 1, " in by_topic["/events"][-1]["message"]

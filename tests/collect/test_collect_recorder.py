@@ -183,7 +183,7 @@ def test_spacemouse_stream_drives_the_arm(env):
 
 
 def test_web_gizmo_drives_the_arm(env):
-    web = WebDevice(WebDevice.Config(port=8766, wait_for_client=False))  # no tab here
+    web = WebDevice(WebDevice.Config(port=8766, wait_for_client=False, wait_for_input=False))
     web.open()
 
     class Dragger:
