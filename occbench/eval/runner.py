@@ -345,9 +345,11 @@ class Watch:
             self.deadline.value, self.loading.value = time.time() + seconds, loading
 
     def extend(self) -> None:
-        """An episode was handed over: at least the step limit from now."""
+        """An episode was handed over: at least the step limit from now (a worker still
+        loading keeps the load timeout's deadline: handing it work does not give it more)."""
         with self.deadline.get_lock():
-            self.deadline.value = max(self.deadline.value, time.time() + self.step_limit)
+            if not self.loading.value:
+                self.deadline.value = max(self.deadline.value, time.time() + self.step_limit)
 
     def late(self) -> str | None:
         """Why the worker is past its deadline (None if it is not)."""

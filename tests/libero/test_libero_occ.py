@@ -30,9 +30,9 @@ def test_a_file_in_libero_layout_is_a_task_of_its_checkout() -> None:
     assert suite.max_steps(task_id) == 300  # LIBERO-Goal's
     assert catalog.provider_of(path) == "libero"
     init = suite.init_state_file(task_id)
-    assert init == path.parents[2] / "init_files" / "libero_goal_occluded" / (
+    assert init == path.parents[2].resolve() / "init_files" / "libero_goal_occluded" / (
         "put_the_bowl_on_the_plate.pruned_init"
-    )
+    )  # under the suite's root, which is resolved (CI's checkout is reached by a link)
     assert catalog.load(path).language == "put the bowl on the plate"
     assert suite.provenance()["libero_data_root"] == str(path.parents[2].resolve())
 
