@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 import time
 from pathlib import Path
@@ -84,8 +83,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not args.root:
         p.error("name the checkout (argument or OCCBENCH_LIBERO_OCC)")
-    files = sorted(Path(args.root).rglob("bddl_files/*/*.bddl"))
-    files = [f for f in files if re.search(args.only, str(f))]
+    from occbench.libero.dialect import layout_files
+
+    files = layout_files(args.root, args.only)
     if not files:
         print(f"error: {args.root}: no bddl_files/<suite>/*.bddl", file=sys.stderr)
         return 2

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from occbench.build import TaskBuildError
+from occbench.libero.dialect import layout_files
 from occbench.suite.certify import ObjectReport, certify_objects
 
 CAMERAS = ("agentview", "wrist")
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not args.root:
         p.error("name the checkout (argument or OCCBENCH_LIBERO_OCC)")
-    every = sorted(Path(args.root).rglob("bddl_files/*/*.bddl"))
+    every = layout_files(args.root)
     files = [f for f in every if re.search(args.only, str(f))]
     if not files:
         print(f"error: {args.root}: no bddl_files/<suite>/*.bddl match", file=sys.stderr)

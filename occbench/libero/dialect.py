@@ -4,7 +4,8 @@ LIBERO-Occ (and any fork that keeps LIBERO's layout) ships ``bddl_files/<suite>/
 and ``init_files/<suite>/<stem>.pruned_init``. occbench never copies such files: a
 task is named by its path (a file in that layout is a task of a :class:`LiberoSuite`
 rooted at the checkout, with its own init states), or by id once ``OCCBENCH_LIBERO_OCC``
-names the checkout (``libero_goal_occluded/put_the_bowl_on_the_plate``).
+names the checkout (``libero_goal_occluded/put_the_bowl_on_the_plate``). Which files are in
+that layout is :meth:`LiberoSuite.suite_for_file`'s to say.
 """
 
 from __future__ import annotations
@@ -28,23 +29,13 @@ OCC_DATA = "benchmark_assets"
 """The checkout's folder that holds ``bddl_files/`` and ``init_files/``."""
 
 
-def layout_root(path: Path) -> Path | None:
-    """The folder holding ``bddl_files/`` and ``init_files/`` of which ``path`` is a task
-    file (``<root>/bddl_files/<suite>/<stem>.bddl`` with an ``init_files/<suite>/``), or None."""
-    path = Path(path).resolve()
-    if path.suffix != ".bddl" or len(path.parents) < 3 or path.parents[1].name != "bddl_files":
-        return None
-    root = path.parents[2]
-    return root if (root / "init_files" / path.parent.name).is_dir() else None
+def layout_files(root: str | Path, only: str = "") -> list[Path]:
+    """The task files under a checkout in LIBERO's layout (``bddl_files/<suite>/*.bddl``,
+    at any depth), sorted, those whose path matches the regular expression ``only``."""
+    import re
 
-
-def suite_for_file(path: str | Path) -> tuple[LiberoSuite, str] | None:
-    """The dialect suite and task id of a file in LIBERO's layout (None: not such a file)."""
-    root = layout_root(Path(path))
-    if root is None:
-        return None
-    suite = LiberoSuite(Path(path).resolve().parent.name, root=root)
-    return suite, f"{suite.name}/{Path(path).stem}"
+    every = sorted(Path(root).rglob("bddl_files/*/*.bddl"))
+    return [f for f in every if re.search(only, str(f))]
 
 
 def occ_root() -> Path:

@@ -145,11 +145,14 @@ class LiberoSuite:
     # -- occbench.catalog.TaskSuite -------------------------------------------
 
     @staticmethod
-    def suite_for_file(path: Path) -> tuple[LiberoSuite, str] | None:
-        """A file in LIBERO's layout outside this suite: its dialect suite and task id."""
-        from occbench.libero.dialect import suite_for_file
-
-        return suite_for_file(path)
+    def suite_for_file(path: str | Path) -> tuple[LiberoSuite, str] | None:
+        """A file in LIBERO's layout outside this suite (LIBERO-Occ's, say): the dialect
+        suite rooted at its checkout and its task id (None: not such a file)."""
+        root = layout_root(Path(path))
+        if root is None:
+            return None
+        suite = LiberoSuite(Path(path).resolve().parent.name, root=root)
+        return suite, f"{suite.name}/{Path(path).stem}"
 
     def load_init_states(self, task_id: str, env: object) -> np.ndarray:
         """LIBERO's init states of the task as flattened states of ``env``'s model.
@@ -190,6 +193,16 @@ class LiberoSuite:
             "max_steps": MAX_STEPS[base] if base is not None else None,
             "instruction": SOURCE,
         }
+
+
+def layout_root(path: Path) -> Path | None:
+    """The folder holding ``bddl_files/`` and ``init_files/`` of which ``path`` is a task
+    file (``<root>/bddl_files/<suite>/<stem>.bddl`` with an ``init_files/<suite>/``), or None."""
+    path = Path(path).resolve()
+    if path.suffix != ".bddl" or len(path.parents) < 3 or path.parents[1].name != "bddl_files":
+        return None
+    root = path.parents[2]
+    return root if (root / "init_files" / path.parent.name).is_dir() else None
 
 
 def libero_spatial() -> LiberoSuite:

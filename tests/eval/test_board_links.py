@@ -1,7 +1,6 @@
 """The boards link each row to its episodes and videos, keep their links to the other boards
 when built with ``--root`` elsewhere, and draw their charts whole (issue 27.6)."""
 
-import json
 import math
 import re
 import shutil
@@ -10,17 +9,13 @@ from itertools import pairwise
 from pathlib import Path
 from urllib.parse import unquote
 
+import fake_runs
 import pytest
 
 from occbench import catalog
 from occbench.cli import main
 from occbench.eval import leaderboard
 from occbench.eval.chart import SLANT, svg_bars, text_width
-from occbench.eval.episode import EpisodeRecord
-from occbench.eval.integrity import goal_atoms
-from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
-from occbench.eval.score import manifest
-from occbench.eval.summary import write_outputs
 
 TASKS = tuple(catalog.task_files("occlusion-lite"))
 BOARDS = ("", "looks/occlusion", "experiments/tiny-cpu", "experiments/act-scene2-cpu")
@@ -29,26 +24,7 @@ BOARDS = ("", "looks/occlusion", "experiments/tiny-cpu", "experiments/act-scene2
 
 def fake_run(path, *, wins=3, episodes=5, videos=()):
     """A run folder as `occbench score` writes it (``videos``: the names of its mp4s)."""
-    path.mkdir(parents=True)
-    settings = RunSettings(policy="fake", tasks=TASKS, episodes=episodes,
-                           max_steps=resolve_max_steps(TASKS), isolation="process")  # fmt: skip
-    info = manifest(settings)
-    (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
-    records = []
-    for task in TASKS:
-        atoms = goal_atoms(task)
-        for i in range(episodes):
-            won = i < wins
-            steps = 10 if won else settings.max_steps[task]
-            r = EpisodeRecord(task, i, i, i, won, steps, 0.1, dict.fromkeys(atoms, won))
-            append_record(path, r)
-            records.append(r)
-    write_outputs(path, records, "fake", TASKS, info)
-    if videos:
-        (path / "videos").mkdir()
-        for name in videos:
-            (path / "videos" / name).write_bytes(b"mp4 " + name.encode())
-    return path
+    return fake_runs.fake_run(path, TASKS, wins=wins, episodes=episodes, videos=videos)
 
 
 class Links(HTMLParser):

@@ -4,16 +4,13 @@ import json
 import math
 from html.parser import HTMLParser
 
+import fake_runs
 import numpy as np
 import pytest
 
 from occbench import catalog
 from occbench.cli import main
-from occbench.eval.episode import EpisodeRecord
-from occbench.eval.integrity import goal_atoms
-from occbench.eval.runner import RUN_FILE, RunSettings, append_record, resolve_max_steps
-from occbench.eval.score import manifest
-from occbench.eval.summary import write_outputs
+from occbench.eval.runner import RUN_FILE
 
 TASK = "scene2_bowl"
 TASKS = tuple(catalog.task_files("occlusion-lite"))
@@ -44,22 +41,7 @@ def test_score_video_writes_a_decodable_mp4_per_episode(tmp_path, capsys):
 
 def fake_run(path, wins):
     """A complete occlusion-suite run with ``wins`` successes per task out of 50."""
-    path.mkdir(parents=True)
-    settings = RunSettings(policy="fake", tasks=TASKS, episodes=50,
-                           max_steps=resolve_max_steps(TASKS), isolation="process")  # fmt: skip
-    info = manifest(settings)
-    (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
-    records = []
-    for task in TASKS:
-        atoms = goal_atoms(task)
-        for i in range(50):
-            won = i < wins  # a failure runs to max steps
-            steps = 10 if won else settings.max_steps[task]
-            r = EpisodeRecord(task, i, i, i, won, steps, 0.1, dict.fromkeys(atoms, won))
-            append_record(path, r)
-            records.append(r)
-    write_outputs(path, records, "fake", TASKS, info)
-    return path
+    return fake_runs.fake_run(path, TASKS, wins=wins, episodes=50)
 
 
 def wilson_cell(k, n, z=1.959963984540054):

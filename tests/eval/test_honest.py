@@ -13,23 +13,21 @@ import sys
 import time
 from pathlib import Path
 
+import fake_runs
 import numpy as np
 import pytest
+from processes import alive, children
 
 from occbench import catalog
 from occbench.cli import main
 from occbench.eval import leaderboard
 from occbench.eval.episode import EpisodeRecord
-from occbench.eval.integrity import goal_atoms
 from occbench.eval.runner import (
     RUN_FILE,
     RunSettings,
-    append_record,
     read_records,
-    resolve_max_steps,
 )
 from occbench.eval.score import manifest, score
-from occbench.eval.summary import write_outputs
 
 TASKS = tuple(catalog.task_files("occlusion-lite"))
 TASK = "scene2_bowl"
@@ -39,28 +37,11 @@ OPEN_ACTION = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
 
 def fake_run(path, *, wins=25, episodes=50, tamper=None, privileged=False):
     """A run folder as `occbench score` writes it, with made-up outcomes."""
-    path.mkdir(parents=True)
-    settings = RunSettings(
-        policy="fake", tasks=TASKS, episodes=episodes, max_steps=resolve_max_steps(TASKS),
-        isolation="process",
-    )
     from occbench.policies.base import Needs
 
-    info = manifest(settings, Needs(cameras=("agentview",), privileged=privileged))
-    if tamper:
-        tamper(info)
-    (path / RUN_FILE).write_text(json.dumps({"settings": settings.protocol(), "manifest": info}))
-    records = []
-    for task in TASKS:
-        atoms = goal_atoms(task)
-        for i in range(episodes):
-            won = i < wins  # a failure runs to max steps
-            steps = 10 if won else settings.max_steps[task]
-            r = EpisodeRecord(task, i, i, i, won, steps, 0.1, dict.fromkeys(atoms, won))
-            append_record(path, r)
-            records.append(r)
-    write_outputs(path, records, "fake", TASKS, info)
-    return path
+    needs = Needs(cameras=("agentview",), privileged=privileged)
+    return fake_runs.fake_run(path, TASKS, wins=wins, episodes=episodes, needs=needs,
+                              tamper=tamper)  # fmt: skip
 
 
 def one_line(err: str) -> str:
@@ -252,32 +233,6 @@ def test_datasets_keep_the_sim_state_out_of_lerobots_policy_inputs(tmp_path):
 
 
 # -- 4. killing a run kills all of it ---------------------------------------------------
-
-
-def children(pid: int) -> set[int]:
-    """Every descendant of ``pid`` now."""
-    out: set[int] = set()
-    todo = [pid]
-    while todo:
-        p = todo.pop()
-        for task in Path(f"/proc/{p}/task").glob("*"):
-            try:
-                kids = (task / "children").read_text().split()
-            except OSError:
-                continue
-            for k in map(int, kids):
-                if k not in out:
-                    out.add(k)
-                    todo.append(k)
-    return out
-
-
-def alive(pid: int) -> bool:
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    return "State:\tZ" not in status
 
 
 def start_score(out: Path) -> subprocess.Popen:

@@ -48,11 +48,11 @@ def test_a_file_outside_the_layout_is_not_claimed(tmp_path: Path) -> None:
     (tmp_path / "bddl_files" / "s").mkdir(parents=True)
     lone = tmp_path / "bddl_files" / "s" / "t.bddl"
     lone.write_text("")
-    assert dialect.suite_for_file(lone) is None  # no init_files/s/ beside it
+    assert LiberoSuite.suite_for_file(lone) is None  # no init_files/s/ beside it
     (tmp_path / "init_files" / "s").mkdir(parents=True)
-    suite, task_id = dialect.suite_for_file(lone)
+    suite, task_id = LiberoSuite.suite_for_file(lone)
     assert (suite.name, task_id) == ("s", "s/t")
-    assert dialect.suite_for_file(tmp_path / "t.bddl") is None
+    assert LiberoSuite.suite_for_file(tmp_path / "t.bddl") is None
 
 
 def test_occ_env_var_names_the_checkout_or_its_assets(monkeypatch, tmp_path: Path) -> None:
